@@ -1,0 +1,55 @@
+cmake_minimum_required(VERSION 3.21)
+project(r4d VERSION 0.1.0 DESCRIPTION "Long-range distance estimation with reference objects (R4D)" LANGUAGES CXX)
+
+option(R4D_BUILD_TESTS "Build the r4d test suite" ${PROJECT_IS_TOP_LEVEL})
+option(R4D_BUILD_EXAMPLES "Build the r4d examples and command-line tools" ${PROJECT_IS_TOP_LEVEL})
+option(R4D_BUILD_BENCHMARKS "Build the r4d Google Benchmark binaries" ${PROJECT_IS_TOP_LEVEL})
+option(R4D_NATIVE "Compile r4d's own executables with -march=native" ${PROJECT_IS_TOP_LEVEL})
+set(R4D_KITTI_DIR "${PROJECT_SOURCE_DIR}/../shared/data/kitti" CACHE PATH
+    "Root of the full KITTI train-split labels (tests that need it skip when it is absent)")
+
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(xtensor REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(PNG REQUIRED)
+
+add_library(r4d INTERFACE)
+add_library(r4d::r4d ALIAS r4d)
+target_include_directories(r4d INTERFACE
+    $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+    $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_compile_features(r4d INTERFACE cxx_std_20)
+target_link_libraries(r4d INTERFACE Eigen3::Eigen xtensor nlohmann_json::nlohmann_json PNG::PNG)
+
+# Flags for r4d's own executables (tests, tools, benchmarks); consumers choose their own.
+add_library(r4d_build_flags INTERFACE)
+target_compile_options(r4d_build_flags INTERFACE -Wall -Wextra -Wno-unused-parameter -Wno-restrict
+    $<$<BOOL:${R4D_NATIVE}>:-march=native>)
+
+if(R4D_BUILD_TESTS)
+    enable_testing()
+    find_package(doctest REQUIRED)
+    add_subdirectory(tests)
+endif()
+if(R4D_BUILD_EXAMPLES)
+    add_subdirectory(examples)
+endif()
+if(R4D_BUILD_BENCHMARKS)
+    find_package(benchmark REQUIRED)
+    add_subdirectory(bench)
+endif()
+
+# Install: headers, the exported target and a package config, so that
+# find_package(r4d CONFIG REQUIRED) + target_link_libraries(app PRIVATE r4d::r4d) works.
+install(DIRECTORY include/r4d DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(TARGETS r4d EXPORT r4dTargets)
+install(EXPORT r4dTargets NAMESPACE r4d:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/r4d)
+configure_package_config_file(cmake/r4dConfig.cmake.in ${PROJECT_BINARY_DIR}/r4dConfig.cmake
+    INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/r4d)
+write_basic_package_version_file(${PROJECT_BINARY_DIR}/r4dConfigVersion.cmake
+    COMPATIBILITY SameMinorVersion ARCH_INDEPENDENT)
+install(FILES ${PROJECT_BINARY_DIR}/r4dConfig.cmake ${PROJECT_BINARY_DIR}/r4dConfigVersion.cmake
+    DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/r4d)

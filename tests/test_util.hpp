@@ -1,0 +1,17 @@
+#pragma once
+// Shared helpers of r4d's tests: where the repository and the shared KITTI data are.
+#include <cstdlib>
+#include <filesystem>
+#include <string>
+
+namespace r4d::test {
+
+inline std::filesystem::path source_dir() { return R4D_SOURCE_DIR; }
+
+// The full KITTI train-split labels: $R4D_KITTI_DIR, else the CMake cache variable R4D_KITTI_DIR.
+inline std::filesystem::path kitti_dir() {
+    if (const char* env = std::getenv("R4D_KITTI_DIR"); env && *env) return env;
+    return R4D_KITTI_DIR;
+}
+
+}  // namespace r4d::test
