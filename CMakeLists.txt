@@ -24,6 +24,20 @@ target_include_directories(r4d INTERFACE
 target_compile_features(r4d INTERFACE cxx_std_20)
 target_link_libraries(r4d INTERFACE Eigen3::Eigen xtensor nlohmann_json::nlohmann_json PNG::PNG)
 
+# Optional parts with dependencies of their own: the synthetic world renders with Cairo, the SVR
+# baseline uses libsvm. Link r4d::sim or r4d::baselines only where those headers are included.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(CAIRO REQUIRED IMPORTED_TARGET cairo)
+find_path(LIBSVM_INCLUDE_DIR svm.h PATH_SUFFIXES libsvm REQUIRED)
+find_library(LIBSVM_LIBRARY NAMES svm REQUIRED)
+add_library(r4d_sim INTERFACE)
+add_library(r4d::sim ALIAS r4d_sim)
+target_link_libraries(r4d_sim INTERFACE r4d PkgConfig::CAIRO)
+add_library(r4d_baselines INTERFACE)
+add_library(r4d::baselines ALIAS r4d_baselines)
+target_include_directories(r4d_baselines INTERFACE ${LIBSVM_INCLUDE_DIR})
+target_link_libraries(r4d_baselines INTERFACE r4d ${LIBSVM_LIBRARY})
+
 # Flags for r4d's own executables (tests, tools, benchmarks); consumers choose their own.
 add_library(r4d_build_flags INTERFACE)
 target_compile_options(r4d_build_flags INTERFACE -Wall -Wextra -Wno-unused-parameter -Wno-restrict

@@ -1,5 +1,8 @@
-# Google Benchmark binaries (speed is measured here, never in unit tests).
-function(r4d_add_benchmark name source)
-    add_executable(${name} ${source})
-    target_link_libraries(${name} PRIVATE r4d::r4d r4d_build_flags benchmark::benchmark)
-endfunction()
+# Google Benchmark binaries (speed is measured here, never in unit tests): bench_<name> from
+# <name>.cpp, built once the source exists.
+foreach(name nn cnn sim head)
+    if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${name}.cpp)
+        add_executable(bench_${name} ${name}.cpp)
+        target_link_libraries(bench_${name} PRIVATE r4d::r4d r4d::sim r4d_build_flags benchmark::benchmark)
+    endif()
+endforeach()
