@@ -1,0 +1,192 @@
+#pragma once
+// Training an estimator: epochs over frames in shuffled batches, distance augmentation, Adam(W)
+// with warm-up then step or cosine decay, gradient clipping, evaluation on a validation split
+// after every epoch with the paper's metrics, the best checkpoint kept, and a progress line.
+//
+// Distance augmentation (the paper's): per target (or per frame) one offset o ~ N(0, sigma^2)
+// is added to the target's label and to every reference distance that target sees, so relative
+// distances stay fixed and the absolute head cannot lean on a prior of the distance alone. It is
+// off at evaluation.
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <limits>
+#include <numeric>
+#include <optional>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "r4d/core/random.hpp"
+#include "r4d/eval/evaluate.hpp"
+#include "r4d/nn/optim.hpp"
+#include "r4d/nn/schedule.hpp"
+
+namespace r4d::train {
+
+struct Augmentation {
+    double sigma = 200.0;    // metres; the paper uses 200 (its long-range set) and 50 (KITTI)
+    bool per_frame = false;  // one offset for the whole frame instead of one per target
+};
+
+enum class Decay { step, cosine };
+
+struct TrainerOptions {
+    int epochs = 24;
+    int batch_frames = 4;
+    double lr = 1e-3;
+    double weight_decay = 1e-4;       // AdamW's decoupled decay
+    int warmup_iters = 50;
+    Decay decay = Decay::cosine;
+    std::vector<std::int64_t> step_epochs{16, 22};  // x0.1 at these epochs (Decay::step)
+    double clip_norm = 10.0;
+    LossWeights loss{};
+    std::optional<Augmentation> augmentation;  // none: no distance augmentation
+    std::uint64_t seed = 7;
+    std::filesystem::path checkpoint;           // when set: the best epoch's weights, by val abs_rel
+    enum class Progress { automatic, always, never } progress = Progress::automatic;
+    std::string label;                          // shown in the progress line
+};
+
+struct EpochReport {
+    int epoch = 0;
+    double train_loss = 0;
+    std::optional<eval::Metrics> val;
+    double seconds = 0;
+};
+
+struct TrainReport {
+    std::vector<EpochReport> epochs;
+    int best_epoch = -1;
+    double best_abs_rel = std::numeric_limits<double>::infinity();
+    double seconds = 0;
+};
+
+// Draws the augmentation offsets of one batch: one per target, in batch order.
+inline std::vector<double> draw_offsets(std::span<const Frame* const> batch, const std::optional<Augmentation>& aug,
+                                        Rng& rng) {
+    std::vector<double> offsets;
+    if (!aug) return offsets;
+    for (const Frame* f : batch) {
+        const double frame_offset = aug->per_frame ? rng.normal(0.0, aug->sigma) : 0.0;
+        for (std::size_t t = 0; t < f->targets.size(); ++t)
+            offsets.push_back(aug->per_frame ? frame_offset : rng.normal(0.0, aug->sigma));
+    }
+    return offsets;
+}
+
+template <class Estimator>
+class Trainer {
+public:
+    explicit Trainer(TrainerOptions options = {}) : opt_(std::move(options)) {
+        require(opt_.epochs >= 1 && opt_.batch_frames >= 1 && opt_.lr > 0, "train::Trainer",
+                "epochs, batch_frames and lr must be positive");
+        require(!opt_.augmentation || (opt_.augmentation->sigma >= 0 && std::isfinite(opt_.augmentation->sigma)),
+                "train::Trainer", "augmentation sigma must be finite and >= 0");
+    }
+
+    // Trains on `train_frames` (frames without targets are skipped); evaluates on `val_frames`
+    // after every epoch when it is not empty. Frames of one batch share an image size.
+    TrainReport fit(Estimator& est, std::span<const Frame> train_frames, std::span<const Frame> val_frames = {}) {
+        std::vector<const Frame*> usable;
+        for (const Frame& f : train_frames)
+            if (!f.targets.empty()) usable.push_back(&f);
+        require(!usable.empty(), "train::Trainer::fit", "no training frame has a target");
+        const auto batches_per_epoch =
+            static_cast<std::int64_t>((usable.size() + opt_.batch_frames - 1) / opt_.batch_frames);
+        const std::int64_t total = batches_per_epoch * opt_.epochs;
+        const nn::Schedule decay = opt_.decay == Decay::cosine
+                                       ? nn::cosine_decay(total, 0.01)
+                                       : nn::step_decay_epochs(opt_.step_epochs, batches_per_epoch);
+        const nn::Schedule schedule =
+            opt_.warmup_iters > 0 ? nn::sequence(nn::linear_warmup(opt_.warmup_iters), opt_.warmup_iters, decay) : decay;
+        nn::AdamW optimizer({.lr = opt_.lr, .weight_decay = opt_.weight_decay});
+        Rng rng(opt_.seed);
+        TrainReport report;
+        const auto start = std::chrono::steady_clock::now();
+        std::int64_t iter = 0;
+        for (int epoch = 1; epoch <= opt_.epochs; ++epoch) {
+            const auto epoch_start = std::chrono::steady_clock::now();
+            shuffle(usable, rng);
+            est.train(true);
+            double loss_sum = 0;
+            int loss_count = 0;
+            for (std::size_t b = 0; b < usable.size(); b += static_cast<std::size_t>(opt_.batch_frames)) {
+                const auto batch = same_size_batch(usable, b);
+                const auto offsets = draw_offsets(batch, opt_.augmentation, rng);
+                nn::zero_grad(est);
+                const StepLosses l = est.train_step(batch, offsets, opt_.loss);
+                require(std::isfinite(l.total), "train::Trainer::fit", "loss became non-finite at epoch ", epoch,
+                        ", iteration ", iter);
+                nn::clip_grad_norm(est, opt_.clip_norm);
+                optimizer.set_lr(opt_.lr * schedule(iter));
+                optimizer.step(est);
+                loss_sum += l.total;
+                ++loss_count;
+                ++iter;
+                show(epoch, iter, total, loss_sum / loss_count, optimizer.lr(), start, false);
+            }
+            EpochReport er{epoch, loss_sum / std::max(1, loss_count), std::nullopt, 0};
+            if (!val_frames.empty()) {
+                est.train(false);
+                er.val = eval::evaluate(est, val_frames).metrics;
+                if (er.val->abs_rel < report.best_abs_rel) {
+                    report.best_abs_rel = er.val->abs_rel;
+                    report.best_epoch = epoch;
+                    if (!opt_.checkpoint.empty()) est.save(opt_.checkpoint);
+                }
+            }
+            er.seconds = seconds_since(epoch_start);
+            report.epochs.push_back(er);
+            show(epoch, iter, total, er.train_loss, optimizer.lr(), start, true, er.val ? &*er.val : nullptr);
+        }
+        est.train(false);
+        report.seconds = seconds_since(start);
+        return report;
+    }
+
+private:
+    static double seconds_since(std::chrono::steady_clock::time_point t) {
+        return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
+    }
+    static void shuffle(std::vector<const Frame*>& v, Rng& rng) {
+        for (std::size_t i = v.size(); i > 1; --i) std::swap(v[i - 1], v[rng.below(i)]);
+    }
+    // Frames [b, b + batch) that share the first one's image size (a backbone batch needs one).
+    std::vector<const Frame*> same_size_batch(const std::vector<const Frame*>& v, std::size_t b) const {
+        std::vector<const Frame*> batch{v[b]};
+        for (std::size_t i = b + 1; i < std::min(v.size(), b + opt_.batch_frames); ++i)
+            if (v[i]->width == v[b]->width && v[i]->height == v[b]->height) batch.push_back(v[i]);
+        return batch;
+    }
+
+    bool live() const {
+        if (opt_.progress == TrainerOptions::Progress::never) return false;
+        if (opt_.progress == TrainerOptions::Progress::always) return true;
+        return isatty(fileno(stderr)) != 0;
+    }
+    // One line a person can watch: epoch, step, loss, learning rate, ETA; on a terminal it is
+    // redrawn in place, elsewhere (with Progress::always) one line per epoch.
+    void show(int epoch, std::int64_t iter, std::int64_t total, double loss, double lr,
+              std::chrono::steady_clock::time_point start, bool epoch_end, const eval::Metrics* val = nullptr) const {
+        if (opt_.progress == TrainerOptions::Progress::never) return;
+        const bool tty = isatty(fileno(stderr)) != 0;
+        if (!live() || (!tty && !epoch_end)) return;
+        const double elapsed = seconds_since(start);
+        const double eta = iter > 0 ? elapsed * static_cast<double>(total - iter) / static_cast<double>(iter) : 0;
+        std::fprintf(stderr, "%s%s%sepoch %d/%d  step %lld/%lld  loss %.4f  lr %.2e  ETA %.0fs", tty ? "\r\033[K" : "",
+                     opt_.label.c_str(), opt_.label.empty() ? "" : "  ", epoch, opt_.epochs,
+                     static_cast<long long>(iter), static_cast<long long>(total), loss, lr, eta);
+        if (val) std::fprintf(stderr, "  val abs_rel %.4f  <10%% %.3f", val->abs_rel, val->lt10);
+        if (epoch_end) std::fputc('\n', stderr);
+        std::fflush(stderr);
+    }
+
+    TrainerOptions opt_;
+};
+
+}  // namespace r4d::train

@@ -1,0 +1,2 @@
+r4d_add_test(r4d_test_estimator
+    estimator.cpp)

@@ -1,0 +1,223 @@
+#include <doctest/doctest.h>
+
+#include <r4d/estimator.hpp>
+#include <r4d/train/trainer.hpp>
+
+#include <cstdio>
+#include <filesystem>
+
+#include "toy.hpp"
+
+using namespace r4d;
+
+namespace {
+
+using GeoR4D = Estimator<backbone::None, nodes<BoxEmbedding<16>>, edges<SharedReference, GeoDistance<16>>,
+                         fusion::Attention<2, 16>, heads<AbsoluteHead, RelativeHead>>;
+using GeoNA = Estimator<backbone::None, nodes<BoxEmbedding<16>>, edges<SharedReference, GeoDistance<16>>,
+                        fusion::Mean, heads<AbsoluteHead>>;
+using GeoSeparate = Estimator<backbone::None, nodes<BoxEmbedding<8>>,
+                              edges<ReferenceEmbedding<BoxEmbedding<8>>, GeoDistance<8>>, fusion::Nearest,
+                              heads<BasicAbsoluteHead<16>, BasicRelativeHead<16>>>;
+using GeoRelative = Estimator<backbone::None, nodes<BoxEmbedding<16>>, edges<SharedReference, GeoDistance<16>>,
+                              fusion::Mean, heads<RelativeHead>>;
+using GeoTargetOnly = Estimator<backbone::None, nodes<BoxEmbedding<16>>, edges<>, fusion::Mean, heads<AbsoluteHead>>;
+
+std::vector<const Frame*> pointers(const std::vector<Frame>& frames) {
+    std::vector<const Frame*> p;
+    for (const Frame& f : frames) p.push_back(&f);
+    return p;
+}
+
+// Whole-estimator gradient check: the loss of train_step as a function of every parameter.
+template <class Est>
+void check_estimator_gradients(Est& est, const std::vector<Frame>& frames, std::span<const double> offsets = {}) {
+    const auto batch = pointers(frames);
+    auto loss = [&] { return est.train_step(batch, offsets).total; };
+    auto backward = [&](double dy) {
+        nn::zero_grad(est);
+        est.train_step(batch, offsets);
+        est.visit_parameters([&](const std::string&, nn::Parameter& p) { p.grad *= static_cast<float>(dy); });
+    };
+    nn::GradCheckOptions opt;
+    opt.max_entries_per_tensor = 24;
+    opt.step = 1e-3;
+    const auto report = nn::gradcheck(est, loss, backward, {}, opt);
+    CHECK_MESSAGE(report.passed, report.summary());
+}
+
+}  // namespace
+
+TEST_CASE("every geometry-only composition passes the gradient check end to end") {
+    // One target without references, others with 1..4, and augmentation offsets.
+    auto frames = test::toy_frames(3, 11);
+    frames[0].references.clear();
+    const std::vector<double> offsets{30.0, -20.0, 5.0, 0.0, 12.0, -7.0};
+    SUBCASE("attention, both heads") {
+        GeoR4D est;
+        check_estimator_gradients(est, frames, offsets);
+    }
+    SUBCASE("mean") {
+        GeoNA est;
+        check_estimator_gradients(est, frames);
+    }
+    SUBCASE("separate reference weights, nearest reference") {
+        GeoSeparate est;
+        check_estimator_gradients(est, frames);
+    }
+    SUBCASE("target only") {
+        GeoTargetOnly est;
+        check_estimator_gradients(est, frames);
+    }
+}
+
+TEST_CASE("attention fusion alone passes the gradient check") {
+    fusion::Attention<2, 8> att;
+    Rng rng(3);
+    att.setup_pairs(6, rng);
+    Matrix pairs = Matrix::Random(7, 6);
+    const nn::Sets sets(std::vector<Eigen::Index>{0, 3, 3, 4, 7});  // sizes 3, 0, 1, 3
+    Matrix d_pairs;
+    const auto report = nn::gradcheck(
+        att, [&] { return Matrix(att.forward(pairs, sets)); }, [&](const Matrix& dy) { d_pairs = att.backward(dy); },
+        {nn::grad_input("pairs", pairs, d_pairs)});
+    CHECK_MESSAGE(report.passed, report.summary());
+    att.forward(pairs, sets);
+    const Matrix& w = att.weights();
+    CHECK(w.middleRows(0, 3).sum() == doctest::Approx(1.0));
+    CHECK(w(3, 0) == doctest::Approx(1.0));
+    CHECK(w.middleRows(4, 3).sum() == doctest::Approx(1.0));
+    CHECK(att.forward(pairs, sets).row(1).isZero());  // the empty set
+}
+
+TEST_CASE("predict handles zero, one and many references without NaN") {
+    GeoR4D est;
+    est.options().graph.max_refs = 5;
+    Rng rng(5);
+    for (int refs : {0, 1, 3, 40}) {
+        CAPTURE(refs);
+        Frame f = test::toy_frame(rng, 0, refs);
+        const auto p = est.predict(f);
+        REQUIRE(p.size() == 2);
+        for (const auto& t : p) {
+            CHECK(std::isfinite(t.distance));
+            CHECK(t.distance >= est.options().min_distance);
+            CHECK(t.references.size() == static_cast<std::size_t>(std::min(refs, 5)));
+            CHECK(t.relative.size() == t.references.size());
+            if (refs > 0) {
+                double sum = 0;
+                for (double w : t.weights) sum += w;
+                CHECK(sum == doctest::Approx(1.0));
+            }
+        }
+    }
+    SUBCASE("nearest references are chosen") {
+        Frame f = test::toy_frame(rng, 0, 0, 1);
+        const Box2D& tb = f.targets[0].box;
+        for (int i = 0; i < 10; ++i) {
+            const double dx = 10.0 * (i + 1);
+            f.references.push_back({Box2D(tb.x1() + dx > 300 ? 1 : tb.x1() + dx, tb.y1(),
+                                          (tb.x1() + dx > 300 ? 1 : tb.x1() + dx) + 4, tb.y1() + 4),
+                                    20.0 + i, ReferenceKind::radar, 0.5});
+        }
+        est.options().graph.max_refs = 2;
+        const auto p = est.predict(f);
+        CHECK(p[0].references == std::vector<int>{0, 1});
+    }
+    SUBCASE("a reference at the target's position") {
+        Frame f = test::toy_frame(rng, 0, 0, 1);
+        f.references.push_back({f.targets[0].box, 50.0, ReferenceKind::map, 1.0});
+        CHECK(std::isfinite(est.predict(f)[0].distance));
+    }
+}
+
+TEST_CASE("invalid frames are clear errors") {
+    GeoR4D est;
+    Rng rng(9);
+    Frame f = test::toy_frame(rng, 0, 2);
+    SUBCASE("zero-area target") {
+        f.targets[0].box = Box2D(10, 10, 10, 20);
+        CHECK_THROWS_WITH_AS(est.predict(f), doctest::Contains("zero area"), r4d::Error);
+    }
+    SUBCASE("box outside the image") {
+        f.references[0].box = Box2D(400, 10, 420, 20);
+        CHECK_THROWS_WITH_AS(est.predict(f), doctest::Contains("outside"), r4d::Error);
+    }
+    SUBCASE("non-finite reference distance") {
+        f.references[1].distance = std::numeric_limits<double>::quiet_NaN();
+        CHECK_THROWS_WITH_AS(est.predict(f), doctest::Contains("reference distance"), r4d::Error);
+    }
+    SUBCASE("no image size") {
+        f.width = 0;
+        CHECK_THROWS_WITH_AS(est.predict(f), doctest::Contains("image size"), r4d::Error);
+    }
+    SUBCASE("relative-only estimator and a target without references") {
+        GeoRelative rel;
+        f.references.clear();
+        CHECK_THROWS_WITH_AS(rel.predict(f), doctest::Contains("at least one reference"), r4d::Error);
+    }
+    SUBCASE("training without ground truth") {
+        f.targets[0].distance.reset();
+        const Frame* p = &f;
+        CHECK_THROWS_WITH_AS(est.train_step(std::span<const Frame* const>(&p, 1)), doctest::Contains("ground-truth"),
+                             r4d::Error);
+    }
+}
+
+TEST_CASE("an empty frame gives no predictions") {
+    GeoR4D est;
+    Frame f;
+    f.id = "empty";
+    f.width = 100;
+    f.height = 50;
+    CHECK(est.predict(f).empty());
+}
+
+TEST_CASE("save and load round trip; another composition is refused by name") {
+    const auto dir = std::filesystem::temp_directory_path() / "r4d_test_estimator";
+    std::filesystem::create_directories(dir);
+    const auto path = dir / "geo.safetensors";
+    GeoR4D a({.seed = 1}), b({.seed = 2});
+    Rng rng(4);
+    const Frame f = test::toy_frame(rng, 0, 3);
+    a.save(path);
+    CHECK(a.predict(f)[0].distance != b.predict(f)[0].distance);
+    b.load(path);
+    CHECK(a.predict(f)[0].distance == b.predict(f)[0].distance);
+    GeoNA other;
+    CHECK_THROWS_WITH_AS(other.load(path), doctest::Contains("Attention<2,16>"), r4d::Error);
+    CHECK_THROWS_WITH_AS(other.load(path), doctest::Contains("Mean"), r4d::Error);
+}
+
+TEST_CASE("training: references beat the target-only estimator on the toy world; runs are deterministic") {
+    // 1 thread assumed (the test build does not enable OpenMP).
+    const auto train = test::toy_frames(160, 21);
+    const auto val = test::toy_frames(60, 22);
+    train::TrainerOptions opt{.epochs = 12, .batch_frames = 8, .lr = 3e-3, .warmup_iters = 20};
+    opt.progress = train::TrainerOptions::Progress::never;
+
+    GeoR4D r4d;
+    train::Trainer<GeoR4D> trainer(opt);
+    const auto report = trainer.fit(r4d, train, val);
+    const double first = report.epochs.front().train_loss, last = report.epochs.back().train_loss;
+    const auto r4d_eval = eval::evaluate(r4d, val);
+
+    GeoTargetOnly alone;
+    train::Trainer<GeoTargetOnly> trainer2(opt);
+    trainer2.fit(alone, train, val);
+    const auto alone_eval = eval::evaluate(alone, val);
+    MESSAGE("toy world: loss " << first << " -> " << last << "; val abs_rel R4D " << r4d_eval.metrics.abs_rel
+                               << " vs target-only " << alone_eval.metrics.abs_rel);
+    CHECK(last < 0.5 * first);
+    CHECK(r4d_eval.metrics.abs_rel < 0.75 * alone_eval.metrics.abs_rel);
+
+    GeoR4D again;
+    train::Trainer<GeoR4D>(opt).fit(again, train, val);
+    bool identical = true;
+    std::vector<Matrix> wa, wb;
+    r4d.visit_parameters([&](const std::string&, nn::Parameter& p) { wa.push_back(p.value); });
+    again.visit_parameters([&](const std::string&, nn::Parameter& p) { wb.push_back(p.value); });
+    for (std::size_t i = 0; i < wa.size(); ++i) identical = identical && (wa[i].array() == wb[i].array()).all();
+    CHECK(identical);
+    CHECK(eval::evaluate(again, val).predictions == r4d_eval.predictions);
+}
