@@ -43,13 +43,14 @@ add_library(r4d_build_flags INTERFACE)
 target_compile_options(r4d_build_flags INTERFACE -Wall -Wextra -Wno-unused-parameter -Wno-restrict
     $<$<BOOL:${R4D_NATIVE}>:-march=native>)
 
+# Examples first: tests refer to the tool targets.
+if(R4D_BUILD_EXAMPLES)
+    add_subdirectory(examples)
+endif()
 if(R4D_BUILD_TESTS)
     enable_testing()
     find_package(doctest REQUIRED)
     add_subdirectory(tests)
-endif()
-if(R4D_BUILD_EXAMPLES)
-    add_subdirectory(examples)
 endif()
 if(R4D_BUILD_BENCHMARKS)
     find_package(benchmark REQUIRED)

@@ -1,2 +1,3 @@
 r4d_add_test(r4d_test_estimator
-    estimator.cpp)
+    estimator.cpp
+    image_estimator.cpp)

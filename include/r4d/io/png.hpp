@@ -1,0 +1,79 @@
+#pragma once
+// PNG images through libpng's simplified API. Reading accepts 8-bit gray, gray+alpha, RGB, RGBA
+// and palette files and gives an r4d::Image {H, W, 3} in [0, 1] (alpha is dropped, as PIL's
+// convert("RGB") does). Writing stores 8-bit RGB; the bytes depend only on the pixels (libpng
+// writes no time stamp), and the file appears atomically.
+#include <png.h>
+
+#include <cmath>
+#include <cstddef>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <string>
+#include <vector>
+
+#include "r4d/core/error.hpp"
+#include "r4d/core/tensor.hpp"
+#include "r4d/io/atomic_file.hpp"
+
+namespace r4d::io {
+
+inline Image read_png(const std::filesystem::path& path) {
+    const std::string where = path.string();
+    std::vector<unsigned char> file;
+    {
+        std::ifstream in(path, std::ios::binary);
+        require(in.good(), where, "cannot open PNG file");
+        file.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+    }
+    png_image png{};
+    png.version = PNG_IMAGE_VERSION;
+    require(png_image_begin_read_from_memory(&png, file.data(), file.size()) != 0, where,
+            "not a readable PNG: ", png.message);
+    if (png.format & PNG_FORMAT_FLAG_LINEAR) {
+        png_image_free(&png);
+        throw Error(where, "16-bit PNG is not supported (8 bits per channel expected)");
+    }
+    png.format = PNG_FORMAT_RGBA;
+    const std::size_t height = png.height, width = png.width;
+    std::vector<unsigned char> rgba(PNG_IMAGE_SIZE(png));
+    require(png_image_finish_read(&png, nullptr, rgba.data(), 0, nullptr) != 0, where, "corrupt PNG: ", png.message);
+
+    Image image = Image::from_shape({height, width, 3});
+    float* out = image.data();
+    for (std::size_t p = 0; p < height * width; ++p)
+        for (std::size_t c = 0; c < 3; ++c) *out++ = static_cast<float>(rgba[4 * p + c]) / 255.0f;
+    return image;
+}
+
+// Writes an {H, W, 3} image with values in [0, 1] as 8-bit RGB (rounded to the nearest level).
+inline void write_png(const std::filesystem::path& path, const Image& image) {
+    const std::string where = path.string();
+    require(image.shape()[2] == 3, where, "write_png needs an {H, W, 3} image, got {", image.shape()[0], ", ",
+            image.shape()[1], ", ", image.shape()[2], "}");
+    require(image.shape()[0] > 0 && image.shape()[1] > 0, where, "cannot write an empty image");
+    std::vector<unsigned char> rgb(image.size());
+    for (std::size_t i = 0; i < image.size(); ++i) {
+        const float v = image.data()[i];
+        require(std::isfinite(v) && v >= 0.0f && v <= 1.0f, where, "pixel value ", v, " at flat index ", i,
+                " is outside [0, 1]");
+        rgb[i] = static_cast<unsigned char>(std::lround(v * 255.0f));
+    }
+    png_image png{};
+    png.version = PNG_IMAGE_VERSION;
+    png.width = static_cast<png_uint_32>(image.shape()[1]);
+    png.height = static_cast<png_uint_32>(image.shape()[0]);
+    png.format = PNG_FORMAT_RGB;
+    png_alloc_size_t size = 0;
+    require(png_image_write_to_memory(&png, nullptr, &size, 0, rgb.data(), 0, nullptr) != 0, where,
+            "cannot encode PNG: ", png.message);
+    std::vector<unsigned char> bytes(size);
+    require(png_image_write_to_memory(&png, bytes.data(), &size, 0, rgb.data(), 0, nullptr) != 0, where,
+            "cannot encode PNG: ", png.message);
+    write_atomically(path, [&](std::ostream& out) {
+        out.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(size));
+    });
+}
+
+}  // namespace r4d::io

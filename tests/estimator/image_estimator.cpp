@@ -1,0 +1,69 @@
+#include <doctest/doctest.h>
+
+#include <r4d/estimator.hpp>
+
+#include "toy.hpp"
+
+using namespace r4d;
+
+namespace {
+
+using TinyBackbone = backbone::ResNet<18>;
+using ImageR4D = Estimator<TinyBackbone, nodes<RoiEmbedding<8, 3>>,
+                           edges<SharedReference, UnionEmbedding<8, 3>, GeoDistance<8>>, fusion::Attention<1, 8>,
+                           heads<BasicAbsoluteHead<16>, BasicRelativeHead<16>>>;
+using Zhu = Estimator<TinyBackbone, nodes<RoiEmbedding<8, 3>>, edges<>, fusion::Mean, heads<BasicAbsoluteHead<16>>>;
+
+TinyBackbone tiny_backbone(int in_channels = 3) {
+    return TinyBackbone({.in_channels = in_channels, .width = 0.0625, .last_stage = 2, .seed = 3});
+}
+
+Frame with_image(Frame f, Rng& rng) {
+    Image img = xt::zeros<float>({static_cast<std::size_t>(f.height), static_cast<std::size_t>(f.width), std::size_t(3)});
+    for (auto& v : img) v = static_cast<float>(rng.uniform());
+    f.image = img;
+    f.depth = xt::zeros<float>({static_cast<std::size_t>(f.height), static_cast<std::size_t>(f.width), std::size_t(1)});
+    return f;
+}
+
+}  // namespace
+
+TEST_CASE("image estimator: ROI and union embeddings pass the gradient check through the backbone") {
+    Rng rng(17);
+    std::vector<Frame> frames{with_image(test::toy_frame(rng, 0, 2), rng), with_image(test::toy_frame(rng, 1, 0), rng)};
+    std::vector<const Frame*> batch{&frames[0], &frames[1]};
+    ImageR4D est({}, tiny_backbone());
+    auto loss = [&] { return est.train_step(batch).total; };
+    auto backward = [&](double dy) {
+        nn::zero_grad(est);
+        est.train_step(batch);
+        est.visit_parameters([&](const std::string&, nn::Parameter& p) { p.grad *= static_cast<float>(dy); });
+    };
+    nn::GradCheckOptions opt;
+    opt.max_entries_per_tensor = 6;
+    opt.step = 1e-3;
+    // Thousands of ReLUs and max pools lie between a backbone weight and the loss, so more
+    // perturbations than in a small layer cross a kink; such entries are still checked to lie
+    // between the one-sided differences, and none may fail outright.
+    opt.max_kink_fraction = 0.2;
+    const auto report = nn::gradcheck(est, loss, backward, {}, opt);
+    CHECK_MESSAGE(report.passed, report.summary());
+
+    const auto p = est.predict(frames[0]);
+    REQUIRE(p.size() == 2);
+    CHECK(std::isfinite(p[0].distance));
+    CHECK(p[0].weights.size() == 2);
+}
+
+TEST_CASE("the Zhu & Fang estimator is the target-only composition; a 4-channel backbone needs depth") {
+    Rng rng(18);
+    Frame f = with_image(test::toy_frame(rng, 0, 2), rng);
+    Zhu zhu({}, tiny_backbone());
+    CHECK(zhu.predict(f)[0].weights.empty());
+    Zhu zhu_lidar({}, tiny_backbone(4));
+    CHECK(std::isfinite(zhu_lidar.predict(f)[0].distance));
+    f.depth.reset();
+    CHECK_THROWS_WITH_AS(zhu_lidar.predict(f), doctest::Contains("depth"), r4d::Error);
+    f.image.reset();
+    CHECK_THROWS_WITH_AS(zhu.predict(f), doctest::Contains("no image"), r4d::Error);
+}
