@@ -14,6 +14,7 @@
 // Buffers (BatchNorm running statistics) are Parameters with frozen = true and no gradient use.
 #include <cstdint>
 #include <string>
+#include <type_traits>
 #include <utility>
 #include <vector>
 
@@ -37,6 +38,12 @@ struct Parameter {
     Parameter(std::vector<std::int64_t> logical_shape, Eigen::Index rows, Eigen::Index cols, bool frozen_ = false)
         : value(Matrix::Zero(rows, cols)), grad(Matrix::Zero(rows, cols)), shape(std::move(logical_shape)),
           frozen(frozen_) {}
+
+    // Parameter({n}, rows, cols) would otherwise bind {n} to `rows` and cols to `frozen_`: spell
+    // the logical shape as std::vector<std::int64_t>{n}.
+    template <class NotBool>
+        requires(!std::is_same_v<NotBool, bool>)
+    Parameter(Eigen::Index, Eigen::Index, NotBool) = delete;
 
     Eigen::Index size() const { return value.size(); }
     void zero_grad() { grad.setZero(); }

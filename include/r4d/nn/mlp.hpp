@@ -1,0 +1,94 @@
+#pragma once
+// MLP: a stack of blocks Linear -> LayerNorm -> Activation (ReLU by default; the paper's
+// geo-distance MLP is three such blocks). widths = {in, h1, ..., out} gives widths.size() - 1
+// blocks. Options: no LayerNorm (e.g. DisNet: MLP<SELU> with norm = false), and a last block that
+// is a bare Linear (last_activation = false: no norm, no activation), for regression outputs.
+//
+// Parameter names (the PyTorch mirror copies them: an nn.ModuleList `layers` of blocks with
+// submodules `linear` and `norm`):
+//   layers.<i>.linear.weight, layers.<i>.linear.bias, layers.<i>.norm.weight, layers.<i>.norm.bias
+#include <cstddef>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "r4d/core/random.hpp"
+#include "r4d/core/tensor.hpp"
+#include "r4d/nn/activation.hpp"
+#include "r4d/nn/layer_norm.hpp"
+#include "r4d/nn/linear.hpp"
+
+namespace r4d::nn {
+
+struct MLPOptions {
+    bool norm = true;             // LayerNorm after each Linear
+    bool last_activation = true;  // false: the last block is a bare Linear
+    float norm_eps = 1e-5f;
+};
+
+template <class Activation = ReLU>
+class MLP {
+public:
+    struct Block {
+        Linear linear;
+        std::optional<LayerNorm> norm;
+        std::optional<Activation> activation;
+    };
+
+    MLP() = default;
+    // Linear layers get PyTorch's default initialisation from rng, in block order.
+    MLP(const std::vector<Eigen::Index>& widths, Rng& rng, MLPOptions options = {}) : options_(options) {
+        require(widths.size() >= 2, "nn::MLP", "widths need at least {in, out}, got ", widths.size(), " value(s)");
+        for (std::size_t i = 0; i + 1 < widths.size(); ++i) {
+            Block b{Linear(widths[i], widths[i + 1], rng), std::nullopt, std::nullopt};
+            const bool last = i + 2 == widths.size();
+            if (!last || options.last_activation) {
+                if (options.norm) b.norm.emplace(widths[i + 1], options.norm_eps);
+                b.activation.emplace();
+            }
+            blocks_.push_back(std::move(b));
+        }
+    }
+
+    Eigen::Index in_features() const { return blocks_.front().linear.in_features(); }
+    Eigen::Index out_features() const { return blocks_.back().linear.out_features(); }
+    std::vector<Block>& blocks() { return blocks_; }
+    const std::vector<Block>& blocks() const { return blocks_; }
+
+    template <class F>
+    void visit_parameters(F&& f, const std::string& prefix = "") {
+        for (std::size_t i = 0; i < blocks_.size(); ++i) {
+            const std::string p = join(prefix, "layers." + std::to_string(i));
+            blocks_[i].linear.visit_parameters(f, join(p, "linear"));
+            if (blocks_[i].norm) blocks_[i].norm->visit_parameters(f, join(p, "norm"));
+        }
+    }
+
+    const Matrix& forward(const Matrix& x) {
+        require(!blocks_.empty(), "nn::MLP::forward", "empty MLP");
+        const Matrix* h = &x;
+        for (auto& b : blocks_) {
+            h = &b.linear.forward(*h);
+            if (b.norm) h = &b.norm->forward(*h);
+            if (b.activation) h = &b.activation->forward(*h);
+        }
+        return *h;
+    }
+
+    const Matrix& backward(const Matrix& dy) {
+        require(!blocks_.empty(), "nn::MLP::backward", "empty MLP");
+        const Matrix* g = &dy;
+        for (auto it = blocks_.rbegin(); it != blocks_.rend(); ++it) {
+            if (it->activation) g = &it->activation->backward(*g);
+            if (it->norm) g = &it->norm->backward(*g);
+            g = &it->linear.backward(*g);
+        }
+        return *g;
+    }
+
+private:
+    MLPOptions options_;
+    std::vector<Block> blocks_;
+};
+
+}  // namespace r4d::nn
