@@ -16,6 +16,7 @@ find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(xtensor REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(PNG REQUIRED)
+find_package(ZLIB REQUIRED)
 
 add_library(r4d INTERFACE)
 add_library(r4d::r4d ALIAS r4d)
@@ -23,7 +24,7 @@ target_include_directories(r4d INTERFACE
     $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
     $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_compile_features(r4d INTERFACE cxx_std_20)
-target_link_libraries(r4d INTERFACE Eigen3::Eigen xtensor nlohmann_json::nlohmann_json PNG::PNG)
+target_link_libraries(r4d INTERFACE Eigen3::Eigen xtensor nlohmann_json::nlohmann_json PNG::PNG ZLIB::ZLIB)
 
 # Optional parts with dependencies of their own: the synthetic world renders with Cairo, the SVR
 # baseline uses libsvm. Link r4d::sim or r4d::baselines only where those headers are included.
