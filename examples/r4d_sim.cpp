@@ -1,0 +1,108 @@
+// r4d-sim: writes the synthetic long-range world as a KITTI object-format dataset, and runs the
+// ground-line study on one (see docs/sim.md).
+#include <r4d/sim/dataset.hpp>
+#include <r4d/sim/ground.hpp>
+
+#include <charconv>
+#include <cstdio>
+#include <cstdlib>
+#include <iostream>
+#include <optional>
+#include <string>
+#include <string_view>
+
+namespace {
+
+constexpr const char* usage =
+    "usage: r4d-sim --out DIR --frames N --seed S --lighting day|dawn_dusk|night|mixed\n"
+    "               [--size WxH] [--lidar-range 40] [--val-fraction 0.2] [--supersample 2]\n"
+    "       r4d-sim evaluate-ground DIR\n";
+
+struct UsageError {
+    std::string message;
+};
+
+template <class T>
+T parse_number(std::string_view flag, std::string_view text) {
+    T value{};
+    const auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), value);
+    if (ec != std::errc() || end != text.data() + text.size())
+        throw UsageError{std::string(flag) + ": not a number: '" + std::string(text) + "'"};
+    return value;
+}
+
+int generate(int argc, char** argv) {
+    r4d::sim::WorldSettings cfg;
+    std::optional<std::string> out;
+    std::optional<int> frames;
+    std::optional<std::uint64_t> seed;
+    bool lighting_given = false;
+    double val_fraction = 0.2;
+    for (int i = 1; i < argc; ++i) {
+        const std::string_view flag = argv[i];
+        if (flag == "--help" || flag == "-h") {
+            std::cout << usage;
+            return 0;
+        }
+        if (i + 1 >= argc) throw UsageError{std::string(flag) + " needs a value (or is unknown)"};
+        const std::string_view value = argv[++i];
+        if (flag == "--out") out = std::string(value);
+        else if (flag == "--frames") frames = parse_number<int>(flag, value);
+        else if (flag == "--seed") seed = parse_number<std::uint64_t>(flag, value);
+        else if (flag == "--lidar-range") cfg.lidar_range = parse_number<double>(flag, value);
+        else if (flag == "--val-fraction") val_fraction = parse_number<double>(flag, value);
+        else if (flag == "--supersample") cfg.supersample = parse_number<int>(flag, value);
+        else if (flag == "--lighting") {
+            try {
+                cfg.lighting = r4d::sim::parse_lighting(value);
+            } catch (const r4d::Error& e) {
+                throw UsageError{e.what()};
+            }
+            lighting_given = true;
+        } else if (flag == "--size") {
+            const std::size_t x = value.find('x');
+            if (x == std::string_view::npos) throw UsageError{"--size: expected WxH, got '" + std::string(value) + "'"};
+            cfg.width = parse_number<int>(flag, value.substr(0, x));
+            cfg.height = parse_number<int>(flag, value.substr(x + 1));
+        } else
+            throw UsageError{"unknown option " + std::string(flag)};
+    }
+    if (!out || !frames || !seed || !lighting_given)
+        throw UsageError{"--out, --frames, --seed and --lighting are required"};
+    if (*frames <= 0) throw UsageError{"--frames must be positive"};
+    if (val_fraction < 0 || val_fraction > 1) throw UsageError{"--val-fraction must lie in [0, 1]"};
+    try {
+        cfg.validate();
+    } catch (const r4d::Error& e) {
+        throw UsageError{e.what()};
+    }
+    r4d::sim::write_dataset(*out, cfg, *seed, *frames, val_fraction, [&](int done) {
+        if (done % 100 == 0 || done == *frames) std::fprintf(stderr, "\rr4d-sim: %d / %d frames", done, *frames);
+    });
+    std::fprintf(stderr, "\n");
+    return 0;
+}
+
+int evaluate_ground(int argc, char** argv) {
+    if (argc != 3) throw UsageError{"evaluate-ground takes one argument: the dataset folder"};
+    const r4d::sim::GroundStudy s = r4d::sim::study_ground_line(argv[2]);
+    std::printf("frames %d  targets %d  references/frame %.2f\n", s.frames, s.targets, s.references_per_frame);
+    std::printf("Abs Rel, mean camera pitch and height: %.4f\n", s.abs_rel_prior);
+    std::printf("Abs Rel, ground line fitted to references: %.4f\n", s.abs_rel_fitted);
+    return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    try {
+        if (argc >= 2 && std::string_view(argv[1]) == "evaluate-ground") return evaluate_ground(argc, argv);
+        return generate(argc, argv);
+    } catch (const UsageError& e) {
+        std::cerr << "r4d-sim: " << e.message << "\n" << usage;
+        return 2;
+    } catch (const std::exception& e) {
+        std::cerr << "r4d-sim: " << e.what() << "\n";
+        return 1;
+    }
+}

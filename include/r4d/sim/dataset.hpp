@@ -1,0 +1,156 @@
+#pragma once
+// Writes the synthetic world as a KITTI object-format root (image_2, label_2, calib, ImageSets)
+// with its sidecars (lidar, radar, map, depth) and world.json. The same settings and seed give
+// byte-identical files.
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "r4d/core/error.hpp"
+#include "r4d/core/random.hpp"
+#include "r4d/core/tensor.hpp"
+#include "r4d/io/atomic_file.hpp"
+#include "r4d/io/kitti.hpp"
+#include "r4d/io/png.hpp"
+#include "r4d/sim/frame.hpp"
+#include "r4d/sim/sidecars.hpp"
+#include "r4d/sim/world.hpp"
+
+namespace r4d::sim {
+
+namespace fs = std::filesystem;
+
+inline constexpr int world_format_version = 1;
+
+inline Image to_image(const SimFrame& f) {
+    Image im = Image::from_shape({std::size_t(f.height), std::size_t(f.width), std::size_t(3)});
+    std::transform(f.rgb.begin(), f.rgb.end(), im.data(), [](std::uint8_t v) { return float(v) / 255.0f; });
+    return im;
+}
+
+inline void write_frame(const fs::path& root, const SimFrame& f) {
+    const std::string txt = f.id + ".txt", png = f.id + ".png";
+    io::write_png(root / "image_2" / png, to_image(f));
+    kitti::write_labels(root / "label_2" / txt, f.labels);
+    kitti::write_calib(root / "calib" / txt, f.camera);
+    kitti::write_labels(root / "lidar" / txt, f.lidar);
+    kitti::write_labels(root / "map" / txt, f.map);
+    write_radar(root / "radar" / txt, f.radar);
+    write_depth_png(root / "depth" / png, DepthMap{f.width, f.height, f.depth});
+}
+
+inline nlohmann::json to_json(const WorldSettings& c) {
+    const auto range = [](const Range& r) { return nlohmann::json::array({r.lo, r.hi}); };
+    return {{"width", c.width},
+            {"height", c.height},
+            {"supersample", c.supersample},
+            {"lighting", std::string(to_string(c.lighting))},
+            {"lidar_range", c.lidar_range},
+            {"lidar_max_range", c.lidar_max_range},
+            {"radar_range", c.radar_range},
+            {"map_range", c.map_range},
+            {"distance", range(c.distance)},
+            {"focal_scale", range(c.focal_scale)},
+            {"camera_height", range(c.camera_height)},
+            {"max_pitch_deg", c.max_pitch_deg},
+            {"near_range", c.near_range},
+            {"near_vehicles", range(c.near_vehicles)},
+            {"far_vehicles", range(c.far_vehicles)}};
+}
+
+inline WorldSettings settings_from_json(const nlohmann::json& j, std::string_view where) {
+    try {
+        WorldSettings c;
+        const auto range = [&](const char* key) { return Range{j.at(key).at(0).get<double>(), j.at(key).at(1).get<double>()}; };
+        c.width = j.at("width").get<int>(), c.height = j.at("height").get<int>();
+        c.supersample = j.at("supersample").get<int>();
+        c.lighting = parse_lighting(j.at("lighting").get<std::string>());
+        c.lidar_range = j.at("lidar_range").get<double>();
+        c.lidar_max_range = j.at("lidar_max_range").get<double>();
+        c.radar_range = j.at("radar_range").get<double>();
+        c.map_range = j.at("map_range").get<double>();
+        c.distance = range("distance"), c.focal_scale = range("focal_scale");
+        c.camera_height = range("camera_height");
+        c.max_pitch_deg = j.at("max_pitch_deg").get<double>();
+        c.near_range = j.at("near_range").get<double>();
+        c.near_vehicles = range("near_vehicles"), c.far_vehicles = range("far_vehicles");
+        c.validate();
+        return c;
+    } catch (const nlohmann::json::exception& e) {
+        throw Error(where, std::string("bad world settings: ") + e.what());
+    }
+}
+
+struct WorldInfo {
+    WorldSettings settings;
+    std::uint64_t seed = 0;
+    int frames = 0;
+};
+
+inline WorldInfo read_world_json(const fs::path& root) {
+    const fs::path path = root / "world.json";
+    nlohmann::json j;
+    try {
+        j = nlohmann::json::parse(kitti::detail::read_text_file(path, "world description"));
+    } catch (const nlohmann::json::exception& e) {
+        throw Error(path.string(), std::string("not valid JSON: ") + e.what());
+    }
+    require(j.value("format_version", 0) == world_format_version, path.string(), "unsupported format_version");
+    WorldInfo w;
+    w.settings = settings_from_json(j.at("settings"), path.string());
+    w.seed = j.at("seed").get<std::uint64_t>();
+    w.frames = j.at("frames").get<int>();
+    return w;
+}
+
+// Which frames go to val: a seeded shuffle picks round(val_fraction * frames) of them.
+inline std::vector<bool> validation_frames(int frames, double val_fraction, std::uint64_t seed) {
+    std::vector<int> order(frames);
+    for (int i = 0; i < frames; ++i) order[i] = i;
+    Rng rng(seed ^ 0x5a17ULL);
+    for (int i = frames - 1; i > 0; --i) std::swap(order[i], order[rng.below(std::uint64_t(i) + 1)]);
+    std::vector<bool> val(frames, false);
+    const int n_val = int(std::lround(val_fraction * frames));
+    for (int i = 0; i < n_val; ++i) val[order[i]] = true;
+    return val;
+}
+
+// Generates and writes `frames` frames; `progress(done)` is called after each one.
+inline void write_dataset(const fs::path& root, const WorldSettings& cfg, std::uint64_t seed, int frames,
+                          double val_fraction, const std::function<void(int)>& progress = {}) {
+    cfg.validate();
+    require(frames > 0, "sim::write_dataset", "need at least one frame, got ", frames);
+    require(val_fraction >= 0 && val_fraction <= 1, "sim::write_dataset", "val fraction ", val_fraction,
+            " outside [0, 1]");
+    Renderer renderer;
+    std::string train, val;
+    const auto is_val = validation_frames(frames, val_fraction, seed);
+    for (int i = 0; i < frames; ++i) {
+        const SimFrame f = generate_frame(cfg, seed, i, renderer);
+        write_frame(root, f);
+        (is_val[i] ? val : train) += f.id + '\n';
+        if (progress) progress(i + 1);
+    }
+    io::write_text_atomically(root / "ImageSets" / "train.txt", train);
+    io::write_text_atomically(root / "ImageSets" / "val.txt", val);
+    io::write_text_atomically(root / "ImageSets" / "trainval.txt", [&] {
+        std::string all;
+        for (int i = 0; i < frames; ++i) all += frame_id(i) + '\n';
+        return all;
+    }());
+    const nlohmann::json world = {{"format_version", world_format_version},
+                                  {"generator", "r4d-sim"},
+                                  {"seed", seed},
+                                  {"frames", frames},
+                                  {"val_fraction", val_fraction},
+                                  {"settings", to_json(cfg)}};
+    io::write_text_atomically(root / "world.json", world.dump(2) + '\n');
+}
+
+}  // namespace r4d::sim

@@ -1,0 +1,145 @@
+#pragma once
+// The synthetic world's sensor sidecars beside a KITTI root, written and read back:
+//   lidar/<id>.txt  LiDAR detections within the effective range: label_2 lines with a score
+//   map/<id>.txt    landmarks (Pole, Sign) with their exact 3D boxes: label_2 lines
+//   radar/<id>.txt  radar returns: "range azimuth range_sigma azimuth_sigma rcs x1 y1 x2 y2"
+//   depth/<id>.png  sparse projected LiDAR depth: 16-bit grey PNG, metres * 256, 0 = no return
+// Numbers are written with the shortest digits that read back to the same double (lossless).
+#include <png.h>
+
+#include <charconv>
+#include <cstdint>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "r4d/core/box.hpp"
+#include "r4d/core/error.hpp"
+#include "r4d/core/object.hpp"
+#include "r4d/io/atomic_file.hpp"
+#include "r4d/io/kitti.hpp"
+#include "r4d/sim/sensors.hpp"
+
+namespace r4d::sim {
+
+namespace fs = std::filesystem;
+
+inline constexpr std::array<std::string_view, 9> radar_fields = {
+    "range", "azimuth", "range_sigma", "azimuth_sigma", "rcs", "bbox_left", "bbox_top", "bbox_right", "bbox_bottom"};
+
+inline std::string format_radar(std::span<const RadarReturn> returns) {
+    std::string text;
+    char buffer[64];
+    for (const RadarReturn& r : returns) {
+        const double values[] = {r.range, r.azimuth, r.range_sigma, r.azimuth_sigma, r.rcs,
+                                 r.box.x1(), r.box.y1(), r.box.x2(), r.box.y2()};
+        for (std::size_t i = 0; i < std::size(values); ++i) {
+            require(std::isfinite(values[i]), "sim::format_radar", "non-finite ", radar_fields[i]);
+            if (i) text += ' ';
+            text.append(buffer, std::to_chars(buffer, buffer + sizeof buffer, values[i]).ptr);
+        }
+        text += '\n';
+    }
+    return text;
+}
+
+inline std::vector<RadarReturn> parse_radar(std::string_view text, std::string_view source) {
+    std::vector<RadarReturn> out;
+    const auto lines = kitti::detail::split_lines(text);
+    for (std::size_t i = 0; i < lines.size(); ++i) {
+        const std::string where = kitti::detail::location(source, i + 1);
+        const auto tokens = kitti::detail::split_tokens(lines[i]);
+        require(tokens.size() == radar_fields.size(), where, "expected ", radar_fields.size(), " radar fields (",
+                "range azimuth range_sigma azimuth_sigma rcs x1 y1 x2 y2), got ", tokens.size());
+        double v[9];
+        for (std::size_t k = 0; k < 9; ++k)
+            v[k] = kitti::detail::parse_double(tokens[k], where, kitti::detail::LabelField{radar_fields[k], k + 1});
+        require(v[0] > 0, where, "field 1 'range' must be positive, got ", tokens[0]);
+        require(v[2] >= 0 && v[3] >= 0, where, "radar sigmas must not be negative");
+        RadarReturn r;
+        r.range = v[0], r.azimuth = v[1], r.range_sigma = v[2], r.azimuth_sigma = v[3], r.rcs = v[4];
+        r.box = Box2D(v[5], v[6], v[7], v[8], where);
+        out.push_back(r);
+    }
+    return out;
+}
+
+inline void write_radar(const fs::path& path, std::span<const RadarReturn> returns) {
+    io::write_text_atomically(path, format_radar(returns));
+}
+inline std::vector<RadarReturn> read_radar(const fs::path& path) {
+    return parse_radar(kitti::detail::read_text_file(path, "radar file"), path.string());
+}
+
+// A sparse depth map in KITTI's depth-benchmark encoding (uint16 = metres * 256, 0 = none).
+struct DepthMap {
+    int width = 0, height = 0;
+    std::vector<std::uint16_t> values;  // row-major H x W
+    double metres(int x, int y) const { return values[std::size_t(y) * std::size_t(width) + std::size_t(x)] / 256.0; }
+};
+
+// 16-bit grey PNG; libpng's simplified API writes 16-bit rows unchanged (big-endian samples).
+// Encoded once into a buffer of the worst-case size, with libpng's fast compression.
+inline void write_depth_png(const fs::path& path, const DepthMap& d) {
+    const std::string where = path.string();
+    require(d.width > 0 && d.height > 0 && d.values.size() == std::size_t(d.width) * std::size_t(d.height), where,
+            "depth map of ", d.width, "x", d.height, " holds ", d.values.size(), " values");
+    png_image png{};
+    png.version = PNG_IMAGE_VERSION;
+    png.width = png_uint_32(d.width), png.height = png_uint_32(d.height);
+    png.format = PNG_FORMAT_LINEAR_Y;
+    png.flags = PNG_IMAGE_FLAG_FAST;
+    std::vector<unsigned char> bytes(PNG_IMAGE_PNG_SIZE_MAX(png));
+    png_alloc_size_t size = bytes.size();
+    require(png_image_write_to_memory(&png, bytes.data(), &size, 0, d.values.data(), 0, nullptr) != 0, where,
+            "cannot encode depth PNG: ", png.message);
+    io::write_atomically(path, [&](std::ostream& out) {
+        out.write(reinterpret_cast<const char*>(bytes.data()), std::streamsize(size));
+    });
+}
+
+inline DepthMap read_depth_png(const fs::path& path) {
+    const std::string where = path.string();
+    std::vector<unsigned char> file;
+    {
+        std::ifstream in(path, std::ios::binary);
+        require(in.good(), where, "cannot open depth PNG");
+        file.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+    }
+    png_image png{};
+    png.version = PNG_IMAGE_VERSION;
+    require(png_image_begin_read_from_memory(&png, file.data(), file.size()) != 0, where, "not a readable PNG: ",
+            png.message);
+    const bool gray16 = (png.format & PNG_FORMAT_FLAG_LINEAR) && !(png.format & PNG_FORMAT_FLAG_COLOR) &&
+                        !(png.format & PNG_FORMAT_FLAG_ALPHA);
+    if (!gray16) {
+        png_image_free(&png);
+        throw Error(where, "depth PNG must be 16-bit grey (metres * 256)");
+    }
+    DepthMap d;
+    d.width = int(png.width), d.height = int(png.height);
+    d.values.resize(std::size_t(d.width) * std::size_t(d.height));
+    png.format = PNG_FORMAT_LINEAR_Y;
+    require(png_image_finish_read(&png, nullptr, d.values.data(), 0, nullptr) != 0, where, "corrupt PNG: ",
+            png.message);
+    return d;
+}
+
+// All sidecars of one frame.
+struct Sidecars {
+    std::vector<Object3D> lidar;
+    std::vector<RadarReturn> radar;
+    std::vector<Object3D> map;
+    DepthMap depth;
+};
+
+inline Sidecars read_sidecars(const fs::path& root, std::string_view id) {
+    const std::string name(id);
+    return {kitti::read_labels(root / "lidar" / (name + ".txt")), read_radar(root / "radar" / (name + ".txt")),
+            kitti::read_labels(root / "map" / (name + ".txt")), read_depth_png(root / "depth" / (name + ".png"))};
+}
+
+}  // namespace r4d::sim
