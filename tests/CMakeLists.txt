@@ -13,7 +13,7 @@ function(r4d_add_test name)
     add_test(NAME ${name} COMMAND ${name})
 endfunction()
 
-foreach(dir core nn cnn estimator sim references baselines reliability)
+foreach(dir core nn cnn estimator sim references baselines reliability parity reproduce)
     if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
         add_subdirectory(${dir})
     endif()

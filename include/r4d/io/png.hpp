@@ -47,8 +47,14 @@ inline Image read_png(const std::filesystem::path& path) {
     return image;
 }
 
+struct PngWriteOptions {
+    // libpng's fast compression: several times faster to encode, files ~30 % larger (the
+    // synthetic world writes thousands of frames); the bytes are deterministic either way.
+    bool fast = false;
+};
+
 // Writes an {H, W, 3} image with values in [0, 1] as 8-bit RGB (rounded to the nearest level).
-inline void write_png(const std::filesystem::path& path, const Image& image) {
+inline void write_png(const std::filesystem::path& path, const Image& image, PngWriteOptions options = {}) {
     const std::string where = path.string();
     require(image.shape()[2] == 3, where, "write_png needs an {H, W, 3} image, got {", image.shape()[0], ", ",
             image.shape()[1], ", ", image.shape()[2], "}");
@@ -65,9 +71,10 @@ inline void write_png(const std::filesystem::path& path, const Image& image) {
     png.width = static_cast<png_uint_32>(image.shape()[1]);
     png.height = static_cast<png_uint_32>(image.shape()[0]);
     png.format = PNG_FORMAT_RGB;
-    png_alloc_size_t size = 0;
-    require(png_image_write_to_memory(&png, nullptr, &size, 0, rgb.data(), 0, nullptr) != 0, where,
-            "cannot encode PNG: ", png.message);
+    if (options.fast) png.flags |= PNG_IMAGE_FLAG_FAST;
+    // Encode once into a buffer of libpng's worst-case size (asking for the size first would
+    // compress the image twice).
+    png_alloc_size_t size = PNG_IMAGE_PNG_SIZE_MAX(png);
     std::vector<unsigned char> bytes(size);
     require(png_image_write_to_memory(&png, bytes.data(), &size, 0, rgb.data(), 0, nullptr) != 0, where,
             "cannot encode PNG: ", png.message);

@@ -36,7 +36,7 @@ inline Image to_image(const SimFrame& f) {
 
 inline void write_frame(const fs::path& root, const SimFrame& f) {
     const std::string txt = f.id + ".txt", png = f.id + ".png";
-    io::write_png(root / "image_2" / png, to_image(f));
+    io::write_png(root / "image_2" / png, to_image(f), {.fast = true});
     kitti::write_labels(root / "label_2" / txt, f.labels);
     kitti::write_calib(root / "calib" / txt, f.camera);
     kitti::write_labels(root / "lidar" / txt, f.lidar);

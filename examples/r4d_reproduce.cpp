@@ -1,0 +1,614 @@
+// r4d-reproduce: the paper's tables, by training, on the synthetic world and on real KITTI labels.
+//
+//   r4d-reproduce demo [--out DIR] [--quick]
+//   r4d-reproduce sim --root DIR --table NAME --out DIR [--quick]
+//   r4d-reproduce kitti --root DIR --train-split A --eval-split B --out DIR [--quick]
+//
+// Every run writes results.json (one entry per method: name, lt5, lt10, lt15, abs_rel, sq_rel,
+// rmse, rmse_log, targets, train_seconds, latency_ms_per_target) and results.md into --out.
+// See docs/results.md for the tables this produced and the commands.
+#include <r4d/baselines/disnet.hpp>
+#include <r4d/baselines/kitti_geometry.hpp>
+#include <r4d/baselines/svr.hpp>
+#include <r4d/data/frames.hpp>
+#include <r4d/estimator.hpp>
+#include <r4d/sim/dataset.hpp>
+#include <r4d/train/trainer.hpp>
+
+#include <cairo.h>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <functional>
+#include <iostream>
+#include <map>
+#include <optional>
+#include <sstream>
+#include <string>
+#include <vector>
+
+namespace fs = std::filesystem;
+using namespace r4d;
+using nlohmann::json;
+
+namespace {
+
+constexpr const char* usage =
+    "usage: r4d-reproduce demo [--out DIR] [--quick]\n"
+    "       r4d-reproduce sim --root DIR --table main|embeddings|relative|refs|ood|sigma|camera|per-range|attention|all\n"
+    "                         --out DIR [--quick]\n"
+    "       r4d-reproduce kitti --root DIR --train-split A --eval-split B --out DIR [--quick]\n";
+
+struct UsageError {
+    std::string message;
+};
+
+// ---- the models ------------------------------------------------------------------------------
+// A small ResNet-18 trunk (base width 8, stopped after layer2: stride 8, 16 channels) trains on 2
+// cores in minutes at 320 x 96; the paper's ResNet-50 layer3 is r4d::backbone::ResNet<50> with
+// the default configuration.
+using Trunk = backbone::ResNet<18>;
+constexpr int D = 64;  // ROI, union and geo-distance embedding widths
+using Roi = RoiEmbedding<D>;
+using Union = UnionEmbedding<D>;
+using Geo = GeoDistance<D>;
+using Heads = heads<BasicAbsoluteHead<128>, BasicRelativeHead<128>>;
+
+using Zhu = Estimator<Trunk, nodes<Roi>, edges<>, fusion::Mean, heads<BasicAbsoluteHead<128>>>;
+using R4D_NA = Estimator<Trunk, nodes<Roi>, edges<SharedReference, Union, Geo>, fusion::Mean, Heads>;
+using R4D = Estimator<Trunk, nodes<Roi>, edges<SharedReference, Union, Geo>, fusion::Attention<2, D>, Heads>;
+using WithReference = Estimator<Trunk, nodes<Roi>, edges<SharedReference>, fusion::Attention<2, D>, Heads>;
+using WithUnion = Estimator<Trunk, nodes<Roi>, edges<SharedReference, Union>, fusion::Attention<2, D>, Heads>;
+using WithGeo = Estimator<Trunk, nodes<Roi>, edges<SharedReference, Geo>, fusion::Attention<2, D>, Heads>;
+using R4D_Relative =
+    Estimator<Trunk, nodes<Roi>, edges<SharedReference, Union, Geo>, fusion::Mean, heads<BasicRelativeHead<128>>>;
+using R4D_OneRef = Estimator<Trunk, nodes<Roi>, edges<SharedReference, Union, Geo>, fusion::Nearest, Heads>;
+
+struct Scale {
+    bool quick = false;
+    int epochs = 14;
+    int frames = 600;  // per generated world
+    int width = 320, height = 96;
+    double sigma = 200;  // distance augmentation (the world spans 5-250 m like the paper's set)
+};
+
+Scale scale_for(bool quick) {
+    Scale s;
+    s.quick = quick;
+    if (quick) {
+        s.epochs = 3;
+        s.frames = 60;
+    }
+    return s;
+}
+
+Trunk make_trunk(int in_channels, std::uint64_t seed) {
+    return Trunk({.in_channels = in_channels, .width = 0.125, .last_stage = 2, .seed = seed});
+}
+
+// ---- data -----------------------------------------------------------------------------------
+struct Split {
+    std::vector<Frame> train, val;
+};
+
+sim::WorldSettings world_settings(const Scale& s, sim::Lighting lighting) {
+    sim::WorldSettings w;
+    w.width = s.width;
+    w.height = s.height;
+    w.lighting = lighting;
+    return w;
+}
+
+// Writes a world unless one with the same settings and seed is there already.
+void ensure_world(const fs::path& root, const sim::WorldSettings& settings, std::uint64_t seed, int frames) {
+    if (fs::is_regular_file(root / "world.json")) {
+        const auto info = sim::read_world_json(root);
+        if (info.seed == seed && info.frames == frames && sim::to_json(info.settings) == sim::to_json(settings))
+            return;
+    }
+    std::fprintf(stderr, "writing synthetic world %s (%d frames)\n", root.string().c_str(), frames);
+    sim::write_dataset(root, settings, seed, frames, 0.25);
+}
+
+std::vector<Frame> load(const fs::path& root, const std::string& split) {
+    data::FrameOptions opt;
+    opt.load_images = true;
+    opt.load_depth = true;
+    return data::load_frames(root, split, opt);
+}
+
+Split load_world(const fs::path& root) { return {load(root, "train"), load(root, "val")}; }
+
+int count_targets(const std::vector<Frame>& frames) {
+    int n = 0;
+    for (const Frame& f : frames) n += static_cast<int>(f.targets.size());
+    return n;
+}
+
+// ---- results --------------------------------------------------------------------------------
+struct Row {
+    std::string name;
+    eval::Evaluation ev;
+    double train_seconds = 0;
+    json extra = json::object();
+};
+
+json row_json(const Row& r) {
+    const auto& m = r.ev.metrics;
+    json j = {{"name", r.name},
+              {"lt5", m.lt5},
+              {"lt10", m.lt10},
+              {"lt15", m.lt15},
+              {"abs_rel", m.abs_rel},
+              {"sq_rel", m.sq_rel},
+              {"rmse", m.rmse},
+              {"rmse_log", m.rmse_log},
+              {"targets", m.count},
+              {"train_seconds", r.train_seconds},
+              {"latency_ms_per_target", r.ev.seconds_per_target * 1e3}};
+    j["by_distance"] = r.ev.by_distance;
+    for (auto& [k, v] : r.extra.items()) j[k] = v;
+    return j;
+}
+
+std::string markdown_table(const std::string& title, const std::vector<Row>& rows) {
+    std::ostringstream os;
+    os.setf(std::ios::fixed);
+    os << "### " << title << "\n\n| method | <5% | <10% | <15% | Abs Rel | Sq Rel | RMSE | RMSE log | targets | train s | ms/target |\n"
+       << "|---|---|---|---|---|---|---|---|---|---|---|\n";
+    for (const Row& r : rows) {
+        const auto& m = r.ev.metrics;
+        os.precision(1);
+        os << "| " << r.name << " | " << 100 * m.lt5 << " | " << 100 * m.lt10 << " | " << 100 * m.lt15 << " | "
+           << 100 * m.abs_rel << " | ";
+        os.precision(2);
+        os << m.sq_rel << " | " << m.rmse << " | ";
+        os.precision(3);
+        os << m.rmse_log << " | " << m.count << " | ";
+        os.precision(1);
+        os << r.train_seconds << " | ";
+        os.precision(3);
+        os << r.ev.seconds_per_target * 1e3 << " |\n";
+    }
+    os << "\n(shares and Abs Rel in %)\n\n";
+    return os.str();
+}
+
+struct Report {
+    fs::path out;
+    json tables = json::object();
+    std::string markdown;
+
+    void add(const std::string& key, const std::string& title, const std::vector<Row>& rows) {
+        json list = json::array();
+        for (const Row& r : rows) list.push_back(row_json(r));
+        tables[key] = list;
+        markdown += markdown_table(title, rows);
+        std::cout << markdown_table(title, rows) << std::flush;
+        write();
+    }
+    void write() const {
+        fs::create_directories(out);
+        json methods = json::array();
+        for (auto& [key, list] : tables.items())
+            for (const auto& m : list) {
+                json e = m;
+                e["table"] = key;
+                methods.push_back(e);
+            }
+        io::write_text_atomically(out / "results.json", json{{"methods", methods}, {"tables", tables}}.dump(2) + "\n");
+        io::write_text_atomically(out / "results.md", "# r4d-reproduce results\n\n" + markdown);
+    }
+};
+
+// ---- training runs --------------------------------------------------------------------------
+train::TrainerOptions trainer_options(const Scale& s, const std::string& label, std::optional<double> sigma) {
+    train::TrainerOptions t;
+    t.epochs = s.epochs;
+    t.batch_frames = 8;
+    t.lr = 2e-3;
+    t.warmup_iters = s.quick ? 5 : 40;
+    t.label = label;
+    if (sigma) t.augmentation = train::Augmentation{*sigma};
+    return t;
+}
+
+struct RunOptions {
+    std::optional<double> sigma;  // distance augmentation
+    int max_refs = 50;
+    int in_channels = 3;
+    std::function<void(const Frame&, const std::vector<TargetPrediction>&, int)> inspect;  // per val frame
+};
+
+template <class Est>
+Row run(const std::string& name, const Split& data, const Scale& s, const RunOptions& o, std::uint64_t seed = 1) {
+    EstimatorOptions eo;
+    eo.graph.max_refs = o.max_refs;
+    eo.seed = seed;
+    Est est(eo, make_trunk(o.in_channels, seed));
+    train::Trainer<Est> trainer(trainer_options(s, name, o.sigma));
+    const auto report = trainer.fit(est, data.train);
+    Row r{name, eval::evaluate(est, data.val), report.seconds};
+    if (o.inspect)
+        for (std::size_t i = 0; i < data.val.size() && i < 3; ++i) o.inspect(data.val[i], est.predict(data.val[i]), int(i));
+    return r;
+}
+
+template <class Model>
+Row run_baseline(const std::string& name, Model model, const Split& data) {
+    const auto t0 = std::chrono::steady_clock::now();
+    model.fit(data.train);
+    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    return {name, eval::evaluate(model, data.val), seconds};
+}
+
+// ---- pictures -------------------------------------------------------------------------------
+// The paper's Figure 8: the target in yellow, its highest-weighted reference in red, the others
+// in blue, each reference's weight beside it.
+void attention_picture(const Frame& f, const std::vector<TargetPrediction>& pred, const fs::path& path) {
+    const int scale = 3;
+    cairo_surface_t* surface = cairo_image_surface_create(CAIRO_FORMAT_RGB24, f.width * scale, f.height * scale);
+    cairo_t* cr = cairo_create(surface);
+    {
+        const int stride = cairo_image_surface_get_stride(surface);
+        unsigned char* px = cairo_image_surface_get_data(surface);
+        cairo_surface_flush(surface);
+        for (int y = 0; y < f.height * scale; ++y)
+            for (int x = 0; x < f.width * scale; ++x) {
+                const auto& img = *f.image;
+                auto* p = reinterpret_cast<std::uint32_t*>(px + y * stride) + x;
+                const auto c = [&](int k) { return std::uint32_t(std::clamp(img(y / scale, x / scale, k), 0.0f, 1.0f) * 255); };
+                *p = (c(0) << 16) | (c(1) << 8) | c(2);
+            }
+        cairo_surface_mark_dirty(surface);
+    }
+    const auto rect = [&](const Box2D& b, double r, double g, double bl, double width) {
+        cairo_set_source_rgb(cr, r, g, bl);
+        cairo_set_line_width(cr, width);
+        cairo_rectangle(cr, b.x1() * scale, b.y1() * scale, b.width() * scale, b.height() * scale);
+        cairo_stroke(cr);
+    };
+    cairo_select_font_face(cr, "sans", CAIRO_FONT_SLANT_NORMAL, CAIRO_FONT_WEIGHT_BOLD);
+    cairo_set_font_size(cr, 11);
+    // The target with the most references, to show the weights clearly.
+    std::size_t t = 0;
+    for (std::size_t i = 0; i < pred.size(); ++i)
+        if (pred[i].references.size() > pred[t].references.size()) t = i;
+    if (!pred.empty()) {
+        const auto& p = pred[t];
+        std::size_t best = 0;
+        for (std::size_t k = 0; k < p.weights.size(); ++k)
+            if (p.weights[k] > p.weights[best]) best = k;
+        for (std::size_t k = 0; k < p.references.size(); ++k) {
+            const Box2D& b = f.references[static_cast<std::size_t>(p.references[k])].box;
+            const bool top = k == best;
+            rect(b, top ? 1 : 0.2, top ? 0.1 : 0.5, top ? 0.1 : 1, 2);
+            char text[32];
+            std::snprintf(text, sizeof text, "%.2f", p.weights[k]);
+            cairo_move_to(cr, b.x1() * scale, b.y1() * scale - 3);
+            cairo_show_text(cr, text);
+        }
+        const Target& target = f.targets[t];
+        rect(target.box, 1, 0.9, 0, 2.5);
+        char text[64];
+        std::snprintf(text, sizeof text, "%.1f m (true %.1f m)", p.distance, target.distance.value_or(0));
+        cairo_move_to(cr, target.box.x1() * scale, target.box.y2() * scale + 13);
+        cairo_set_source_rgb(cr, 1, 0.9, 0);
+        cairo_show_text(cr, text);
+    }
+    cairo_destroy(cr);
+    fs::create_directories(path.parent_path());
+    const auto status = cairo_surface_write_to_png(surface, path.string().c_str());
+    cairo_surface_destroy(surface);
+    require(status == CAIRO_STATUS_SUCCESS, path.string(), "cannot write the attention picture");
+}
+
+// Figure 5: Abs Rel per ground-truth distance bin, one line per method, as SVG.
+void per_range_chart(const std::vector<Row>& rows, const fs::path& path) {
+    const double W = 560, H = 320, left = 60, bottom = 40, top = 20, right = 150;
+    double ymax = 0.05;
+    std::size_t bins = 0;
+    for (const Row& r : rows) {
+        bins = std::max(bins, r.ev.by_distance.size());
+        for (const auto& b : r.ev.by_distance)
+            if (b.metrics) ymax = std::max(ymax, b.metrics->abs_rel);
+    }
+    std::ostringstream svg;
+    svg << "<svg xmlns='http://www.w3.org/2000/svg' width='" << W << "' height='" << H << "' font-family='sans-serif' font-size='11'>\n"
+        << "<rect width='100%' height='100%' fill='white'/>\n";
+    const auto X = [&](std::size_t i) { return left + (W - left - right) * (double(i) + 0.5) / double(std::max<std::size_t>(bins, 1)); };
+    const auto Y = [&](double v) { return H - bottom - (H - bottom - top) * v / ymax; };
+    svg << "<line x1='" << left << "' y1='" << Y(0) << "' x2='" << W - right << "' y2='" << Y(0) << "' stroke='black'/>\n"
+        << "<line x1='" << left << "' y1='" << Y(0) << "' x2='" << left << "' y2='" << top << "' stroke='black'/>\n";
+    for (int k = 0; k <= 4; ++k) {
+        const double v = ymax * k / 4;
+        svg << "<text x='" << left - 6 << "' y='" << Y(v) + 4 << "' text-anchor='end'>" << std::lround(v * 1000) / 10.0
+            << "%</text>\n";
+    }
+    if (!rows.empty())
+        for (std::size_t i = 0; i < rows.front().ev.by_distance.size(); ++i) {
+            const auto& b = rows.front().ev.by_distance[i];
+            std::ostringstream label;
+            label << b.lo << (std::isinf(b.hi) ? "+" : "-" + std::to_string(int(b.hi)));
+            svg << "<text x='" << X(i) << "' y='" << H - bottom + 16 << "' text-anchor='middle'>" << label.str()
+                << "</text>\n";
+        }
+    svg << "<text x='" << (left + W - right) / 2 << "' y='" << H - 6 << "' text-anchor='middle'>ground-truth distance (m)</text>\n"
+        << "<text x='14' y='" << (H - bottom + top) / 2 << "' transform='rotate(-90 14 " << (H - bottom + top) / 2
+        << ")' text-anchor='middle'>Abs Rel</text>\n";
+    const char* colours[] = {"#1f77b4", "#ff7f0e", "#d62728", "#2ca02c", "#9467bd"};
+    for (std::size_t m = 0; m < rows.size(); ++m) {
+        const char* c = colours[m % 5];
+        svg << "<polyline fill='none' stroke='" << c << "' stroke-width='2' points='";
+        for (std::size_t i = 0; i < rows[m].ev.by_distance.size(); ++i)
+            if (const auto& b = rows[m].ev.by_distance[i]; b.metrics) svg << X(i) << "," << Y(b.metrics->abs_rel) << " ";
+        svg << "'/>\n<text x='" << W - right + 10 << "' y='" << top + 16 * (m + 1) << "' fill='" << c << "'>"
+            << rows[m].name << "</text>\n";
+    }
+    svg << "</svg>\n";
+    io::write_text_atomically(path, svg.str());
+}
+
+// ---- the tables -----------------------------------------------------------------------------
+void table_main(const Split& d, const Scale& s, Report& rep, const fs::path& out, bool with_picture) {
+    std::vector<Row> rows;
+    rows.push_back(run_baseline("SVR", baselines::SVR{}, d));
+    rows.push_back(run_baseline("DisNet", baselines::DisNet{}, d));
+    rows.push_back(run<Zhu>("Zhu", d, s, {}));
+    rows.push_back(run<Zhu>("Zhu + LiDAR", d, s, {.in_channels = 4}));
+    rows.push_back(run<R4D_NA>("R4D-NA", d, s, {.sigma = s.sigma}));
+    RunOptions o{.sigma = s.sigma};
+    if (with_picture)
+        o.inspect = [&](const Frame& f, const std::vector<TargetPrediction>& p, int i) {
+            attention_picture(f, p, out / ("attention_" + std::to_string(i) + ".png"));
+        };
+    rows.push_back(run<R4D>("R4D", d, s, o));
+    rep.add("main", "Main comparison (paper Tables 1 and 2)", rows);
+}
+
+void table_embeddings(const Split& d, const Scale& s, Report& rep) {
+    std::vector<Row> rows;
+    rows.push_back(run<Zhu>("target only", d, s, {}));
+    rows.push_back(run<WithReference>("+ reference", d, s, {.sigma = s.sigma}));
+    rows.push_back(run<WithUnion>("+ reference + union", d, s, {.sigma = s.sigma}));
+    rows.push_back(run<WithGeo>("+ reference + geo-distance", d, s, {.sigma = s.sigma}));
+    rows.push_back(run<R4D>("all (R4D)", d, s, {.sigma = s.sigma}));
+    rep.add("embeddings", "Embeddings (paper Table 3)", rows);
+}
+
+void table_relative(const Split& d, const Scale& s, Report& rep) {
+    std::vector<Row> rows;
+    rows.push_back(run<Zhu>("Zhu, no augmentation", d, s, {}));
+    rows.push_back(run<Zhu>("Zhu, augmentation", d, s, {.sigma = s.sigma}));
+    rows.push_back(run<R4D_Relative>("R4D-Relative, no augmentation", d, s, {}));
+    rows.push_back(run<R4D_Relative>("R4D-Relative, augmentation", d, s, {.sigma = s.sigma}));
+    rows.push_back(run<R4D_OneRef>("R4D-One-Ref, no augmentation", d, s, {}));
+    rows.push_back(run<R4D_OneRef>("R4D-One-Ref, augmentation", d, s, {.sigma = s.sigma}));
+    rows.push_back(run<R4D>("R4D, no augmentation", d, s, {}));
+    rows.push_back(run<R4D>("R4D, augmentation", d, s, {.sigma = s.sigma}));
+    rep.add("relative", "Relative distance and augmentation (paper Table 4)", rows);
+}
+
+void table_refs(const Split& d, const Scale& s, Report& rep) {
+    std::vector<Row> rows;
+    for (int n : {0, 1, 2, 5, 10, 20, 50}) {
+        Row r = run<R4D>("R4D, at most " + std::to_string(n) + " references", d, s, {.sigma = s.sigma, .max_refs = n});
+        r.extra["max_refs"] = n;
+        rows.push_back(std::move(r));
+    }
+    rep.add("refs", "Number of references and latency (paper Table 7)", rows);
+}
+
+void table_sigma(const Split& d, const Scale& s, Report& rep) {
+    std::vector<Row> rows;
+    rows.push_back(run<R4D>("R4D, no augmentation", d, s, {}));
+    for (double sigma : {50.0, 100.0, 200.0, 400.0}) {
+        Row r = run<R4D>("R4D, sigma " + std::to_string(int(sigma)) + " m", d, s, {.sigma = sigma});
+        r.extra["sigma"] = sigma;
+        rows.push_back(std::move(r));
+    }
+    rep.add("sigma", "Augmentation sigma (paper Table 6)", rows);
+}
+
+void table_per_range(const Split& d, const Scale& s, Report& rep, const fs::path& out) {
+    std::vector<Row> rows;
+    rows.push_back(run<Zhu>("Zhu", d, s, {}));
+    rows.push_back(run<Zhu>("Zhu + LiDAR", d, s, {.in_channels = 4}));
+    rows.push_back(run<R4D>("R4D", d, s, {.sigma = s.sigma}));
+    per_range_chart(rows, out / "per_range.svg");
+    rep.add("per_range", "Per-range (paper Figure 5; chart: per_range.svg)", rows);
+}
+
+void table_attention(const Split& d, const Scale& s, Report& rep, const fs::path& out) {
+    RunOptions o{.sigma = s.sigma};
+    o.inspect = [&](const Frame& f, const std::vector<TargetPrediction>& p, int i) {
+        attention_picture(f, p, out / ("attention_" + std::to_string(i) + ".png"));
+    };
+    rep.add("attention", "Attention pictures (paper Figure 8: attention_*.png)", {run<R4D>("R4D", d, s, o)});
+}
+
+// Table 5: trained on day frames only, evaluated on day, dawn/dusk and night.
+void table_ood(const fs::path& worlds, const Scale& s, Report& rep) {
+    const fs::path day = worlds / "day";
+    ensure_world(day, world_settings(s, sim::Lighting::day), 11, s.frames);
+    Split train = load_world(day);
+    std::vector<Row> rows;
+    for (const auto& [name, lighting] :
+         {std::pair{"day", sim::Lighting::day}, {"dawn_dusk", sim::Lighting::dawn_dusk}, {"night", sim::Lighting::night}}) {
+        Split d{train.train, {}};
+        if (lighting == sim::Lighting::day) {
+            d.val = train.val;
+        } else {
+            const fs::path root = worlds / name;
+            ensure_world(root, world_settings(s, lighting), 12, std::max(20, s.frames / 4));
+            d.val = load(root, "trainval");
+        }
+        rows.push_back(run<Zhu>(std::string("Zhu, ") + name, d, s, {}));
+        rows.push_back(run<R4D>(std::string("R4D, ") + name, d, s, {.sigma = s.sigma}));
+    }
+    rep.add("ood", "Trained on day, evaluated per lighting (paper Table 5)", rows);
+}
+
+// r4d's own: trained on one camera (focal length, mounting height), evaluated on another.
+void table_camera(const fs::path& worlds, const Scale& s, Report& rep) {
+    sim::WorldSettings a = world_settings(s, sim::Lighting::mixed), b = a;
+    a.focal_scale = {0.52, 0.55};
+    a.camera_height = {1.3, 1.45};
+    b.focal_scale = {0.61, 0.64};
+    b.camera_height = {1.75, 1.9};
+    ensure_world(worlds / "camera_a", a, 21, s.frames);
+    ensure_world(worlds / "camera_b", b, 22, std::max(20, s.frames / 4));
+    const Split d{load(worlds / "camera_a", "trainval"), load(worlds / "camera_b", "trainval")};
+    rep.add("camera", "Trained on camera A, evaluated on camera B (r4d's own)",
+            {run<Zhu>("Zhu", d, s, {}), run<R4D>("R4D", d, s, {.sigma = s.sigma})});
+}
+
+void check_sanity(const Report& rep) {
+    // What CI asserts of a quick run: every metric finite and in range, and R4D not worse than Zhu.
+    std::map<std::string, double> abs_rel;
+    for (auto& [key, list] : rep.tables.items())
+        for (const auto& m : list) {
+            for (const char* k : {"lt5", "lt10", "lt15"})
+                require(m[k].get<double>() >= 0 && m[k].get<double>() <= 1, "r4d-reproduce", m["name"].get<std::string>(),
+                        ": ", k, " outside [0, 1]");
+            for (const char* k : {"abs_rel", "sq_rel", "rmse", "rmse_log"})
+                require(std::isfinite(m[k].get<double>()) && m[k].get<double>() >= 0, "r4d-reproduce",
+                        m["name"].get<std::string>(), ": ", k, " not finite");
+            if (key == "main") abs_rel[m["name"].get<std::string>()] = m["abs_rel"].get<double>();
+        }
+    if (abs_rel.count("R4D") && abs_rel.count("Zhu"))
+        require(abs_rel["R4D"] <= abs_rel["Zhu"], "r4d-reproduce", "sanity: R4D (Abs Rel ", abs_rel["R4D"],
+                ") is worse than Zhu (", abs_rel["Zhu"], ")");
+}
+
+// ---- commands -------------------------------------------------------------------------------
+struct Args {
+    std::string command;
+    std::map<std::string, std::string> values;
+    bool quick = false;
+
+    std::string get(const std::string& flag, std::optional<std::string> fallback = std::nullopt) const {
+        if (auto it = values.find(flag); it != values.end()) return it->second;
+        if (fallback) return *fallback;
+        throw UsageError{command + " needs " + flag};
+    }
+};
+
+Args parse(int argc, char** argv) {
+    if (argc < 2) throw UsageError{"missing command"};
+    Args a{argv[1], {}, false};
+    if (a.command == "--help" || a.command == "-h") return a;
+    if (a.command != "demo" && a.command != "sim" && a.command != "kitti")
+        throw UsageError{"unknown command '" + a.command + "'"};
+    for (int i = 2; i < argc; ++i) {
+        const std::string f = argv[i];
+        if (f == "--quick") {
+            a.quick = true;
+        } else if (f == "--out" || f == "--root" || f == "--table" || f == "--train-split" || f == "--eval-split") {
+            if (i + 1 >= argc) throw UsageError{f + " needs a value"};
+            a.values[f] = argv[++i];
+        } else {
+            throw UsageError{"unknown argument '" + f + "'"};
+        }
+    }
+    return a;
+}
+
+int demo(const Args& a) {
+    Scale s = scale_for(a.quick);
+    if (!a.quick) s.epochs = 20;
+    const fs::path out = a.get("--out", "out/demo");
+    const fs::path world = out / "world";
+    ensure_world(world, world_settings(s, sim::Lighting::mixed), 1, a.quick ? 60 : 600);
+    const Split d = load_world(world);
+    std::fprintf(stderr, "demo: %zu train frames (%d targets), %zu val frames (%d targets)\n", d.train.size(),
+                 count_targets(d.train), d.val.size(), count_targets(d.val));
+    Report rep{out};
+    RunOptions o{.sigma = s.sigma};
+    o.inspect = [&](const Frame& f, const std::vector<TargetPrediction>& p, int i) {
+        if (i == 0) attention_picture(f, p, out / "attention.png");
+    };
+    rep.add("demo", "Demo: Zhu & Fang vs R4D on a small synthetic world",
+            {run<Zhu>("Zhu", d, s, {}), run<R4D>("R4D", d, s, o)});
+    check_sanity(rep);
+    std::cout << "wrote " << (out / "results.md").string() << ", " << (out / "attention.png").string() << "\n";
+    return 0;
+}
+
+int sim_tables(const Args& a) {
+    const Scale s = scale_for(a.quick);
+    const fs::path root = a.get("--root"), out = a.get("--out");
+    const std::string table = a.get("--table");
+    static const std::vector<std::string> names{"main", "embeddings", "relative", "refs", "ood",
+                                                "sigma", "camera", "per-range", "attention"};
+    if (table != "all" && std::find(names.begin(), names.end(), table) == names.end())
+        throw UsageError{"unknown table '" + table + "'"};
+    const auto wants = [&](const char* t) { return table == "all" || table == t; };
+    Report rep{out};
+    std::optional<Split> d;
+    const auto data = [&]() -> const Split& {
+        if (!d) d = load_world(root);
+        return *d;
+    };
+    const auto t0 = std::chrono::steady_clock::now();
+    if (wants("main")) table_main(data(), s, rep, out, table == "main");
+    if (wants("embeddings")) table_embeddings(data(), s, rep);
+    if (wants("relative")) table_relative(data(), s, rep);
+    if (wants("refs")) table_refs(data(), s, rep);
+    if (wants("sigma")) table_sigma(data(), s, rep);
+    if (wants("per-range")) table_per_range(data(), s, rep, out);
+    if (wants("attention")) table_attention(data(), s, rep, out);
+    if (wants("ood")) table_ood(out / "worlds", s, rep);
+    if (wants("camera")) table_camera(out / "worlds", s, rep);
+    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    rep.markdown += "Run time: " + std::to_string(int(seconds)) + " s\n";
+    rep.write();
+    check_sanity(rep);
+    return 0;
+}
+
+int kitti_table(const Args& a) {
+    const fs::path out = a.get("--out");
+    baselines::KittiGeometryOptions opt;
+    opt.root = a.get("--root");
+    opt.train_split = a.get("--train-split");
+    opt.eval_split = a.get("--eval-split");
+    opt.quick = a.quick;
+    const auto result = baselines::compare_kitti_geometry(opt);
+    std::fprintf(stderr, "kitti: %zu train frames (%zu targets), %zu eval frames (%zu targets)\n", result.train_frames,
+                 result.train_targets, result.eval_frames, result.eval_targets);
+    Report rep{out};
+    std::vector<Row> rows;
+    for (const auto& m : result.methods) {
+        Row r{m.name, {}, m.train_seconds};
+        r.ev.metrics = m.metrics;
+        r.ev.by_distance = m.by_distance;
+        r.ev.seconds_per_target = m.seconds_per_target;
+        rows.push_back(std::move(r));
+    }
+    rep.add("kitti", "Real KITTI labels, pseudo long-range, geometry only", rows);
+    check_sanity(rep);
+    return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    try {
+        const Args a = parse(argc, argv);
+        if (a.command == "--help" || a.command == "-h") {
+            std::cout << usage;
+            return 0;
+        }
+        if (a.command == "demo") return demo(a);
+        if (a.command == "sim") return sim_tables(a);
+        return kitti_table(a);
+    } catch (const UsageError& e) {
+        std::cerr << "r4d-reproduce: " << e.message << "\n" << usage;
+        return 2;
+    } catch (const r4d::Error& e) {
+        std::cerr << "r4d-reproduce: " << e.what() << "\n";
+        return 1;
+    }
+}

@@ -1,0 +1,20 @@
+# Quick runs of the reproduction tool: they train for real on small sizes and r4d-reproduce
+# itself checks the numbers for sanity (finite, in range, R4D not worse than Zhu).
+if(R4D_BUILD_EXAMPLES AND EXISTS ${PROJECT_SOURCE_DIR}/examples/r4d_reproduce.cpp)
+    set(out ${CMAKE_CURRENT_BINARY_DIR})
+    add_test(NAME reproduce_demo_quick COMMAND r4d-reproduce demo --quick --out ${out}/demo)
+    add_test(NAME reproduce_world_quick
+             COMMAND r4d-sim --out ${out}/world --frames 60 --seed 5 --lighting mixed --size 320x96)
+    set_tests_properties(reproduce_world_quick PROPERTIES FIXTURES_SETUP quick_world)
+    add_test(NAME reproduce_sim_main_quick
+             COMMAND r4d-reproduce sim --root ${out}/world --table main --out ${out}/sim --quick)
+    set_tests_properties(reproduce_sim_main_quick PROPERTIES FIXTURES_REQUIRED quick_world)
+    # Real KITTI labels live outside the repository (R4D_KITTI_DIR); without them the test skips.
+    add_test(NAME reproduce_kitti_quick
+             COMMAND ${CMAKE_COMMAND} -E env R4D_KITTI_DIR=${R4D_KITTI_DIR}
+                     ${CMAKE_CURRENT_SOURCE_DIR}/kitti_quick.sh $<TARGET_FILE:r4d-reproduce> ${out}/kitti
+                     ${PROJECT_SOURCE_DIR}/tools/kitti_splits)
+    set_tests_properties(reproduce_kitti_quick PROPERTIES SKIP_RETURN_CODE 77)
+    set_tests_properties(reproduce_demo_quick reproduce_sim_main_quick reproduce_kitti_quick PROPERTIES
+        TIMEOUT 900 PROCESSORS 2)
+endif()
