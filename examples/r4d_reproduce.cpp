@@ -517,10 +517,10 @@ Args parse(int argc, char** argv) {
 
 int demo(const Args& a) {
     Scale s = scale_for(a.quick);
-    if (!a.quick) s.epochs = 20;
+    if (!a.quick) s.epochs = 30;
     const fs::path out = a.get("--out", "out/demo");
     const fs::path world = out / "world";
-    ensure_world(world, world_settings(s, sim::Lighting::mixed), 1, a.quick ? 60 : 600);
+    ensure_world(world, world_settings(s, sim::Lighting::mixed), 1, a.quick ? 60 : 1000);
     const Split d = load_world(world);
     std::fprintf(stderr, "demo: %zu train frames (%d targets), %zu val frames (%d targets)\n", d.train.size(),
                  count_targets(d.train), d.val.size(), count_targets(d.val));
