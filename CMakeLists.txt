@@ -5,6 +5,7 @@ option(R4D_BUILD_TESTS "Build the r4d test suite" ${PROJECT_IS_TOP_LEVEL})
 option(R4D_BUILD_EXAMPLES "Build the r4d examples and command-line tools" ${PROJECT_IS_TOP_LEVEL})
 option(R4D_BUILD_BENCHMARKS "Build the r4d Google Benchmark binaries" ${PROJECT_IS_TOP_LEVEL})
 option(R4D_FUZZ "Build the libFuzzer harnesses fuzz_<name> (needs clang)" OFF)
+option(R4D_OPENMP "Build r4d's own executables with OpenMP (Eigen's GEMM threads; R4D_THREADS sets the count)" OFF)
 option(R4D_NATIVE "Compile r4d's own executables with -march=native" ${PROJECT_IS_TOP_LEVEL})
 set(R4D_KITTI_DIR "${PROJECT_SOURCE_DIR}/../shared/data/kitti" CACHE PATH
     "Root of the full KITTI train-split labels (tests that need it skip when it is absent)")
@@ -44,6 +45,10 @@ target_link_libraries(r4d_baselines INTERFACE r4d ${LIBSVM_LIBRARY})
 add_library(r4d_build_flags INTERFACE)
 target_compile_options(r4d_build_flags INTERFACE -Wall -Wextra -Wno-unused-parameter -Wno-restrict
     $<$<BOOL:${R4D_NATIVE}>:-march=native>)
+if(R4D_OPENMP)
+    find_package(OpenMP REQUIRED)
+    target_link_libraries(r4d_build_flags INTERFACE OpenMP::OpenMP_CXX)
+endif()
 
 # Examples first: tests refer to the tool targets.
 if(R4D_BUILD_EXAMPLES)

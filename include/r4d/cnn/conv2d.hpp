@@ -1,0 +1,296 @@
+#pragma once
+// Conv2d on channels-last maps as im2col + one Eigen GEMM per block of output rows.
+//
+// With x = {N, H, W, Cin}, the im2col matrix has one row per output pixel (n, oy, ox) and the
+// columns (ky, kx, ci); times the GEMM weight [(k*k*Cin) x Cout] it gives the output {N, OH, OW,
+// Cout} directly, with no transposition. A 1x1, stride-1, unpadded convolution needs no im2col:
+// the input is the matrix. Rows are processed in blocks of about 4 MB of im2col so that the block,
+// the GEMM output and the epilogue (bias, residual, ReLU) stay in cache, and no buffer is
+// reallocated while input shapes stay the same.
+//
+// Parameters (the rule shared with the weight files): `weight.value` holds PyTorch's logical
+// tensor [Cout, Cin, k, k] flattened row-major (a [Cout x Cin*k*k] matrix), `weight.shape` =
+// {Cout, Cin, k, k}; `bias` (optional) is [Cout]. The layer keeps its own GEMM copy of the
+// weight, permuted to [(ky, kx, ci) x Cout]:
+//   - unfolded (the default): every forward re-permutes it from `weight.value` into the kept
+//     buffer, so loading weights or an optimiser step needs no extra call (the permutation reads
+//     the weights once: ~1 % of a convolution's time at training sizes);
+//   - folded (eval fast path): fold(scale, shift) bakes a following BatchNorm's affine into the
+//     copy (W' = W * scale per output channel, b' = b * scale + shift); it stays until unfold().
+//     After changing weights of a folded layer, fold again.
+// Gradients are accumulated into weight.grad / bias.grad in the Parameter layout.
+// Inputs are checked for shape; finiteness is checked where maps enter the network (ResNet).
+#include <algorithm>
+#include <cstdint>
+#include <cstring>
+#include <string>
+#include <vector>
+
+#include "r4d/core/error.hpp"
+#include "r4d/core/random.hpp"
+#include "r4d/core/tensor.hpp"
+#include "r4d/nn/parameter.hpp"
+
+namespace r4d::cnn {
+
+// Optional element-wise steps fused into the convolution's output pass: y = relu(conv(x) + b + r).
+struct Epilogue {
+    const Tensor4* residual = nullptr;  // same shape as the output
+    bool relu = false;
+};
+
+// PyTorch's output size of a convolution or pooling window along one axis.
+inline std::int64_t window_output_size(std::int64_t in, int kernel, int stride, int padding, int dilation) {
+    return (in + 2 * padding - dilation * (kernel - 1) - 1) / stride + 1;
+}
+
+inline std::string shape_string(const Tensor4& t) {
+    return "{" + std::to_string(t.shape(0)) + ", " + std::to_string(t.shape(1)) + ", " + std::to_string(t.shape(2)) +
+           ", " + std::to_string(t.shape(3)) + "}";
+}
+
+struct ConvOptions {
+    int stride = 1;
+    int padding = 0;
+    int dilation = 1;
+    bool bias = false;
+};
+
+class Conv2d {
+public:
+    using Options = ConvOptions;
+
+    nn::Parameter weight;  // [Cout, Cin, k, k] (PyTorch order), value [Cout x Cin*k*k]
+    nn::Parameter bias;    // [Cout], value [1 x Cout]; empty when the layer has no bias
+
+    Conv2d() = default;
+    Conv2d(int in_channels, int out_channels, int kernel, Options options = {})
+        : weight(std::vector<std::int64_t>{out_channels, in_channels, kernel, kernel}, out_channels,
+                 static_cast<Eigen::Index>(in_channels) * kernel * kernel),
+          cin_(in_channels), cout_(out_channels), k_(kernel), opt_(options) {
+        require(in_channels > 0 && out_channels > 0 && kernel > 0 && options.stride > 0 && options.padding >= 0 &&
+                    options.dilation > 0,
+                "Conv2d", "invalid configuration: in ", in_channels, ", out ", out_channels, ", kernel ", kernel,
+                ", stride ", options.stride, ", padding ", options.padding, ", dilation ", options.dilation);
+        if (options.bias) bias = nn::Parameter(std::vector<std::int64_t>{out_channels}, 1, out_channels);
+    }
+
+    int in_channels() const { return cin_; }
+    int out_channels() const { return cout_; }
+    int kernel() const { return k_; }
+    const Options& options() const { return opt_; }
+    bool has_bias() const { return opt_.bias; }
+    bool folded() const { return folded_; }
+
+    template <class F>
+    void visit_parameters(F&& f, const std::string& prefix = "") {
+        f(nn::join(prefix, "weight"), weight);
+        if (opt_.bias) f(nn::join(prefix, "bias"), bias);
+    }
+
+    // Training caches the input for backward; evaluation does not.
+    void train(bool on) { training_ = on; }
+    bool training() const { return training_; }
+
+    // torchvision ResNet's initialisation: kaiming normal, fan_out, gain sqrt(2); zero bias.
+    void init_kaiming(Rng& rng) {
+        const double std = std::sqrt(2.0 / (static_cast<double>(cout_) * k_ * k_));
+        for (Eigen::Index i = 0; i < weight.value.size(); ++i) weight.value.data()[i] = float(rng.normal(0.0, std));
+        if (opt_.bias) bias.value.setZero();
+    }
+
+    // Bakes y = conv(x) * scale + shift (per output channel) into the GEMM copy.
+    void fold(const Vector& scale, const Vector& shift) {
+        require(scale.size() == cout_ && shift.size() == cout_, "Conv2d::fold", "scale/shift of size ", scale.size(),
+                "/", shift.size(), " for ", cout_, " output channels");
+        permute_weight();
+        gemm_weight_ = gemm_weight_ * scale.asDiagonal();
+        gemm_bias_ = opt_.bias ? RowVector(bias.value.row(0).cwiseProduct(scale.transpose()) + shift.transpose())
+                               : RowVector(shift.transpose());
+        folded_ = true;
+    }
+    void unfold() { folded_ = false; }
+
+    const Tensor4& forward(const Tensor4& x, const Epilogue& epilogue = {}) {
+        require(x.shape(3) == static_cast<std::size_t>(cin_), "Conv2d::forward", "input ", shape_string(x), " has ",
+                x.shape(3), " channels, the layer expects ", cin_);
+        n_ = static_cast<std::int64_t>(x.shape(0));
+        h_ = static_cast<std::int64_t>(x.shape(1));
+        w_ = static_cast<std::int64_t>(x.shape(2));
+        oh_ = window_output_size(h_, k_, opt_.stride, opt_.padding, opt_.dilation);
+        ow_ = window_output_size(w_, k_, opt_.stride, opt_.padding, opt_.dilation);
+        require(oh_ > 0 && ow_ > 0, "Conv2d::forward", "input ", shape_string(x), " is smaller than the ", k_, "x",
+                k_, " window (dilation ", opt_.dilation, ", padding ", opt_.padding, ")");
+        out_.resize({std::size_t(n_), std::size_t(oh_), std::size_t(ow_), std::size_t(cout_)});
+        if (epilogue.residual)
+            require(epilogue.residual->shape() == out_.shape(), "Conv2d::forward", "residual ",
+                    shape_string(*epilogue.residual), " differs from the output ", shape_string(out_));
+        if (!folded_) {
+            permute_weight();
+            if (opt_.bias) gemm_bias_ = bias.value.row(0);
+        }
+        const bool add_bias = folded_ || opt_.bias;
+        if (training_) input_ = x;
+
+        for_each_block([&](Eigen::Index r0, Eigen::Index rows) {
+            MatrixMap y(out_.data() + r0 * cout_, rows, cout_);
+            with_block_input(x, r0, rows, [&](const auto& a) { y.noalias() = a * gemm_weight_; });
+            if (add_bias) y.rowwise() += gemm_bias_;
+            if (epilogue.residual) y += ConstMatrixMap(epilogue.residual->data() + r0 * cout_, rows, cout_);
+            if (epilogue.relu) y = y.cwiseMax(0.0f);
+        });
+        return out_;
+    }
+
+    // Accumulates weight.grad (unless frozen) and bias.grad; returns dL/dx when input_grad is set
+    // (the stem of a network skips it), else an empty tensor.
+    const Tensor4& backward(const Tensor4& grad_out, bool input_grad = true) {
+        require(training_ && input_.size() > 0 && !folded_, "Conv2d::backward",
+                "needs a forward in training mode (unfolded) first");
+        require(grad_out.shape() == out_.shape(), "Conv2d::backward", "gradient ", shape_string(grad_out),
+                " differs from the output ", shape_string(out_));
+        const bool weight_grad = !weight.frozen;
+        if (weight_grad) grad_gemm_.setZero(gemm_weight_.rows(), cout_);
+        if (input_grad) {
+            dx_.resize(input_.shape());
+            if (!pointwise()) dx_.fill(0.0f);
+        } else {
+            dx_.resize({0, 0, 0, 0});
+        }
+        for_each_block([&](Eigen::Index r0, Eigen::Index rows) {
+            ConstMatrixMap dy(grad_out.data() + r0 * cout_, rows, cout_);
+            if (weight_grad)
+                with_block_input(input_, r0, rows,
+                                 [&](const auto& a) { grad_gemm_.noalias() += a.transpose() * dy; });
+            if (!input_grad) return;
+            if (pointwise()) {
+                MatrixMap(dx_.data() + r0 * cin_, rows, cin_).noalias() = dy * gemm_weight_.transpose();
+            } else {
+                auto dcol = col_.topRows(rows);
+                dcol.noalias() = dy * gemm_weight_.transpose();
+                col2im_add(r0, rows);
+            }
+        });
+        if (weight_grad) unpermute_add(grad_gemm_, weight.grad);
+        if (opt_.bias && !bias.frozen)
+            bias.grad.row(0) +=
+                ConstMatrixMap(grad_out.data(), static_cast<Eigen::Index>(grad_out.size() / cout_), cout_)
+                    .colwise()
+                    .sum();
+        return dx_;
+    }
+
+    const Tensor4& output() const { return out_; }
+    // Multiply-adds x 2 of the last forward's GEMMs.
+    double last_forward_flops() const { return 2.0 * double(n_ * oh_ * ow_) * double(depth()) * cout_; }
+
+private:
+    // About 4 MB of im2col per block (at least 256 rows, so the GEMM stays efficient).
+    static constexpr Eigen::Index kBlockFloats = Eigen::Index(1) << 20;
+
+    bool pointwise() const { return k_ == 1 && opt_.stride == 1 && opt_.padding == 0; }
+    Eigen::Index depth() const { return static_cast<Eigen::Index>(k_) * k_ * cin_; }
+
+    template <class F>
+    void for_each_block(F&& f) {
+        const Eigen::Index total = n_ * oh_ * ow_;
+        const Eigen::Index block = std::min(total, std::max<Eigen::Index>(256, kBlockFloats / depth()));
+        if (!pointwise() && (col_.rows() < block || col_.cols() != depth())) col_.resize(block, depth());
+        for (Eigen::Index r0 = 0; r0 < total; r0 += block) f(r0, std::min(block, total - r0));
+    }
+
+    // Calls f with the GEMM's left operand for output rows [r0, r0 + rows): the input itself
+    // (pointwise) or the im2col block.
+    template <class F>
+    void with_block_input(const Tensor4& x, Eigen::Index r0, Eigen::Index rows, F&& f) {
+        if (pointwise()) {
+            f(ConstMatrixMap(x.data() + r0 * cin_, rows, cin_));
+        } else {
+            im2col(x, r0, rows);
+            f(col_.topRows(rows));
+        }
+    }
+
+    void im2col(const Tensor4& x, Eigen::Index r0, Eigen::Index rows) {
+        const std::int64_t s = opt_.stride, p = opt_.padding, d = opt_.dilation, c = cin_, k = k_;
+        for (Eigen::Index r = 0; r < rows; ++r) {
+            const std::int64_t pix = r0 + r, n = pix / (oh_ * ow_), oy = (pix / ow_) % oh_, ox = pix % ow_;
+            float* dst = col_.data() + r * depth();
+            const float* img = x.data() + n * h_ * w_ * c;
+            const std::int64_t ix0 = ox * s - p;
+            for (std::int64_t ky = 0; ky < k; ++ky, dst += k * c) {
+                const std::int64_t iy = oy * s - p + ky * d;
+                if (iy < 0 || iy >= h_) {
+                    std::fill(dst, dst + k * c, 0.0f);
+                    continue;
+                }
+                const float* row = img + iy * w_ * c;
+                if (d == 1 && ix0 >= 0 && ix0 + k <= w_) {  // the window's row is contiguous in NHWC
+                    std::memcpy(dst, row + ix0 * c, sizeof(float) * std::size_t(k * c));
+                    continue;
+                }
+                for (std::int64_t kx = 0; kx < k; ++kx) {
+                    const std::int64_t ix = ix0 + kx * d;
+                    if (ix < 0 || ix >= w_)
+                        std::fill(dst + kx * c, dst + (kx + 1) * c, 0.0f);
+                    else
+                        std::memcpy(dst + kx * c, row + ix * c, sizeof(float) * std::size_t(c));
+                }
+            }
+        }
+    }
+
+    // dx += col2im(col_ rows [0, rows)): the transpose of im2col.
+    void col2im_add(Eigen::Index r0, Eigen::Index rows) {
+        const std::int64_t s = opt_.stride, p = opt_.padding, d = opt_.dilation, c = cin_, k = k_;
+        for (Eigen::Index r = 0; r < rows; ++r) {
+            const std::int64_t pix = r0 + r, n = pix / (oh_ * ow_), oy = (pix / ow_) % oh_, ox = pix % ow_;
+            const float* src = col_.data() + r * depth();
+            float* img = dx_.data() + n * h_ * w_ * c;
+            for (std::int64_t ky = 0; ky < k; ++ky) {
+                const std::int64_t iy = oy * s - p + ky * d;
+                for (std::int64_t kx = 0; kx < k; ++kx, src += c) {
+                    const std::int64_t ix = ox * s - p + kx * d;
+                    if (iy < 0 || iy >= h_ || ix < 0 || ix >= w_) continue;
+                    float* dst = img + (iy * w_ + ix) * c;
+                    for (std::int64_t ci = 0; ci < c; ++ci) dst[ci] += src[ci];
+                }
+            }
+        }
+    }
+
+    // gemm_weight_[(ky*k + kx)*Cin + ci, co] = weight[co, ci, ky, kx]
+    void permute_weight() {
+        require(weight.value.rows() == cout_ && weight.value.cols() == depth(), "Conv2d", "weight value ",
+                shape_of(weight.value), " should be [", cout_, " x ", depth(), "]");
+        gemm_weight_.resize(depth(), cout_);
+        for (int co = 0; co < cout_; ++co) {
+            const float* src = weight.value.data() + co * depth();
+            for (int ci = 0; ci < cin_; ++ci)
+                for (int ky = 0; ky < k_; ++ky)
+                    for (int kx = 0; kx < k_; ++kx) gemm_weight_((ky * k_ + kx) * cin_ + ci, co) = *src++;
+        }
+    }
+
+    void unpermute_add(const Matrix& g, Matrix& dst) const {
+        for (int co = 0; co < cout_; ++co) {
+            float* out = dst.data() + co * depth();
+            for (int ci = 0; ci < cin_; ++ci)
+                for (int ky = 0; ky < k_; ++ky)
+                    for (int kx = 0; kx < k_; ++kx) *out++ += g((ky * k_ + kx) * cin_ + ci, co);
+        }
+    }
+
+    int cin_ = 0, cout_ = 0, k_ = 1;
+    Options opt_;
+    bool training_ = false;
+    bool folded_ = false;
+    std::int64_t n_ = 0, h_ = 0, w_ = 0, oh_ = 0, ow_ = 0;
+    Matrix gemm_weight_;  // [(k*k*Cin) x Cout]
+    RowVector gemm_bias_;
+    Matrix grad_gemm_;
+    Matrix col_;   // im2col block, reused
+    Tensor4 input_, out_, dx_;
+};
+
+}  // namespace r4d::cnn

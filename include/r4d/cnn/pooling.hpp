@@ -1,0 +1,154 @@
+#pragma once
+// ReLU, MaxPool2d and adaptive average pooling on channels-last maps, with PyTorch's semantics.
+#include <algorithm>
+#include <cstdint>
+#include <limits>
+#include <vector>
+
+#include "r4d/cnn/conv2d.hpp"
+#include "r4d/core/error.hpp"
+#include "r4d/core/tensor.hpp"
+
+namespace r4d::cnn {
+
+// In place: t = max(t, 0).
+inline void relu_inplace(Tensor4& t) {
+    for (auto& v : t) v = std::max(v, 0.0f);
+}
+
+// In place: grad = 0 where the ReLU's output is not positive.
+inline void relu_backward_inplace(Tensor4& grad, const Tensor4& relu_output) {
+    require(grad.shape() == relu_output.shape(), "relu_backward", "gradient ", shape_string(grad),
+            " vs output ", shape_string(relu_output));
+    for (std::size_t i = 0; i < grad.size(); ++i)
+        if (!(relu_output.data()[i] > 0.0f)) grad.data()[i] = 0.0f;
+}
+
+// MaxPool2d(kernel, stride, padding), ceil_mode false, no dilation; padding counts as -inf. Ties
+// go to the first maximum in window order, as in PyTorch. Training records the argmax.
+class MaxPool2d {
+public:
+    MaxPool2d(int kernel = 3, int stride = 2, int padding = 1) : k_(kernel), s_(stride), p_(padding) {
+        require(kernel > 0 && stride > 0 && padding >= 0 && 2 * padding <= kernel, "MaxPool2d",
+                "invalid configuration: kernel ", kernel, ", stride ", stride, ", padding ", padding,
+                " (padding must be at most half the kernel)");
+    }
+
+    void train(bool on) { training_ = on; }
+
+    const Tensor4& forward(const Tensor4& x) {
+        const std::int64_t n = x.shape(0), h = x.shape(1), w = x.shape(2), c = x.shape(3);
+        const std::int64_t oh = window_output_size(h, k_, s_, p_, 1), ow = window_output_size(w, k_, s_, p_, 1);
+        require(oh > 0 && ow > 0, "MaxPool2d::forward", "input ", shape_string(x), " smaller than the window");
+        require(x.size() < std::size_t(std::numeric_limits<std::uint32_t>::max()), "MaxPool2d::forward",
+                "input too large for 32-bit argmax indices");
+        in_shape_ = x.shape();
+        out_.resize({std::size_t(n), std::size_t(oh), std::size_t(ow), std::size_t(c)});
+        argmax_.resize(training_ ? out_.size() : 0);
+        float* y = out_.data();
+        std::uint32_t* arg = argmax_.data();
+        for (std::int64_t b = 0; b < n; ++b)
+            for (std::int64_t oy = 0; oy < oh; ++oy)
+                for (std::int64_t ox = 0; ox < ow; ++ox, y += c) {
+                    std::fill(y, y + c, -std::numeric_limits<float>::infinity());
+                    if (training_) std::fill(arg, arg + c, 0u);
+                    for (std::int64_t iy = std::max<std::int64_t>(0, oy * s_ - p_); iy < std::min(h, oy * s_ - p_ + k_); ++iy)
+                        for (std::int64_t ix = std::max<std::int64_t>(0, ox * s_ - p_); ix < std::min(w, ox * s_ - p_ + k_);
+                             ++ix) {
+                            const std::int64_t offset = ((b * h + iy) * w + ix) * c;
+                            const float* v = x.data() + offset;
+                            if (training_) {
+                                for (std::int64_t ci = 0; ci < c; ++ci)
+                                    if (v[ci] > y[ci] || (std::isnan(v[ci]) && !std::isnan(y[ci]))) {
+                                        y[ci] = v[ci];
+                                        arg[ci] = std::uint32_t(offset + ci);
+                                    }
+                            } else {
+                                for (std::int64_t ci = 0; ci < c; ++ci) y[ci] = std::max(y[ci], v[ci]);
+                            }
+                        }
+                    if (training_) arg += c;
+                }
+        return out_;
+    }
+
+    const Tensor4& backward(const Tensor4& grad_out) {
+        require(training_ && argmax_.size() == out_.size() && grad_out.shape() == out_.shape(),
+                "MaxPool2d::backward", "needs a training-mode forward with output ", shape_string(out_),
+                ", got gradient ", shape_string(grad_out));
+        dx_.resize(in_shape_);
+        dx_.fill(0.0f);
+        for (std::size_t i = 0; i < grad_out.size(); ++i) dx_.data()[argmax_[i]] += grad_out.data()[i];
+        return dx_;
+    }
+
+private:
+    int k_, s_, p_;
+    bool training_ = false;
+    Tensor4::shape_type in_shape_{};
+    std::vector<std::uint32_t> argmax_;
+    Tensor4 out_, dx_;
+};
+
+// AdaptiveAvgPool2d(out_h, out_w): output cell (i, j) averages input rows
+// [floor(i H / oh), ceil((i + 1) H / oh)) and the same for columns, as PyTorch. (1, 1) is global
+// average pooling.
+class AdaptiveAvgPool2d {
+public:
+    explicit AdaptiveAvgPool2d(int out_h = 1, int out_w = 1) : oh_(out_h), ow_(out_w) {
+        require(out_h > 0 && out_w > 0, "AdaptiveAvgPool2d", "output size ", out_h, "x", out_w, " must be positive");
+    }
+
+    void train(bool) {}
+
+    const Tensor4& forward(const Tensor4& x) {
+        in_shape_ = x.shape();
+        const std::int64_t n = x.shape(0), c = x.shape(3);
+        require(x.shape(1) > 0 && x.shape(2) > 0, "AdaptiveAvgPool2d::forward", "empty input ", shape_string(x));
+        out_.resize({std::size_t(n), std::size_t(oh_), std::size_t(ow_), std::size_t(c)});
+        out_.fill(0.0f);
+        each_cell([&](std::int64_t b, std::int64_t i, std::int64_t j, std::int64_t iy, std::int64_t ix, float inv) {
+            float* y = out_.data() + ((b * oh_ + i) * ow_ + j) * c;
+            const float* v = x.data() + ((b * in_shape_[1] + iy) * in_shape_[2] + ix) * c;
+            for (std::int64_t ci = 0; ci < c; ++ci) y[ci] += v[ci] * inv;
+        });
+        return out_;
+    }
+
+    const Tensor4& backward(const Tensor4& grad_out) {
+        require(grad_out.shape() == out_.shape() && out_.size() > 0, "AdaptiveAvgPool2d::backward", "gradient ",
+                shape_string(grad_out), " vs output ", shape_string(out_));
+        const std::int64_t c = in_shape_[3];
+        dx_.resize(in_shape_);
+        dx_.fill(0.0f);
+        each_cell([&](std::int64_t b, std::int64_t i, std::int64_t j, std::int64_t iy, std::int64_t ix, float inv) {
+            const float* g = grad_out.data() + ((b * oh_ + i) * ow_ + j) * c;
+            float* d = dx_.data() + ((b * in_shape_[1] + iy) * in_shape_[2] + ix) * c;
+            for (std::int64_t ci = 0; ci < c; ++ci) d[ci] += g[ci] * inv;
+        });
+        return dx_;
+    }
+
+private:
+    // f(batch, out row, out col, in row, in col, 1 / cell area) for every input pixel of every cell.
+    template <class F>
+    void each_cell(F&& f) const {
+        const std::int64_t n = in_shape_[0], h = in_shape_[1], w = in_shape_[2];
+        for (std::int64_t b = 0; b < n; ++b)
+            for (std::int64_t i = 0; i < oh_; ++i) {
+                const std::int64_t y0 = i * h / oh_, y1 = ((i + 1) * h + oh_ - 1) / oh_;
+                for (std::int64_t j = 0; j < ow_; ++j) {
+                    const std::int64_t x0 = j * w / ow_, x1 = ((j + 1) * w + ow_ - 1) / ow_;
+                    const float inv = 1.0f / float((y1 - y0) * (x1 - x0));
+                    for (std::int64_t iy = y0; iy < y1; ++iy)
+                        for (std::int64_t ix = x0; ix < x1; ++ix) f(b, i, j, iy, ix, inv);
+                }
+            }
+    }
+
+    std::int64_t oh_, ow_;
+    Tensor4::shape_type in_shape_{};
+    Tensor4 out_, dx_;
+};
+
+}  // namespace r4d::cnn

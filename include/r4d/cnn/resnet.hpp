@@ -1,0 +1,380 @@
+#pragma once
+// ResNet 18/34/50/101/152 trunks with torchvision's structure and state-dict names, on
+// channels-last maps.
+//
+//   conv1 (7x7/2) - bn1 - relu - maxpool (3x3/2)        stage 0 "stem",   stride 4
+//   layer1 .. layer4 of BasicBlocks or Bottlenecks      stages 1-4,       strides 4, 8, 16, 32
+//
+// Names match torchvision's ResNet state dict (`conv1.weight`, `bn1.running_mean`,
+// `layer1.0.conv1.weight`, `layer2.0.downsample.0.weight`, `layer2.0.downsample.1.running_var`);
+// the trunk stops after `last_stage` (the paper: ResNet-50 layer3, stride 16, 1024 channels), so
+// a torchvision file also holds tensors of later stages and `fc.*`, which a loader must be told to
+// ignore. Bottleneck strides on its 3x3 conv (torchvision's "v1.5"). `width` scales every
+// channel count (base width round(64 * width)), for small trunks that train on 2 cores.
+//
+// Input: {N, H, W, in_channels} images with values in [0, 1]. With normalize_input, the RGB
+// channels are normalised with ImageNet's mean and std as torchvision's pretrained models
+// expect, and every further channel (e.g. a LiDAR depth image in metres, 0 = no return) is
+// divided by depth_scale (80 m by default, so typical depths land in [0, ~1] and "no return"
+// stays 0).
+//
+// Modes:
+//   train(true)   BatchNorm uses batch statistics and updates running averages (or, with
+//                 frozen_batchnorm, running statistics with its weight and bias frozen, as
+//                 torchvision's FrozenBatchNorm2d); every layer caches what backward needs.
+//   train(false)  evaluation fast path: each BatchNorm is folded into its convolution (bias,
+//                 ReLU and the residual add fused into the GEMM's output pass); nothing is cached.
+//                 The fold is redone on every forward (it reads the weights once, ~1-2 % of a
+//                 forward at KITTI size), so changed or loaded weights can never be stale.
+// A new trunk is in evaluation mode, initialised as torchvision does (kaiming normal fan_out
+// convolutions, BatchNorm weight 1 and bias 0) from Rng(config.seed).
+#include <array>
+#include <cmath>
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <type_traits>
+#include <vector>
+
+#include "r4d/cnn/batchnorm.hpp"
+#include "r4d/cnn/conv2d.hpp"
+#include "r4d/cnn/pooling.hpp"
+#include "r4d/core/error.hpp"
+#include "r4d/core/random.hpp"
+#include "r4d/core/tensor.hpp"
+
+namespace r4d::cnn {
+
+struct ResNetConfig {
+    int in_channels = 3;
+    double width = 1.0;            // channel multiplier: base width round(64 * width)
+    int last_stage = 3;            // 0: stem (after the max pool), 1..4: layer1..layer4
+    bool normalize_input = true;   // ImageNet mean/std on RGB, / depth_scale on further channels
+    float depth_scale = 80.0f;     // divisor of the channels beyond RGB (metres for LiDAR depth)
+    bool frozen_batchnorm = false; // training keeps BatchNorm in evaluation mode, frozen
+    bool input_gradient = false;   // backward also returns dL/d(input image)
+    std::uint64_t seed = 0;        // initialisation
+};
+
+inline constexpr std::array<float, 3> imagenet_mean{0.485f, 0.456f, 0.406f};
+inline constexpr std::array<float, 3> imagenet_std{0.229f, 0.224f, 0.225f};
+
+namespace detail {
+
+// out = a + b, element-wise (same shapes).
+inline void add(const Tensor4& a, const Tensor4& b, Tensor4& out) {
+    require(a.shape() == b.shape(), "ResNet", "cannot add ", shape_string(a), " and ", shape_string(b));
+    out.resize(a.shape());
+    const auto n = static_cast<Eigen::Index>(a.size());
+    Eigen::Map<Eigen::ArrayXf>(out.data(), n) =
+        Eigen::Map<const Eigen::ArrayXf>(a.data(), n) + Eigen::Map<const Eigen::ArrayXf>(b.data(), n);
+}
+
+}  // namespace detail
+
+// A convolution and the BatchNorm that follows it.
+struct ConvBn {
+    Conv2d conv;
+    BatchNorm2d bn;
+
+    ConvBn(int in, int out, int kernel, int stride)
+        : conv(in, out, kernel, {.stride = stride, .padding = kernel / 2}), bn(out) {}
+
+    void train(bool on, bool frozen_bn) {
+        conv.train(on);
+        bn.train(on && !frozen_bn);
+    }
+};
+
+// A residual block: a main path of ConvBn units (ReLU between them), an optional downsample
+// ConvBn on the shortcut, then relu(main + shortcut). BasicBlock and Bottleneck choose the path.
+class ResidualBlock {
+public:
+    // Main path units as (out channels, kernel, stride); `out` is the block's output width.
+    struct Unit {
+        int out, kernel, stride;
+    };
+
+    ResidualBlock(int in, const std::vector<Unit>& path, int stride) {
+        int c = in;
+        for (const Unit& u : path) {
+            path_.emplace_back(c, u.out, u.kernel, u.stride);
+            c = u.out;
+        }
+        if (stride != 1 || in != c) downsample_.emplace(in, c, 1, stride);
+        out_channels_ = c;
+    }
+
+    int out_channels() const { return out_channels_; }
+
+    template <class F>
+    void visit_parameters(F&& f, const std::string& prefix = "") {
+        for (std::size_t i = 0; i < path_.size(); ++i) {
+            path_[i].conv.visit_parameters(f, nn::join(prefix, "conv" + std::to_string(i + 1)));
+            path_[i].bn.visit_parameters(f, nn::join(prefix, "bn" + std::to_string(i + 1)));
+        }
+        if (downsample_) {
+            downsample_->conv.visit_parameters(f, nn::join(prefix, "downsample.0"));
+            downsample_->bn.visit_parameters(f, nn::join(prefix, "downsample.1"));
+        }
+    }
+
+    template <class F>
+    void for_each_unit(F&& f) {
+        for (auto& u : path_) f(u);
+        if (downsample_) f(*downsample_);
+    }
+
+    void train(bool on, bool frozen_bn) {
+        training_ = on;
+        for_each_unit([&](ConvBn& u) { u.train(on, frozen_bn); });
+    }
+
+    const Tensor4& forward(const Tensor4& x) {
+        if (!training_) return forward_folded(x);
+        const Tensor4* t = &x;
+        for (std::size_t i = 0; i < path_.size(); ++i)
+            t = &path_[i].bn.forward(path_[i].conv.forward(*t), i + 1 < path_.size());
+        const Tensor4& shortcut = downsample_ ? downsample_->bn.forward(downsample_->conv.forward(x)) : x;
+        detail::add(*t, shortcut, out_);
+        relu_inplace(out_);
+        return out_;
+    }
+
+    const Tensor4& backward(const Tensor4& grad_out) {
+        require(training_, "ResidualBlock::backward", "needs a forward in training mode");
+        grad_sum_ = grad_out;
+        relu_backward_inplace(grad_sum_, out_);
+        const Tensor4* g = &grad_sum_;
+        for (std::size_t i = path_.size(); i-- > 0;) g = &path_[i].conv.backward(path_[i].bn.backward(*g));
+        const Tensor4& shortcut = downsample_ ? downsample_->conv.backward(downsample_->bn.backward(grad_sum_)) : grad_sum_;
+        detail::add(*g, shortcut, dx_);
+        return dx_;
+    }
+
+private:
+    // BatchNorm folded into each convolution; ReLU and the residual add fused into the GEMM pass.
+    const Tensor4& forward_folded(const Tensor4& x) {
+        for_each_unit([](ConvBn& u) { u.bn.fold_into(u.conv); });
+        const Tensor4* t = &x;
+        for (std::size_t i = 0; i + 1 < path_.size(); ++i) t = &path_[i].conv.forward(*t, {.relu = true});
+        const Tensor4& shortcut = downsample_ ? downsample_->conv.forward(x) : x;
+        return path_.back().conv.forward(*t, {.residual = &shortcut, .relu = true});
+    }
+
+    std::vector<ConvBn> path_;
+    std::optional<ConvBn> downsample_;
+    int out_channels_ = 0;
+    bool training_ = false;
+    Tensor4 out_, grad_sum_, dx_;
+};
+
+// torchvision's BasicBlock: 3x3 (stride) - 3x3, expansion 1.
+struct BasicBlock : ResidualBlock {
+    static constexpr int expansion = 1;
+    BasicBlock(int in, int planes, int stride) : ResidualBlock(in, {{planes, 3, stride}, {planes, 3, 1}}, stride) {}
+};
+
+// torchvision's Bottleneck (v1.5): 1x1 - 3x3 (stride) - 1x1 to 4 * planes.
+struct Bottleneck : ResidualBlock {
+    static constexpr int expansion = 4;
+    Bottleneck(int in, int planes, int stride)
+        : ResidualBlock(in, {{planes, 1, 1}, {planes, 3, stride}, {planes * 4, 1, 1}}, stride) {}
+};
+
+template <class Block>
+class ResNetTrunk {
+public:
+    ResNetTrunk(std::array<int, 4> blocks, ResNetConfig config = {})
+        : cfg_(config), base_(std::max(1, int(std::lround(64.0 * config.width)))),
+          stem_(config.in_channels, base_, 7, 2), maxpool_(3, 2, 1) {
+        require(config.last_stage >= 0 && config.last_stage <= 4, "ResNet", "last_stage ", config.last_stage,
+                " is not one of 0 (stem) .. 4 (layer4)");
+        require(config.in_channels > 0 && config.width > 0 && config.depth_scale > 0, "ResNet",
+                "invalid configuration: in_channels ", config.in_channels, ", width ", config.width,
+                ", depth_scale ", config.depth_scale);
+        int in = base_;
+        channels_[0] = base_;
+        for (int s = 0; s < config.last_stage; ++s) {
+            auto& layer = layers_.emplace_back();
+            const int planes = base_ << s;
+            for (int b = 0; b < blocks[std::size_t(s)]; ++b) {
+                layer.emplace_back(in, planes, b == 0 && s > 0 ? 2 : 1);
+                in = planes * Block::expansion;
+            }
+            channels_[std::size_t(s) + 1] = in;
+        }
+        Rng rng(config.seed);
+        visit_units([&](ConvBn& u) { u.conv.init_kaiming(rng); });
+        train(false);
+    }
+
+    const ResNetConfig& config() const { return cfg_; }
+    int out_channels() const { return channels_[std::size_t(cfg_.last_stage)]; }
+    int stride() const { return cfg_.last_stage <= 1 ? 4 : 4 << (cfg_.last_stage - 1); }
+    int stage_channels(int s) const { return channels_.at(std::size_t(s)); }
+    bool training() const { return training_; }
+
+    template <class F>
+    void visit_parameters(F&& f, const std::string& prefix = "") {
+        stem_.conv.visit_parameters(f, nn::join(prefix, "conv1"));
+        stem_.bn.visit_parameters(f, nn::join(prefix, "bn1"));
+        for (std::size_t s = 0; s < layers_.size(); ++s)
+            for (std::size_t b = 0; b < layers_[s].size(); ++b)
+                layers_[s][b].visit_parameters(f, nn::join(prefix, "layer" + std::to_string(s + 1) + "." + std::to_string(b)));
+    }
+
+    void train(bool on) {
+        training_ = on;
+        stem_.train(on, cfg_.frozen_batchnorm);
+        maxpool_.train(on);
+        for (auto& layer : layers_)
+            for (auto& block : layer) block.train(on, cfg_.frozen_batchnorm);
+        const bool freeze = cfg_.frozen_batchnorm;
+        visit_units([&](ConvBn& u) {
+            u.bn.weight.frozen = freeze;
+            u.bn.bias.frozen = freeze;
+            if (on) u.conv.unfold();
+        });
+    }
+
+    // Runs the trunk to last_stage; returns its map. Every stage's map stays readable by stage().
+    const Tensor4& forward(const Tensor4& x) {
+        require(x.shape(3) == std::size_t(cfg_.in_channels), "ResNet::forward", "input ", shape_string(x), " has ",
+                x.shape(3), " channels, the trunk expects ", cfg_.in_channels);
+        const Tensor4* t = &x;
+        for (int s = 0; s <= cfg_.last_stage; ++s) t = &forward_stage(s, *t);
+        return *t;
+    }
+
+    // Runs stage s alone on the map of stage s - 1 (stage 0: the image); forward() chains them.
+    const Tensor4& forward_stage(int s, const Tensor4& x) {
+        require(s >= 0 && s <= cfg_.last_stage, "ResNet::forward_stage", "stage ", s, " not built (last_stage ",
+                cfg_.last_stage, ")");
+        const Tensor4* t = &x;
+        if (s == 0) {
+            normalize(x);
+            if (training_) {
+                t = &stem_.bn.forward(stem_.conv.forward(normalized_), true);
+            } else {
+                stem_.bn.fold_into(stem_.conv);
+                t = &stem_.conv.forward(normalized_, {.relu = true});
+            }
+            t = &maxpool_.forward(*t);
+        } else {
+            for (auto& block : layers_[std::size_t(s) - 1]) t = &block.forward(*t);
+        }
+        return *(stages_[std::size_t(s)] = t);
+    }
+
+    // Floating-point operations (2 per multiply-add) of the convolutions of stage s in the last
+    // forward; all stages for s < 0.
+    double last_forward_flops(int s = -1) {
+        double f = (s <= 0) ? stem_.conv.last_forward_flops() : 0.0;
+        for (std::size_t i = 0; i < layers_.size(); ++i)
+            if (s < 0 || s == int(i) + 1)
+                for (auto& block : layers_[i]) block.for_each_unit([&](ConvBn& u) { f += u.conv.last_forward_flops(); });
+        return f;
+    }
+
+    // The map of stage s (0 = stem, .. last_stage) from the last forward.
+    const Tensor4& stage(int s) const {
+        require(s >= 0 && s <= cfg_.last_stage && stages_[std::size_t(s)], "ResNet::stage", "stage ", s,
+                " not computed (last_stage ", cfg_.last_stage, ")");
+        return *stages_[std::size_t(s)];
+    }
+
+    // Backpropagates dL/d(final map); accumulates parameter gradients. Returns dL/d(input image)
+    // when config.input_gradient is set, else an empty tensor.
+    const Tensor4& backward(const Tensor4& grad_out) {
+        require(training_, "ResNet::backward", "needs a forward in training mode (train(true))");
+        const Tensor4* g = &grad_out;
+        for (std::size_t s = layers_.size(); s-- > 0;)
+            for (std::size_t b = layers_[s].size(); b-- > 0;) g = &layers_[s][b].backward(*g);
+        g = &stem_.conv.backward(stem_.bn.backward(maxpool_.backward(*g)), cfg_.input_gradient);
+        dinput_.resize(g->shape());
+        for (std::size_t i = 0; i < g->size(); ++i) dinput_.data()[i] = g->data()[i] * scale_[i % scale_.size()];
+        return dinput_;
+    }
+
+private:
+    template <class F>
+    void visit_units(F&& f) {
+        f(stem_);
+        for (auto& layer : layers_)
+            for (auto& block : layer) block.for_each_unit(f);
+    }
+
+    // normalized = (x - offset) * scale per channel; checks that every value is finite.
+    void normalize(const Tensor4& x) {
+        const std::size_t c = x.shape(3);
+        offset_.assign(c, 0.0f);
+        scale_.assign(c, 1.0f);
+        if (cfg_.normalize_input)
+            for (std::size_t i = 0; i < c; ++i) {
+                offset_[i] = i < 3 ? imagenet_mean[i] : 0.0f;
+                scale_[i] = 1.0f / (i < 3 ? imagenet_std[i] : cfg_.depth_scale);
+            }
+        normalized_.resize(x.shape());
+        for (std::size_t i = 0; i < x.size(); ++i) {
+            const float v = x.data()[i];
+            if (!std::isfinite(v))
+                throw Error("ResNet::forward", r4d::detail::concat("non-finite input value at flat index ", i, " of ",
+                                                              shape_string(x)));
+            normalized_.data()[i] = (v - offset_[i % c]) * scale_[i % c];
+        }
+    }
+
+    ResNetConfig cfg_;
+    int base_;
+    ConvBn stem_;  // conv1 (7x7/2, padding 3) and bn1
+    MaxPool2d maxpool_;
+    std::vector<std::vector<Block>> layers_;
+    std::array<int, 5> channels_{};
+    std::array<const Tensor4*, 5> stages_{};
+    bool training_ = false;
+    std::vector<float> offset_, scale_;
+    Tensor4 normalized_, dinput_;
+};
+
+// torchvision's stage depths.
+constexpr std::array<int, 4> resnet_layers(int depth) {
+    switch (depth) {
+        case 18: return {2, 2, 2, 2};
+        case 34: return {3, 4, 6, 3};
+        case 50: return {3, 4, 6, 3};
+        case 101: return {3, 4, 23, 3};
+        default: return {3, 8, 36, 3};  // 152
+    }
+}
+
+}  // namespace r4d::cnn
+
+namespace r4d::backbone {
+
+// The Backbone component: r4d::backbone::ResNet<50>(config). out_channels(), stride(),
+// forward(image) -> final map, backward(grad), visit_parameters, train(bool).
+template <int Depth>
+class ResNet : public cnn::ResNetTrunk<std::conditional_t<(Depth >= 50), cnn::Bottleneck, cnn::BasicBlock>> {
+    static_assert(Depth == 18 || Depth == 34 || Depth == 50 || Depth == 101 || Depth == 152,
+                  "r4d::backbone::ResNet<Depth>: Depth must be 18, 34, 50, 101 or 152");
+    using Base = cnn::ResNetTrunk<std::conditional_t<(Depth >= 50), cnn::Bottleneck, cnn::BasicBlock>>;
+
+public:
+    static constexpr int depth = Depth;
+    static constexpr bool has_features = true;
+    explicit ResNet(cnn::ResNetConfig config = {}) : Base(cnn::resnet_layers(Depth), config) {}
+
+    int in_channels() const { return this->config().in_channels; }
+    // Initialised by the constructor (from config.seed); the estimator's setup has nothing to add.
+    template <class Info, class Rng>
+    void setup(const Info&, Rng&) {}
+    // The composition as recorded in weight files: depth and every setting that changes shapes.
+    std::string signature() const {
+        const auto& c = this->config();
+        return "ResNet<" + std::to_string(Depth) + ">(in=" + std::to_string(c.in_channels) +
+               ",width=" + std::to_string(c.width) + ",stage=" + std::to_string(c.last_stage) + ")";
+    }
+};
+
+}  // namespace r4d::backbone

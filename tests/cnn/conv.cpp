@@ -1,0 +1,229 @@
+// Conv2d, BatchNorm2d, MaxPool2d, AdaptiveAvgPool2d: hand-computed values, gradient checks with
+// the generic checker, and the eval-mode fold.
+#include <doctest/doctest.h>
+
+#include <r4d/cnn/batchnorm.hpp>
+#include <r4d/cnn/conv2d.hpp>
+#include <r4d/cnn/pooling.hpp>
+#include <r4d/core/random.hpp>
+#include <r4d/nn/gradcheck.hpp>
+
+using namespace r4d;
+using cnn::Conv2d;
+
+namespace {
+
+Tensor4 random_map(std::size_t n, std::size_t h, std::size_t w, std::size_t c, Rng& rng, double scale = 1.0) {
+    Tensor4 t({n, h, w, c});
+    for (auto& v : t) v = float(rng.normal(0.0, scale));
+    return t;
+}
+
+void randomise(nn::Parameter& p, Rng& rng, double scale) {
+    for (Eigen::Index i = 0; i < p.value.size(); ++i) p.value.data()[i] = float(rng.normal(0.0, scale));
+}
+
+// Direct convolution with PyTorch's weight layout, for reference.
+Tensor4 naive_conv(const Tensor4& x, const Conv2d& conv) {
+    const auto& o = conv.options();
+    const int k = conv.kernel(), cin = conv.in_channels(), cout = conv.out_channels();
+    const auto oh = cnn::window_output_size(x.shape(1), k, o.stride, o.padding, o.dilation);
+    const auto ow = cnn::window_output_size(x.shape(2), k, o.stride, o.padding, o.dilation);
+    Tensor4 y({x.shape(0), std::size_t(oh), std::size_t(ow), std::size_t(cout)});
+    for (std::size_t n = 0; n < x.shape(0); ++n)
+        for (long oy = 0; oy < oh; ++oy)
+            for (long ox = 0; ox < ow; ++ox)
+                for (int co = 0; co < cout; ++co) {
+                    double s = o.bias ? conv.bias.value(0, co) : 0.0;
+                    for (int ci = 0; ci < cin; ++ci)
+                        for (int ky = 0; ky < k; ++ky)
+                            for (int kx = 0; kx < k; ++kx) {
+                                const long iy = oy * o.stride - o.padding + ky * o.dilation;
+                                const long ix = ox * o.stride - o.padding + kx * o.dilation;
+                                if (iy < 0 || ix < 0 || iy >= long(x.shape(1)) || ix >= long(x.shape(2))) continue;
+                                s += double(x(n, iy, ix, ci)) * conv.weight.value(co, (ci * k + ky) * k + kx);
+                            }
+                    y(n, oy, ox, co) = float(s);
+                }
+    return y;
+}
+
+float max_abs_diff(const Tensor4& a, const Tensor4& b) {
+    REQUIRE(a.shape() == b.shape());
+    float m = 0;
+    for (std::size_t i = 0; i < a.size(); ++i) m = std::max(m, std::abs(a.data()[i] - b.data()[i]));
+    return m;
+}
+
+struct ConvCase {
+    int cin, cout, k, stride, pad, dil;
+    bool bias;
+};
+
+}  // namespace
+
+TEST_CASE("Conv2d matches a direct convolution and passes the gradient check") {
+    const ConvCase cases[] = {{3, 4, 3, 1, 1, 1, true},  {2, 3, 3, 2, 1, 1, false}, {3, 2, 3, 1, 2, 2, true},
+                              {4, 5, 1, 1, 0, 1, true},  {4, 3, 1, 2, 0, 1, false}, {2, 3, 7, 2, 3, 1, false},
+                              {3, 3, 2, 2, 0, 1, true}};
+    Rng rng(7);
+    for (const auto& c : cases) {
+        CAPTURE(c.cin);
+        CAPTURE(c.k);
+        CAPTURE(c.stride);
+        CAPTURE(c.pad);
+        CAPTURE(c.dil);
+        Conv2d conv(c.cin, c.cout, c.k, {.stride = c.stride, .padding = c.pad, .dilation = c.dil, .bias = c.bias});
+        randomise(conv.weight, rng, 0.5);
+        if (c.bias) randomise(conv.bias, rng, 0.5);
+        Tensor4 x = random_map(2, 7, 9, std::size_t(c.cin), rng);
+        conv.train(true);
+        CHECK(max_abs_diff(conv.forward(x), naive_conv(x, conv)) < 1e-5f);
+
+        Tensor4 dx;
+        const auto report = nn::gradcheck(
+            conv, [&] { return conv.forward(x); }, [&](const Tensor4& dy) { dx = conv.backward(dy); },
+            {nn::grad_input("x", x, dx)});
+        CHECK_MESSAGE(report.passed, report.summary());
+        CHECK(report.checked > x.size());
+    }
+}
+
+TEST_CASE("Conv2d: epilogue, large row counts across blocks, and shape errors") {
+    Rng rng(3);
+    Conv2d conv(8, 16, 3, {.padding = 1, .bias = true});
+    randomise(conv.weight, rng, 0.2);
+    randomise(conv.bias, rng, 0.2);
+    // 2 x 40 x 90 = 7200 output rows: several im2col blocks of 1M / 72 rows.
+    const Tensor4 x = random_map(2, 40, 90, 8, rng);
+    const Tensor4 r = random_map(2, 40, 90, 16, rng);
+    Tensor4 expected = naive_conv(x, conv) + r;
+    for (auto& v : expected) v = std::max(v, 0.0f);
+    CHECK(max_abs_diff(conv.forward(x, {.residual = &r, .relu = true}), expected) < 1e-4f);
+
+    CHECK_THROWS_AS(conv.forward(random_map(1, 5, 5, 3, rng)), Error);
+    CHECK_THROWS_AS(conv.backward(r), Error);  // eval mode keeps nothing for backward
+    Conv2d big(2, 2, 5);
+    CHECK_THROWS_AS(big.forward(random_map(1, 3, 3, 2, rng)), Error);
+}
+
+TEST_CASE("BatchNorm2d in training mode: statistics, running averages, gradients") {
+    Rng rng(11);
+    cnn::BatchNorm2d bn(3);
+    randomise(bn.weight, rng, 1.0);
+    randomise(bn.bias, rng, 1.0);
+    Tensor4 x = random_map(2, 3, 4, 3, rng, 2.0);
+    for (std::size_t i = 0; i < x.size(); i += 3) x.data()[i] += 5.0f;  // channel 0 mean ~5
+    bn.train(true);
+    const Tensor4& y = bn.forward(x);
+    // Per channel, (y - beta) / gamma has zero mean and unit (biased) variance.
+    for (int c = 0; c < 3; ++c) {
+        double s = 0, s2 = 0, xs = 0, xs2 = 0;
+        const int m = 24;
+        for (int i = 0; i < m; ++i) {
+            const double z = (y.data()[i * 3 + c] - bn.bias.value(0, c)) / bn.weight.value(0, c);
+            s += z, s2 += z * z;
+            xs += x.data()[i * 3 + c], xs2 += double(x.data()[i * 3 + c]) * x.data()[i * 3 + c];
+        }
+        CHECK(std::abs(s / m) < 1e-5);
+        CHECK(s2 / m == doctest::Approx(1.0).epsilon(1e-3));  // eps = 1e-5 against variance ~4
+        const double mean = xs / m, unbiased = (xs2 - m * mean * mean) / (m - 1);
+        CHECK(bn.running_mean.value(0, c) == doctest::Approx(0.1 * mean).epsilon(1e-5));
+        CHECK(bn.running_var.value(0, c) == doctest::Approx(0.9 + 0.1 * unbiased).epsilon(1e-5));
+    }
+
+    for (bool relu : {false, true}) {
+        Tensor4 dx;
+        const auto report = nn::gradcheck(
+            bn, [&] { return bn.forward(x, relu); }, [&](const Tensor4& dy) { dx = bn.backward(dy); },
+            {nn::grad_input("x", x, dx)});
+        CHECK_MESSAGE(report.passed, report.summary());
+    }
+}
+
+TEST_CASE("BatchNorm2d in eval (frozen) mode: gradients, and folding into the convolution") {
+    Rng rng(5);
+    cnn::BatchNorm2d bn(4);
+    randomise(bn.weight, rng, 1.0);
+    randomise(bn.bias, rng, 1.0);
+    randomise(bn.running_mean, rng, 1.0);
+    for (Eigen::Index i = 0; i < 4; ++i) bn.running_var.value(0, i) = float(0.5 + rng.uniform());
+    Tensor4 x = random_map(1, 5, 6, 4, rng);
+    bn.train(false);
+    Tensor4 dx;
+    const auto report = nn::gradcheck(
+        bn, [&] { return bn.forward(x); }, [&](const Tensor4& dy) { dx = bn.backward(dy); },
+        {nn::grad_input("x", x, dx)});
+    CHECK_MESSAGE(report.passed, report.summary());
+
+    Conv2d conv(3, 4, 3, {.stride = 2, .padding = 1, .bias = true});
+    randomise(conv.weight, rng, 0.5);
+    randomise(conv.bias, rng, 0.5);
+    const Tensor4 in = random_map(2, 9, 8, 3, rng);
+    const Tensor4 unfolded = bn.forward(conv.forward(in));
+    bn.fold_into(conv);
+    CHECK(conv.folded());
+    CHECK(max_abs_diff(conv.forward(in), unfolded) < 1e-5f);
+    conv.unfold();
+    CHECK(max_abs_diff(conv.forward(in), naive_conv(in, conv)) < 1e-5f);
+}
+
+TEST_CASE("MaxPool2d 3x3 stride 2 padding 1: values and gradients") {
+    Tensor4 x({1, 4, 4, 1});
+    for (std::size_t i = 0; i < 16; ++i) x.data()[i] = float(i);
+    cnn::MaxPool2d pool(3, 2, 1);
+    pool.train(true);
+    const Tensor4& y = pool.forward(x);
+    REQUIRE(y.shape() == Tensor4::shape_type{1, 2, 2, 1});
+    CHECK(y(0, 0, 0, 0) == 5.0f);  // window rows/cols -1..1
+    CHECK(y(0, 0, 1, 0) == 7.0f);
+    CHECK(y(0, 1, 0, 0) == 13.0f);
+    CHECK(y(0, 1, 1, 0) == 15.0f);
+
+    Rng rng(2);
+    Tensor4 z = random_map(2, 7, 6, 3, rng);  // distinct values: no ties, no kinks
+    Tensor4 dz;
+    const auto report = nn::gradcheck([&] { return pool.forward(z); }, [&](const Tensor4& dy) { dz = pool.backward(dy); },
+                                      {nn::grad_input("x", z, dz)}, {.step = 1e-3});
+    CHECK_MESSAGE(report.passed, report.summary());
+}
+
+TEST_CASE("AdaptiveAvgPool2d: global and 2x3 cells, values and gradients") {
+    Rng rng(4);
+    Tensor4 x = random_map(2, 5, 7, 3, rng);
+    cnn::AdaptiveAvgPool2d global;
+    const Tensor4& g = global.forward(x);
+    REQUIRE(g.shape() == Tensor4::shape_type{2, 1, 1, 3});
+    double s = 0;
+    for (std::size_t i = 0; i < 35; ++i) s += x.data()[i * 3 + 1];
+    CHECK(g(0, 0, 0, 1) == doctest::Approx(s / 35).epsilon(1e-5));
+
+    cnn::AdaptiveAvgPool2d cells(2, 3);
+    // Row cells [0, 3) and [2, 5) overlap, as in PyTorch.
+    const Tensor4& c = cells.forward(x);
+    CHECK(c(1, 1, 2, 0) == doctest::Approx((x(1, 2, 4, 0) + x(1, 2, 5, 0) + x(1, 2, 6, 0) + x(1, 3, 4, 0) +
+                                            x(1, 3, 5, 0) + x(1, 3, 6, 0) + x(1, 4, 4, 0) + x(1, 4, 5, 0) +
+                                            x(1, 4, 6, 0)) /
+                                           9.0)
+                                .epsilon(1e-5));
+    for (auto* pool : {&global, &cells}) {
+        Tensor4 dx;
+        const auto report = nn::gradcheck([&] { return pool->forward(x); },
+                                          [&](const Tensor4& dy) { dx = pool->backward(dy); }, {nn::grad_input("x", x, dx)});
+        CHECK_MESSAGE(report.passed, report.summary());
+    }
+}
+
+TEST_CASE("ReLU in place and its backward") {
+    Tensor4 t({1, 1, 2, 2});
+    t(0, 0, 0, 0) = -1, t(0, 0, 0, 1) = 2, t(0, 0, 1, 0) = 0, t(0, 0, 1, 1) = 3;
+    cnn::relu_inplace(t);
+    CHECK(t(0, 0, 0, 0) == 0.0f);
+    CHECK(t(0, 0, 1, 1) == 3.0f);
+    Tensor4 g({1, 1, 2, 2});
+    g.fill(1.0f);
+    cnn::relu_backward_inplace(g, t);
+    CHECK(g(0, 0, 0, 0) == 0.0f);
+    CHECK(g(0, 0, 1, 0) == 0.0f);
+    CHECK(g(0, 0, 0, 1) == 1.0f);
+}
