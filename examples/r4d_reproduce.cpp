@@ -37,7 +37,7 @@ namespace {
 constexpr const char* usage =
     "usage: r4d-reproduce demo [--out DIR] [--quick]\n"
     "       r4d-reproduce sim --root DIR --table main|embeddings|relative|refs|ood|sigma|camera|per-range|attention|all\n"
-    "                         --out DIR [--quick]\n"
+    "                         (or a comma-separated list) --out DIR [--quick]\n"
     "       r4d-reproduce kitti --root DIR --train-split A --eval-split B --out DIR [--quick]\n";
 
 struct UsageError {
@@ -539,12 +539,23 @@ int demo(const Args& a) {
 int sim_tables(const Args& a) {
     const Scale s = scale_for(a.quick);
     const fs::path root = a.get("--root"), out = a.get("--out");
+    // One table, a comma-separated list of tables, or all.
     const std::string table = a.get("--table");
     static const std::vector<std::string> names{"main", "embeddings", "relative", "refs", "ood",
                                                 "sigma", "camera", "per-range", "attention"};
-    if (table != "all" && std::find(names.begin(), names.end(), table) == names.end())
-        throw UsageError{"unknown table '" + table + "'"};
-    const auto wants = [&](const char* t) { return table == "all" || table == t; };
+    std::vector<std::string> chosen;
+    for (std::size_t b = 0; b <= table.size();) {
+        const std::size_t e = std::min(table.find(',', b), table.size());
+        const std::string t = table.substr(b, e - b);
+        if (t != "all" && std::find(names.begin(), names.end(), t) == names.end())
+            throw UsageError{"unknown table '" + t + "'"};
+        chosen.push_back(t);
+        b = e + 1;
+    }
+    const auto wants = [&](const char* t) {
+        return std::find(chosen.begin(), chosen.end(), "all") != chosen.end() ||
+               std::find(chosen.begin(), chosen.end(), t) != chosen.end();
+    };
     Report rep{out};
     std::optional<Split> d;
     const auto data = [&]() -> const Split& {
@@ -552,7 +563,7 @@ int sim_tables(const Args& a) {
         return *d;
     };
     const auto t0 = std::chrono::steady_clock::now();
-    if (wants("main")) table_main(data(), s, rep, out, table == "main");
+    if (wants("main")) table_main(data(), s, rep, out, !wants("attention"));
     if (wants("embeddings")) table_embeddings(data(), s, rep);
     if (wants("relative")) table_relative(data(), s, rep);
     if (wants("refs")) table_refs(data(), s, rep);

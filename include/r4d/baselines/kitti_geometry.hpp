@@ -1,0 +1,187 @@
+#pragma once
+// The geometry-only comparison on real KITTI labels (what `r4d-reproduce kitti` runs): SVR,
+// DisNet, R4D-NA and R4D, trained on one split and evaluated on another, both under the paper's
+// pseudo long-range rule (targets: Car, Van, Truck at z >= 40 m; references: the vehicles nearer).
+//
+// The labels come without images, so the R4D estimators have no backbone: BoxEmbedding nodes
+// (the box's own cues, shared by targets and references), SharedReference + GeoDistance edges,
+// Mean (R4D-NA) or Attention (R4D) fusion, both heads, and the paper's KITTI distance
+// augmentation (sigma 50 m). Frames are 1242 x 375 (KITTI's usual size; the labels carry none)
+// unless the frame's image exists, whose size is then used.
+//
+// Splits: any ImageSets name or file. The repository holds only KITTI's train-split labels;
+// tools/kitti_splits/ carves them into train80.txt / eval20.txt (every 5th id held out) and, for
+// choosing hyper-parameters without touching eval20, train80 into tune_fit.txt / tune_val.txt
+// (make_splits.sh writes all four). Every default below was chosen on tune_fit -> tune_val.
+#include <nlohmann/json.hpp>
+
+#include <chrono>
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "r4d/baselines/disnet.hpp"
+#include "r4d/baselines/svr.hpp"
+#include "r4d/data/pseudo_long_range.hpp"
+#include "r4d/estimator.hpp"
+#include "r4d/eval/evaluate.hpp"
+#include "r4d/train/trainer.hpp"
+
+namespace r4d::baselines {
+
+// The geometry-only estimators of the comparison.
+using KittiR4D = Estimator<backbone::None, nodes<BoxEmbedding<64>>, edges<SharedReference, GeoDistance<64>>,
+                           fusion::Attention<2, 64>, heads<BasicAbsoluteHead<128>, BasicRelativeHead<128>>>;
+using KittiR4DNA = Estimator<backbone::None, nodes<BoxEmbedding<64>>, edges<SharedReference, GeoDistance<64>>,
+                             fusion::Mean, heads<BasicAbsoluteHead<128>, BasicRelativeHead<128>>>;
+
+inline constexpr int kitti_width = 1242, kitti_height = 375;
+
+// The pseudo long-range frames of one split of a KITTI root, sized (see the top), without images.
+inline std::vector<Frame> load_pseudo_long_range_frames(const std::filesystem::path& root, std::string_view split,
+                                                        const data::PseudoLongRangeRule& rule = {}) {
+    const kitti::Dataset dataset(root, split);
+    std::vector<Frame> frames;
+    for (auto& kept : data::build_pseudo_long_range(dataset, rule, /*load_images=*/true)) {
+        Frame& f = kept.frame;
+        if (!f.image) f.width = kitti_width, f.height = kitti_height;
+        f.image.reset();  // the size is all this comparison needs of it
+        frames.push_back(std::move(f));
+    }
+    return frames;
+}
+
+struct KittiGeometryOptions {
+    std::filesystem::path root;
+    std::string train_split = "tools/kitti_splits/train80.txt";  // relative paths: from the working directory
+    std::string eval_split = "tools/kitti_splits/eval20.txt";
+    data::PseudoLongRangeRule rule{};
+    double sigma = 50.0;  // metres: the distance augmentation of both R4D estimators
+    // CI size: the first 300 / 120 frames of the splits and short training (well under a minute).
+    bool quick = false;
+    std::uint64_t seed = 1;
+    train::TrainerOptions::Progress progress = train::TrainerOptions::Progress::automatic;
+    std::function<void(const std::string&)> log;  // one line per finished method, when set
+};
+
+struct MethodResult {
+    std::string name;
+    eval::Metrics metrics;
+    std::vector<eval::DistanceBin> by_distance;
+    std::size_t targets = 0;
+    double train_seconds = 0;
+    double seconds_per_target = 0;  // mean inference latency, batches of 8 frames
+};
+
+struct KittiGeometryReport {
+    std::size_t train_frames = 0, train_targets = 0, eval_frames = 0, eval_targets = 0;
+    std::vector<MethodResult> methods;  // SVR, DisNet, R4D-NA, R4D
+};
+
+// The options each method trains with, full or quick.
+inline SvrOptions kitti_svr_options(const KittiGeometryOptions& o) {
+    SvrOptions s;
+    s.seed = o.seed;
+    return s;
+}
+inline DisNetOptions kitti_disnet_options(const KittiGeometryOptions& o) {
+    DisNetOptions d;
+    d.seed = o.seed;
+    if (o.quick) d.epochs = 60;
+    return d;
+}
+// R4D's epochs: 30, 100, 200, 400 at lr 1e-3 gave Abs Rel 5.5, 4.3, 3.5, 2.8 % on tune_fit ->
+// tune_val (lr 3e-3 was worse); 200 keeps the whole comparison at a few minutes on 2 cores.
+inline train::TrainerOptions kitti_r4d_trainer_options(const KittiGeometryOptions& o, std::string label) {
+    train::TrainerOptions t;
+    t.epochs = o.quick ? 20 : 200;
+    t.batch_frames = 8;
+    t.lr = 1e-3;
+    t.warmup_iters = o.quick ? 10 : 100;
+    t.augmentation = train::Augmentation{o.sigma, false};
+    t.seed = o.seed;
+    t.progress = o.progress;
+    t.label = std::move(label);
+    return t;
+}
+
+namespace detail {
+
+inline std::size_t count_targets(std::span<const Frame> frames) {
+    std::size_t n = 0;
+    for (const Frame& f : frames) n += f.targets.size();
+    return n;
+}
+
+template <class Fit, class Predictor>
+MethodResult run_method(std::string name, Predictor& predictor, Fit&& fit, std::span<const Frame> eval_frames,
+                        const KittiGeometryOptions& o) {
+    const auto t0 = std::chrono::steady_clock::now();
+    fit();
+    MethodResult r;
+    r.name = std::move(name);
+    r.train_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    const eval::Evaluation e = eval::evaluate(predictor, eval_frames);
+    r.metrics = e.metrics;
+    r.by_distance = e.by_distance;
+    r.targets = e.metrics.count;
+    r.seconds_per_target = e.seconds_per_target;
+    if (o.log)
+        o.log(r4d::detail::concat(r.name, ": <10% ", r.metrics.lt10, "  abs_rel ", r.metrics.abs_rel, "  (", r.targets,
+                             " targets, trained in ", r.train_seconds, " s)"));
+    return r;
+}
+
+template <class Est>
+MethodResult run_estimator(std::string name, std::span<const Frame> train, std::span<const Frame> eval_frames,
+                           const KittiGeometryOptions& o) {
+    Est est({.seed = o.seed});
+    train::Trainer<Est> trainer(kitti_r4d_trainer_options(o, name));
+    return run_method(std::move(name), est, [&] { trainer.fit(est, train); }, eval_frames, o);
+}
+
+}  // namespace detail
+
+inline KittiGeometryReport compare_kitti_geometry(const KittiGeometryOptions& o) {
+    require(!o.root.empty(), "baselines::compare_kitti_geometry", "no KITTI root given");
+    std::vector<Frame> train = load_pseudo_long_range_frames(o.root, o.train_split, o.rule);
+    std::vector<Frame> eval_frames = load_pseudo_long_range_frames(o.root, o.eval_split, o.rule);
+    if (o.quick) {
+        if (train.size() > 300) train.resize(300);
+        if (eval_frames.size() > 120) eval_frames.resize(120);
+    }
+    require(!train.empty() && !eval_frames.empty(), "baselines::compare_kitti_geometry",
+            "a split has no frame with a target (train '", o.train_split, "': ", train.size(), ", eval '",
+            o.eval_split, "': ", eval_frames.size(), ")");
+    KittiGeometryReport report{train.size(), detail::count_targets(train), eval_frames.size(),
+                               detail::count_targets(eval_frames), {}};
+
+    SVR svr(kitti_svr_options(o));
+    report.methods.push_back(detail::run_method("SVR", svr, [&] { svr.fit(train); }, eval_frames, o));
+    DisNet disnet(kitti_disnet_options(o));
+    report.methods.push_back(detail::run_method("DisNet", disnet, [&] { disnet.fit(train); }, eval_frames, o));
+    report.methods.push_back(detail::run_estimator<KittiR4DNA>("R4D-NA", train, eval_frames, o));
+    report.methods.push_back(detail::run_estimator<KittiR4D>("R4D", train, eval_frames, o));
+    return report;
+}
+
+// One results.json entry: name, the seven metrics (fractions), targets, train_seconds,
+// seconds_per_target.
+inline void to_json(nlohmann::json& j, const MethodResult& r) {
+    j = {{"name", r.name},
+         {"lt5", r.metrics.lt5},
+         {"lt10", r.metrics.lt10},
+         {"lt15", r.metrics.lt15},
+         {"abs_rel", r.metrics.abs_rel},
+         {"sq_rel", r.metrics.sq_rel},
+         {"rmse", r.metrics.rmse},
+         {"rmse_log", r.metrics.rmse_log},
+         {"targets", r.targets},
+         {"train_seconds", r.train_seconds},
+         {"seconds_per_target", r.seconds_per_target}};
+}
+
+}  // namespace r4d::baselines

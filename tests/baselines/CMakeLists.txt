@@ -1,0 +1,5 @@
+r4d_add_test(r4d_test_baselines
+    svr.cpp
+    disnet.cpp
+    kitti_geometry.cpp)
+target_link_libraries(r4d_test_baselines PRIVATE r4d::baselines)
