@@ -1,0 +1,150 @@
+// Atomic file output (a failing writer leaves the old file intact and no temporary behind) and
+// determinism (the same seed trains bit-identical weights and predictions).
+#include <doctest/doctest.h>
+
+#include <r4d/estimator.hpp>
+#include <r4d/train/trainer.hpp>
+
+#include <Eigen/Core>
+
+#include <bit>
+#include <cstdint>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+#include <unistd.h>
+
+using namespace r4d;
+namespace fs = std::filesystem;
+
+namespace {
+
+using Geo = Estimator<backbone::None, nodes<BoxEmbedding<8>>, edges<SharedReference, GeoDistance<8>>,
+                      fusion::Attention<1, 8>, heads<AbsoluteHead, RelativeHead>>;
+
+fs::path fresh_dir(const std::string& name) {
+    const fs::path dir = fs::temp_directory_path() / ("r4d_test_reliability_" + std::to_string(::getpid()) + "_" + name);
+    fs::remove_all(dir);
+    fs::create_directories(dir);
+    return dir;
+}
+
+std::string contents(const fs::path& p) {
+    std::ifstream in(p, std::ios::binary);
+    std::ostringstream os;
+    os << in.rdbuf();
+    return os.str();
+}
+
+// Frames whose box heights follow a hidden per-frame scale k / distance, with 0-3 references.
+std::vector<Frame> frames(int n, std::uint64_t seed) {
+    Rng rng(seed);
+    std::vector<Frame> out;
+    for (int i = 0; i < n; ++i) {
+        Frame f;
+        f.id = std::to_string(i);
+        f.width = 320;
+        f.height = 96;
+        const double k = rng.uniform(50.0, 150.0);
+        const auto box = [&](double d) {
+            const double h = k / d, cx = rng.uniform(40.0, 280.0), cy = 40 + 200.0 / d;
+            return Box2D(cx - 0.8 * h, cy - 0.5 * h, cx + 0.8 * h, cy + 0.5 * h);
+        };
+        for (int t = 0; t < 2; ++t) {
+            const double d = rng.uniform(40.0, 120.0);
+            f.targets.push_back({box(d), "Car", d});
+        }
+        for (int r = static_cast<int>(rng.below(4)); r > 0; --r) {
+            const double d = rng.uniform(8.0, 40.0);
+            f.references.push_back({box(d), d, ReferenceKind::lidar, 1.0, "Car"});
+        }
+        out.push_back(std::move(f));
+    }
+    return out;
+}
+
+// Every weight's bit pattern, so that == means bit-identical (0.0 and -0.0 differ).
+std::vector<std::uint32_t> all_weights(Geo& est) {
+    std::vector<std::uint32_t> bits;
+    est.visit_parameters([&](const std::string&, nn::Parameter& p) {
+        for (Eigen::Index i = 0; i < p.value.size(); ++i) bits.push_back(std::bit_cast<std::uint32_t>(p.value.data()[i]));
+    });
+    return bits;
+}
+
+}  // namespace
+
+TEST_CASE("a writer that fails leaves the old file intact and no temporary file") {
+    const fs::path dir = fresh_dir("atomic");
+    const fs::path results = dir / "results.txt";
+    io::write_text_atomically(results, "old results\n");
+    for (const bool r4d_error : {true, false}) {
+        CAPTURE(r4d_error);
+        const auto failing = [&](std::ostream& out) {
+            out << "new results, half writ";
+            out.flush();
+            if (r4d_error) throw Error("writer", "simulated failure");
+            throw std::runtime_error("simulated crash of the writer");
+        };
+        if (r4d_error)
+            CHECK_THROWS_WITH_AS(io::write_atomically(results, failing), "writer: simulated failure", r4d::Error);
+        else
+            CHECK_THROWS_WITH_AS(io::write_atomically(results, failing), "simulated crash of the writer", std::runtime_error);
+        CHECK(contents(results) == "old results\n");
+        CHECK_FALSE(fs::exists(dir / "results.txt.tmp"));
+    }
+    io::write_text_atomically(results, "new results\n");
+    CHECK(contents(results) == "new results\n");
+    CHECK_FALSE(fs::exists(dir / "results.txt.tmp"));
+    fs::remove_all(dir);
+}
+
+TEST_CASE("a checkpoint that cannot be written leaves the previous one loadable") {
+    const fs::path dir = fresh_dir("checkpoint");
+    const fs::path ckpt = dir / "best.safetensors";
+    Geo a({.seed = 3});
+    a.save(ckpt);
+    const std::string saved = contents(ckpt);
+    // The temporary file cannot be opened: a folder (with a file in it) sits at its path.
+    fs::create_directories(dir / "best.safetensors.tmp" / "blocker");
+    Geo b({.seed = 4});
+    CHECK_THROWS_WITH_AS(b.save(ckpt), doctest::Contains("cannot open for writing"), r4d::Error);
+    CHECK(contents(ckpt) == saved);
+    Geo c({.seed = 5});
+    c.load(ckpt);
+    CHECK(all_weights(c) == all_weights(a));
+    fs::remove_all(dir / "best.safetensors.tmp");
+
+    // What a killed non-atomic writer would leave: a truncated file is an error on load, not a crash.
+    const fs::path half = dir / "half.safetensors";
+    std::ofstream(half, std::ios::binary) << saved.substr(0, saved.size() / 2);
+    CHECK_THROWS_AS(c.load(half), r4d::Error);
+    fs::remove_all(dir);
+}
+
+TEST_CASE("training twice with the same seed gives bit-identical weights and predictions") {
+    // Assumes ONE thread: the test build does not enable OpenMP, so Eigen's GEMMs run serially.
+    // With more threads results are deterministic per thread count, not across counts.
+    REQUIRE(Eigen::nbThreads() == 1);
+    const auto train = frames(24, 11), val = frames(8, 12);
+    train::TrainerOptions opt{.epochs = 3, .batch_frames = 4, .lr = 3e-3, .warmup_iters = 4};
+    opt.augmentation = train::Augmentation{.sigma = 20.0};  // the augmentation draws from the seed too
+    opt.progress = train::TrainerOptions::Progress::never;
+    const auto run = [&](std::uint64_t seed) {
+        auto o = opt;
+        o.seed = seed;
+        Geo est({.seed = 1});
+        train::Trainer<Geo>(o).fit(est, train, val);
+        std::vector<double> predictions;
+        for (const Frame& f : val)
+            for (const auto& p : est.predict(f)) predictions.push_back(p.distance);
+        return std::pair{all_weights(est), predictions};
+    };
+    const auto first = run(7), second = run(7), other = run(8);
+    CHECK(first.first == second.first);
+    CHECK(first.second == second.second);
+    CHECK(first.first != other.first);     // the seed matters: the check above could fail
+    CHECK(Geo({.seed = 1}).predict(val[0])[0].distance != first.second[0]);  // training changed the model
+}
