@@ -43,7 +43,7 @@ target_link_libraries(r4d_baselines INTERFACE r4d ${LIBSVM_LIBRARY})
 
 # Flags for r4d's own executables (tests, tools, benchmarks); consumers choose their own.
 add_library(r4d_build_flags INTERFACE)
-target_compile_options(r4d_build_flags INTERFACE -Wall -Wextra -Wno-unused-parameter -Wno-restrict
+target_compile_options(r4d_build_flags INTERFACE -Wall -Wextra -Wno-unused-parameter $<$<CXX_COMPILER_ID:GNU>:-Wno-restrict>
     $<$<BOOL:${R4D_NATIVE}>:-march=native>)
 if(R4D_OPENMP)
     find_package(OpenMP REQUIRED)

@@ -65,7 +65,8 @@ inline void check_reference(const Reference& r, const std::string& where) {
 // frame and the offending box.
 inline void validate(const Frame& f) {
     const std::string where = "frame '" + f.id + "'";
-    require(f.width > 0 && f.height > 0, where, "image size must be positive, got ", f.width, " x ", f.height);
+    require(f.width > 0 && f.height > 0 && f.width <= 100000 && f.height <= 100000, where,
+            "image size must be positive (and below 100000), got ", f.width, " x ", f.height);
     if (f.image) {
         require(f.image->dimension() == 3 && static_cast<int>(f.image->shape()[0]) == f.height &&
                     static_cast<int>(f.image->shape()[1]) == f.width,
@@ -76,10 +77,16 @@ inline void validate(const Frame& f) {
         require(static_cast<int>(f.depth->shape()[0]) == f.height && static_cast<int>(f.depth->shape()[1]) == f.width,
                 where, "depth image size does not match the frame size");
     }
+    // Sizes below a thousandth of a pixel or corners beyond ten image sizes would overflow the
+    // float features (log of the size, inverse height) of the networks.
+    const double reach = 10.0 * std::max(f.width, f.height);
     const auto check_box = [&](const Box2D& b, const std::string& what) {
-        require(!b.empty(), where, what, " has zero area (", b.x1(), ", ", b.y1(), ", ", b.x2(), ", ", b.y2(), ")");
+        require(b.width() >= 1e-3 && b.height() >= 1e-3, where, what, " has zero area (", b.x1(), ", ", b.y1(), ", ",
+                b.x2(), ", ", b.y2(), ")");
         require(b.x2() > 0 && b.y2() > 0 && b.x1() < f.width && b.y1() < f.height, where, what,
                 " lies outside the ", f.width, " x ", f.height, " image");
+        require(b.x1() > -reach && b.y1() > -reach && b.x2() < reach && b.y2() < reach, where, what, " (", b.x1(), ", ",
+                b.y1(), ", ", b.x2(), ", ", b.y2(), ") reaches more than ten image sizes beyond the image");
     };
     for (std::size_t i = 0; i < f.targets.size(); ++i) check_box(f.targets[i].box, "target " + std::to_string(i));
     for (std::size_t i = 0; i < f.references.size(); ++i) {

@@ -122,9 +122,12 @@ inline std::string format_number(double value, const char* kitti_format, std::ch
     require(std::isfinite(value), "kitti::format_number", "cannot write non-finite value ", value);
     char buffer[64];
     const int n = std::snprintf(buffer, sizeof buffer, kitti_format, value);
-    double back = 0;
-    std::from_chars(buffer, buffer + n, back);
-    if (back == value) return std::string(buffer, static_cast<std::size_t>(n));
+    // snprintf returns the untruncated length: only a complete rendering is read back.
+    if (n > 0 && n < static_cast<int>(sizeof buffer)) {
+        double back = 0;
+        std::from_chars(buffer, buffer + n, back);
+        if (back == value) return std::string(buffer, static_cast<std::size_t>(n));
+    }
     const auto result = std::to_chars(buffer, buffer + sizeof buffer, value, fallback);
     return std::string(buffer, result.ptr);
 }

@@ -301,8 +301,10 @@ inline TensorMap parse_npz(std::string_view bytes, std::string_view source = "np
         const std::string name(bytes.substr(p + 46, name_len));
         const std::string where = src + ": entry '" + name + "'";
         // zip64 extra field (id 1): 64-bit values for those fields that hold 0xffffffff.
-        for (std::size_t x = p + 46 + name_len; x + 4 <= p + 46 + name_len + extra_len;) {
+        const std::size_t extra_end = p + 46 + name_len + extra_len;
+        for (std::size_t x = p + 46 + name_len; x + 4 <= extra_end;) {
             const std::uint16_t id = load_le<std::uint16_t>(raw + x), len = load_le<std::uint16_t>(raw + x + 2);
+            require(x + 4 + len <= extra_end, where, "corrupt zip64 extra field");
             if (id == 1) {
                 std::size_t q = x + 4;
                 for (std::uint64_t* field : {&unpacked, &packed, &local})
@@ -315,11 +317,13 @@ inline TensorMap parse_npz(std::string_view bytes, std::string_view source = "np
         require((flags & 1) == 0, where, "encrypted entries are not supported");
         require(method == 0 || method == 8, where, "compression method ", method,
                 " is not supported (only stored and deflated)");
-        require(local + 30 <= bytes.size() && load_le<std::uint32_t>(raw + local) == 0x04034b50u, where,
-                "corrupt local header");
+        // Written without sums that could wrap around for 64-bit offsets.
+        require(local <= bytes.size() && bytes.size() - local >= 30 &&
+                    load_le<std::uint32_t>(raw + local) == 0x04034b50u,
+                where, "corrupt local header");
         const std::uint64_t data = local + 30 + load_le<std::uint16_t>(raw + local + 26) +
                                    load_le<std::uint16_t>(raw + local + 28);
-        require(data + packed <= bytes.size(), where, "data runs past the end of the archive");
+        require(data <= bytes.size() && packed <= bytes.size() - data, where, "data runs past the end of the archive");
         // DEFLATE cannot compress beyond 1032:1; a larger claimed size is corrupt (and would be
         // allocated before inflating).
         require(method == 8 ? unpacked <= packed * 1032 + 64 : unpacked == packed, where, "uncompressed size ",

@@ -78,11 +78,19 @@ inline SafeTensors parse_safetensors(std::string_view bytes, std::string_view so
     require(n > 0 && bytes[8] == '{', src, "header must be a JSON object starting with '{'");
 
     // A repeated tensor name would silently replace the first; refuse it while parsing.
+    // Nesting deeper than a tensor's shape list is refused too: a deeply nested value would
+    // otherwise be built (and printed in messages) recursively.
     std::set<std::string> seen;
     std::string duplicate;
+    bool too_deep = false;
     const nlohmann::json::parser_callback_t note_duplicates = [&](int depth, nlohmann::json::parse_event_t event,
                                                                   nlohmann::json& parsed) {
-        if (event == nlohmann::json::parse_event_t::key && depth == 1 && !seen.insert(parsed.get<std::string>()).second)
+        using Event = nlohmann::json::parse_event_t;
+        if ((event == Event::object_start || event == Event::array_start) && depth >= 3) {
+            too_deep = true;
+            return false;
+        }
+        if (event == Event::key && depth == 1 && !seen.insert(parsed.get<std::string>()).second)
             duplicate = parsed.get<std::string>();
         return true;
     };
@@ -92,6 +100,7 @@ inline SafeTensors parse_safetensors(std::string_view bytes, std::string_view so
     } catch (const nlohmann::json::exception& e) {
         throw Error(src, std::string("header is not valid JSON: ") + e.what());
     }
+    require(!too_deep, src, "header nests deeper than a tensor's shape list");
     require(header.is_object(), src, "header must be a JSON object");
     require(duplicate.empty(), src, "tensor '", duplicate, "' appears twice in the header");
 
