@@ -174,14 +174,15 @@ public:
         for (int t = 0; t < g.targets(); ++t) {
             TargetPrediction p;
             const int fi = g.target_frame[t];
-            p.distance = std::max(opt_.min_distance, predicted_distance(t));
+            const double raw = predicted_distance(t);
+            require(std::isfinite(raw), "Estimator::predict", "non-finite prediction for target ", t, " of frame '",
+                    frames[fi]->id, "'");
+            p.distance = std::max(opt_.min_distance, raw);
             for (int q = g.pair_offsets[t]; q < g.pair_offsets[t + 1]; ++q) {
                 p.references.push_back(g.pair_ref[q] - ref_base[fi]);
                 p.weights.push_back(pair_weight(q));
                 if constexpr (has_relative_head) p.relative.push_back(relative_out()(q, 0) * opt_.distance_scale);
             }
-            require(std::isfinite(p.distance), "Estimator::predict", "non-finite prediction for target ", t,
-                    " of frame '", frames[fi]->id, "'");
             out[static_cast<std::size_t>(fi)].push_back(std::move(p));
         }
         if (was_training) train(true);
@@ -319,6 +320,10 @@ private:
                     cin, "-channel backbone needs one");
             const Image& img = *f.image;
             require(img.shape()[2] >= 3, "Estimator", "frame '", f.id, "': image needs 3 channels");
+            if (cin == 3 && img.shape()[2] == 3) {  // same layout: one contiguous copy, not per-element indexing
+                std::copy(img.data(), img.data() + img.size(), input_.data() + n * img.size());
+                continue;
+            }
             for (int y = 0; y < f.height; ++y)
                 for (int x = 0; x < f.width; ++x) {
                     for (int c = 0; c < 3; ++c) input_(n, y, x, c) = img(y, x, c);
@@ -373,7 +378,8 @@ private:
                              pairs_.row(q).segment(col, node_width_) = node_emb_.row(T + g.pair_ref[q]);
                          col += node_width_;
                      } else {
-                         pairs_.middleCols(col, e.dim()) = e.forward(ctx);
+                         // A batch without pairs skips the extractor (a block of a 0-row matrix is UB).
+                         if (P > 0) pairs_.middleCols(col, e.dim()) = e.forward(ctx);
                          col += e.dim();
                      }
                  }()),
@@ -430,7 +436,7 @@ private:
                              d_node_emb_.row(T + g.pair_ref[q]) += d_pairs_.row(q).segment(col, node_width_);
                          col += node_width_;
                      } else {
-                         e.backward(ctx, Matrix(d_pairs_.middleCols(col, e.dim())));
+                         if (P > 0) e.backward(ctx, Matrix(d_pairs_.middleCols(col, e.dim())));
                          col += e.dim();
                      }
                  }()),
