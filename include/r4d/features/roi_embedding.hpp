@@ -40,8 +40,10 @@ public:
                           const char* who) {
         rois_.clear();
         for (std::size_t i = 0; i < boxes.size(); ++i) rois_.emplace_back(frames[i], boxes[i]);
-        crops_ = roi_.forward(ctx.require_features(who), rois_);
-        return relu_.forward(fc_.forward(crops_));
+        // Into the kept buffer (a frame's crops are ~100 MB at the paper's size: no fresh
+        // allocation per call); the FC keeps its input only when backward will need it.
+        roi_.forward(ctx.require_features(who), rois_, crops_);
+        return relu_.forward(fc_.forward(crops_, ctx.training));
     }
     void backward(const Context& ctx, const Matrix& grad) {
         const Matrix& d_crops = fc_.backward(relu_.backward(grad));

@@ -1,0 +1,205 @@
+// The paper's R4D head and its parts, timed on the shapes of bench/compare_torch.py:
+//   Machine/SgemmPeak, Machine/DramRead   the machine's SGEMM peak (Eigen, 2048^3) and DRAM read
+//                                         bandwidth (a 1 GiB sum), measured in this binary
+//   RoiAlign/boxes:N                      7x7 crops of the ResNet-50 layer3 map of a KITTI image
+//                                         (1 x 24 x 78 x 1024, stride 16, aligned, sampling 2)
+//   RoiFc/rows:N                          one ROI FC (50176 -> 1024) on N crops
+//   AfterFc/targets:T/refs:R              fusion (Attention<2,256>) and both heads on T x R pairs
+//   Head/targets:T/refs:R                 the whole head through Estimator::predict on a fixed map
+//   EndToEnd/refs:R                       backbone (ResNet-50 to layer3, 384 x 1248) + head, 1 target
+//   TrainStep/targets:T/refs:R            Estimator::train_step of the head (forward + backward)
+// Backbone trunks alone are timed by bench_cnn (Trunk<18>, Trunk<50>); not repeated here.
+// Times are CPU time (the 2-core machine is shared). r4d is single-threaded unless built with
+// -fopenmp (then $R4D_THREADS sets Eigen's threads; see cnn/threads.hpp).
+#include <benchmark/benchmark.h>
+
+#include <cstdlib>
+#include <ctime>
+#include <memory>
+
+#include <r4d/cnn.hpp>
+#include <r4d/estimator.hpp>
+
+using namespace r4d;
+
+namespace {
+
+constexpr int kChannels = 1024, kStride = 16, kMapH = 24, kMapW = 78, kImageW = 1248, kImageH = 384;
+const int kThreads = cnn::set_num_threads(std::getenv("R4D_THREADS") ? std::atoi(std::getenv("R4D_THREADS")) : 1);
+
+// The head as a backbone-less estimator: this "backbone" hands out a fixed layer3-sized map.
+struct FixedMap {
+    static constexpr bool has_features = true;
+    Tensor4 map;
+    static std::string signature() { return "FixedMap"; }
+    void setup(const SetupInfo&, Rng&) {}
+    template <class F>
+    void visit_parameters(F&&, const std::string& = "") {}
+    int out_channels() const { return kChannels; }
+    int stride() const { return kStride; }
+    int in_channels() const { return 3; }
+    const Tensor4& forward(const Tensor4&) { return map; }
+    void backward(const Tensor4&) {}
+    void train(bool) {}
+};
+
+template <class B>
+using PaperR4D = Estimator<B, nodes<RoiEmbedding<1024>>, edges<SharedReference, UnionEmbedding<1024>, GeoDistance<256>>,
+                           fusion::Attention<2, 256>, heads<AbsoluteHead, RelativeHead>>;
+
+Tensor4 layer3_map() {
+    Tensor4 f = Tensor4::from_shape({1, kMapH, kMapW, kChannels});
+    Rng rng(1);
+    for (auto& v : f) v = static_cast<float>(rng.uniform(-1.0, 1.0));
+    return f;
+}
+
+// KITTI-like boxes (16-400 px wide, 16-200 px high) inside the 1248 x 384 image.
+Box2D random_box(Rng& rng) {
+    const double w = rng.uniform(16, 400), h = rng.uniform(16, 200);
+    const double x = rng.uniform(0, kImageW - w), y = rng.uniform(0, kImageH - h);
+    return Box2D(x, y, x + w, y + h);
+}
+
+Frame paper_frame(int targets, int refs, bool with_image = true) {
+    Rng rng(3);
+    Frame f;
+    f.id = "bench";
+    f.width = kImageW;
+    f.height = kImageH;
+    if (with_image) {
+        Image img = xt::zeros<float>({std::size_t(kImageH), std::size_t(kImageW), std::size_t(3)});
+        for (auto& v : img) v = static_cast<float>(rng.uniform());
+        f.image = img;
+    }
+    for (int t = 0; t < targets; ++t) f.targets.push_back({random_box(rng), "Car", rng.uniform(40, 120)});
+    for (int r = 0; r < refs; ++r) f.references.push_back({random_box(rng), rng.uniform(5, 40)});
+    return f;
+}
+
+// One shared head (two 205 MB FCs: build once).
+PaperR4D<FixedMap>& head() {
+    static auto est = [] {
+        FixedMap b;
+        b.map = layer3_map();
+        return std::make_unique<PaperR4D<FixedMap>>(EstimatorOptions{}, std::move(b));
+    }();
+    return *est;
+}
+
+void Machine_SgemmPeak(benchmark::State& state) {
+    const Eigen::Index n = 2048;
+    const Matrix a = Matrix::Random(n, n), b = Matrix::Random(n, n);
+    Matrix c(n, n);
+    for (auto _ : state) {
+        c.noalias() = a * b;
+        benchmark::DoNotOptimize(c.data());
+    }
+    state.counters["GFLOPs"] = benchmark::Counter(2.0 * n * n * n * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
+    state.counters["threads"] = kThreads;
+}
+
+void Machine_DramRead(benchmark::State& state) {
+    const std::size_t n = std::size_t(1) << 28;  // 1 GiB of floats: far beyond every cache
+    std::vector<float> v(n, 1.0f);
+    for (auto _ : state) {
+        benchmark::DoNotOptimize(Eigen::Map<const Eigen::ArrayXf>(v.data(), Eigen::Index(n)).sum());
+    }
+    state.counters["GBps"] = benchmark::Counter(double(n) * 4 * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
+}
+
+void RoiAlign(benchmark::State& state) {
+    static const Tensor4 map = layer3_map();
+    Rng rng(2);
+    std::vector<cnn::RoiBox> boxes;
+    for (int i = 0; i < state.range(0); ++i) boxes.emplace_back(0, random_box(rng));
+    cnn::RoiAlign roi({.output_height = 7, .output_width = 7, .spatial_scale = 1.0f / kStride, .sampling_ratio = 2,
+                       .aligned = true});
+    Matrix out;
+    roi.forward(map, boxes, out);  // warm-up: first touch of the output buffer
+    for (auto _ : state) {
+        roi.forward(map, boxes, out);
+        benchmark::DoNotOptimize(out.data());
+    }
+}
+
+void RoiFc(benchmark::State& state) {
+    static nn::Linear fc = [] {
+        Rng rng(4);
+        return nn::Linear(7 * 7 * kChannels, 1024, rng);
+    }();
+    const Matrix x = Matrix::Random(state.range(0), fc.in_features());
+    fc.forward(x, false);  // warm-up
+    for (auto _ : state) benchmark::DoNotOptimize(fc.forward(x, false).data());
+    const double flops = 2.0 * double(x.rows()) * double(fc.in_features()) * 1024;
+    state.counters["GFLOPs"] = benchmark::Counter(flops * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
+    state.counters["weight_GBps"] =
+        benchmark::Counter(double(fc.weight.value.size()) * 4e-9, benchmark::Counter::kIsIterationInvariantRate);
+}
+
+// Fusion and heads exactly as Estimator::forward runs them after the ROI FCs.
+void AfterFc(benchmark::State& state) {
+    const int T = int(state.range(0)), R = int(state.range(1)), P = T * R;
+    const Eigen::Index width = 1024 + 1024 + 1024 + 256;
+    Rng rng(5);
+    fusion::Attention<2, 256> att;
+    att.setup_pairs(width, rng);
+    AbsoluteHead abs_head;
+    RelativeHead rel_head;
+    abs_head.setup_input(width, rng);
+    rel_head.setup_input(width, rng);
+    const Matrix pairs = Matrix::Random(P, width).cwiseAbs();
+    const Matrix targets = pairs.topRows(T).leftCols(1024);
+    std::vector<Eigen::Index> offsets{0};
+    for (int t = 0; t < T; ++t) offsets.push_back(offsets.back() + R);
+    const nn::Sets sets(offsets);
+    Matrix head_in(T, width);
+    att.forward(pairs, sets);  // warm-up: buffers sized
+    for (auto _ : state) {
+        const Matrix& fused = att.forward(pairs, sets);
+        head_in.leftCols(1024) = targets;
+        head_in.rightCols(width - 1024) = fused.rightCols(width - 1024);
+        benchmark::DoNotOptimize(abs_head.forward(head_in).data());
+        benchmark::DoNotOptimize(rel_head.forward(pairs).data());
+    }
+}
+
+void Head(benchmark::State& state) {
+    auto& est = head();
+    const Frame f = paper_frame(int(state.range(0)), int(state.range(1)));
+    est.predict(f);  // warm-up: buffers sized
+    for (auto _ : state) benchmark::DoNotOptimize(est.predict(f).data());
+}
+
+void EndToEnd(benchmark::State& state) {
+    static auto est = std::make_unique<PaperR4D<backbone::ResNet<50>>>();
+    const Frame f = paper_frame(1, int(state.range(0)));
+    est->predict(f);
+    for (auto _ : state) benchmark::DoNotOptimize(est->predict(f).data());
+}
+
+void TrainStep(benchmark::State& state) {
+    auto& est = head();
+    const Frame f = paper_frame(int(state.range(0)), int(state.range(1)));
+    const Frame* batch[] = {&f};
+    for (auto _ : state) {
+        nn::zero_grad(est);
+        benchmark::DoNotOptimize(est.train_step(batch).total);
+    }
+    est.train(false);
+}
+
+}  // namespace
+
+BENCHMARK(Machine_SgemmPeak)->Unit(benchmark::kMillisecond);
+BENCHMARK(Machine_DramRead)->Unit(benchmark::kMillisecond);
+BENCHMARK(RoiAlign)->ArgName("boxes")->Arg(10)->Arg(50)->Arg(200)->Unit(benchmark::kMillisecond);
+BENCHMARK(RoiFc)->ArgName("rows")->Arg(1)->Arg(2)->Arg(3)->Arg(6)->Arg(11)->Arg(21)->Arg(51)->Arg(58)->Arg(101)->Arg(400)
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK(AfterFc)->ArgNames({"targets", "refs"})->Args({1, 1})->Args({1, 2})->Args({1, 5})->Args({1, 10})
+    ->Args({1, 20})->Args({1, 50})->Args({8, 50})->Unit(benchmark::kMillisecond);
+BENCHMARK(Head)->ArgNames({"targets", "refs"})->Args({1, 1})->Args({1, 2})->Args({1, 5})->Args({1, 10})
+    ->Args({1, 20})->Args({1, 50})->Args({8, 50})->Unit(benchmark::kMillisecond);
+BENCHMARK(EndToEnd)->ArgName("refs")->Arg(0)->Arg(10)->Arg(50)->Unit(benchmark::kMillisecond)->Iterations(2);
+BENCHMARK(TrainStep)->ArgNames({"targets", "refs"})->Args({1, 10})->Unit(benchmark::kMillisecond)->Iterations(2);
+BENCHMARK_MAIN();
