@@ -76,10 +76,7 @@ struct Scale {
 Scale scale_for(bool quick) {
     Scale s;
     s.quick = quick;
-    if (quick) {
-        s.epochs = 3;
-        s.frames = 60;
-    }
+    if (quick) s.frames = 150;  // CI size: a smaller world, the same training schedule
     return s;
 }
 
@@ -520,7 +517,7 @@ int demo(const Args& a) {
     if (!a.quick) s.epochs = 30;
     const fs::path out = a.get("--out", "out/demo");
     const fs::path world = out / "world";
-    ensure_world(world, world_settings(s, sim::Lighting::mixed), 1, a.quick ? 60 : 1000);
+    ensure_world(world, world_settings(s, sim::Lighting::mixed), 1, a.quick ? 150 : 1000);
     const Split d = load_world(world);
     std::fprintf(stderr, "demo: %zu train frames (%d targets), %zu val frames (%d targets)\n", d.train.size(),
                  count_targets(d.train), d.val.size(), count_targets(d.val));

@@ -4,7 +4,7 @@ if(R4D_BUILD_EXAMPLES AND EXISTS ${PROJECT_SOURCE_DIR}/examples/r4d_reproduce.cp
     set(out ${CMAKE_CURRENT_BINARY_DIR})
     add_test(NAME reproduce_demo_quick COMMAND r4d-reproduce demo --quick --out ${out}/demo)
     add_test(NAME reproduce_world_quick
-             COMMAND r4d-sim --out ${out}/world --frames 60 --seed 5 --lighting mixed --size 320x96)
+             COMMAND r4d-sim --out ${out}/world --frames 150 --seed 5 --lighting mixed --size 320x96)
     set_tests_properties(reproduce_world_quick PROPERTIES FIXTURES_SETUP quick_world)
     add_test(NAME reproduce_sim_main_quick
              COMMAND r4d-reproduce sim --root ${out}/world --table main --out ${out}/sim --quick)

@@ -339,6 +339,7 @@ private:
         const auto& g = graph_;
         const int T = g.targets(), R = g.references();
         features_ = nullptr;
+        if (T == 0) return;  // nothing to estimate (and no blocks of empty matrices)
         if constexpr (B::has_features) {
             if (T > 0) {
                 stack_images(frames);

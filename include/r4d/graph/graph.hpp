@@ -55,6 +55,7 @@ namespace detail {
 inline void check_reference(const Reference& r, const std::string& where) {
     require(std::isfinite(r.distance) && r.distance > 0, where, "reference distance must be finite and positive, got ",
             r.distance);
+    require(r.distance <= 1e5, where, "reference distance ", r.distance, " m is beyond 100 km");
     require(std::isfinite(r.confidence) && r.confidence >= 0 && r.confidence <= 1, where,
             "reference confidence must be in [0, 1], got ", r.confidence);
 }
@@ -65,8 +66,9 @@ inline void check_reference(const Reference& r, const std::string& where) {
 // frame and the offending box.
 inline void validate(const Frame& f) {
     const std::string where = "frame '" + f.id + "'";
-    require(f.width > 0 && f.height > 0 && f.width <= 100000 && f.height <= 100000, where,
-            "image size must be positive (and below 100000), got ", f.width, " x ", f.height);
+    require(f.width > 0 && f.height > 0, where, "image size must be positive, got ", f.width, " x ", f.height);
+    require(f.width <= 100000 && f.height <= 100000, where, "image size ", f.width, " x ", f.height,
+            " exceeds 100000 pixels a side");
     if (f.image) {
         require(f.image->dimension() == 3 && static_cast<int>(f.image->shape()[0]) == f.height &&
                     static_cast<int>(f.image->shape()[1]) == f.width,
