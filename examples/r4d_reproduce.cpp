@@ -21,6 +21,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <functional>
+#include <limits>
 #include <iostream>
 #include <map>
 #include <optional>
@@ -199,6 +200,9 @@ struct Report {
     }
 };
 
+// Distance bins of the per-range breakdown: the world's targets reach 250 m.
+const std::vector<double> world_bins{0, 40, 60, 80, 100, 150, std::numeric_limits<double>::infinity()};
+
 // ---- training runs --------------------------------------------------------------------------
 train::TrainerOptions trainer_options(const Scale& s, const std::string& label, std::optional<double> sigma) {
     train::TrainerOptions t;
@@ -226,7 +230,7 @@ Row run(const std::string& name, const Split& data, const Scale& s, const RunOpt
     Est est(eo, make_trunk(o.in_channels, seed));
     train::Trainer<Est> trainer(trainer_options(s, name, o.sigma));
     const auto report = trainer.fit(est, data.train);
-    Row r{name, eval::evaluate(est, data.val), report.seconds};
+    Row r{name, eval::evaluate(est, data.val, 8, world_bins), report.seconds};
     if (o.inspect)
         for (std::size_t i = 0; i < data.val.size() && i < 3; ++i) o.inspect(data.val[i], est.predict(data.val[i]), int(i));
     return r;
@@ -237,7 +241,7 @@ Row run_baseline(const std::string& name, Model model, const Split& data) {
     const auto t0 = std::chrono::steady_clock::now();
     model.fit(data.train);
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    return {name, eval::evaluate(model, data.val), seconds};
+    return {name, eval::evaluate(model, data.val, 8, world_bins), seconds};
 }
 
 // ---- pictures -------------------------------------------------------------------------------
