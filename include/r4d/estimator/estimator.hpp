@@ -264,6 +264,12 @@ private:
         else
             return e.dim();
     }
+    // Calls f(edge, first column, width) for every edge part of the pair embedding, in order.
+    template <class Fn>
+    void for_each_edge_part(Fn&& f) {
+        Eigen::Index col = node_width_;
+        std::apply([&](auto&... e) { ((f(e, col, edge_dim(e)), col += edge_dim(e)), ...); }, edges_);
+    }
     template <class Tuple, class Fn>
     static void visit_indexed(Tuple& t, Fn& f, const std::string& prefix) {
         int i = 0;
@@ -337,7 +343,7 @@ private:
         if constexpr (!has_pairs) gopt.max_refs = 0;
         graph_ = graph::build(frames, gopt, offsets);
         const auto& g = graph_;
-        const int T = g.targets(), R = g.references();
+        const int T = g.targets();
         features_ = nullptr;
         if (T == 0) return;  // nothing to estimate (and no blocks of empty matrices)
         if constexpr (B::has_features) {
@@ -370,23 +376,13 @@ private:
         pairs_.resize(P, node_width_ + ref_width_);
         for (int q = 0; q < P; ++q) pairs_.row(q).head(node_width_) = target_emb.row(g.pair_target[q]);
         if constexpr (has_pairs) {
-            Eigen::Index col = node_width_;
-            std::apply([&](auto&... e) {
-                (([&] {
-                     using X = std::remove_cvref_t<decltype(e)>;
-                     if constexpr (std::same_as<X, SharedReference>) {
-                         for (int q = 0; q < P; ++q)
-                             pairs_.row(q).segment(col, node_width_) = node_emb_.row(T + g.pair_ref[q]);
-                         col += node_width_;
-                     } else {
-                         // A batch without pairs skips the extractor (a block of a 0-row matrix is UB).
-                         if (P > 0) pairs_.middleCols(col, e.dim()) = e.forward(ctx);
-                         col += e.dim();
-                     }
-                 }()),
-                 ...);
-            }, edges_);
-            (void)R;
+            for_each_edge_part([&](auto& e, Eigen::Index col, Eigen::Index width) {
+                if constexpr (std::same_as<std::remove_cvref_t<decltype(e)>, SharedReference>) {
+                    for (int q = 0; q < P; ++q) pairs_.row(q).segment(col, width) = node_emb_.row(T + g.pair_ref[q]);
+                } else if (P > 0) {  // a block of a 0-row matrix is UB: a batch without pairs skips it
+                    pairs_.middleCols(col, width) = e.forward(ctx);
+                }
+            });
             sets_ = nn::Sets(std::vector<Eigen::Index>(g.pair_offsets.begin(), g.pair_offsets.end()));
             const Matrix& fused = fusion_.forward(pairs_, sets_);
             head_in_.resize(T, node_width_ + ref_width_);
@@ -428,21 +424,13 @@ private:
             d_fused_.rightCols(ref_width_) = d_head_in_.rightCols(ref_width_);
             d_pairs_ += fusion_.backward(d_fused_);
             for (int q = 0; q < P; ++q) d_node_emb_.row(g.pair_target[q]) += d_pairs_.row(q).head(node_width_);
-            Eigen::Index col = node_width_;
-            std::apply([&](auto&... e) {
-                (([&] {
-                     using X = std::remove_cvref_t<decltype(e)>;
-                     if constexpr (std::same_as<X, SharedReference>) {
-                         for (int q = 0; q < P; ++q)
-                             d_node_emb_.row(T + g.pair_ref[q]) += d_pairs_.row(q).segment(col, node_width_);
-                         col += node_width_;
-                     } else {
-                         if (P > 0) e.backward(ctx, Matrix(d_pairs_.middleCols(col, e.dim())));
-                         col += e.dim();
-                     }
-                 }()),
-                 ...);
-            }, edges_);
+            for_each_edge_part([&](auto& e, Eigen::Index col, Eigen::Index width) {
+                if constexpr (std::same_as<std::remove_cvref_t<decltype(e)>, SharedReference>) {
+                    for (int q = 0; q < P; ++q) d_node_emb_.row(T + g.pair_ref[q]) += d_pairs_.row(q).segment(col, width);
+                } else if (P > 0) {
+                    e.backward(ctx, Matrix(d_pairs_.middleCols(col, width)));
+                }
+            });
         }
         {
             Eigen::Index col = 0;
