@@ -24,6 +24,7 @@
 #include <limits>
 #include <iostream>
 #include <map>
+#include <memory>
 #include <optional>
 #include <sstream>
 #include <string>
@@ -117,12 +118,6 @@ std::vector<Frame> load(const fs::path& root, const std::string& split) {
 }
 
 Split load_world(const fs::path& root) { return {load(root, "train"), load(root, "val")}; }
-
-int count_targets(const std::vector<Frame>& frames) {
-    int n = 0;
-    for (const Frame& f : frames) n += static_cast<int>(f.targets.size());
-    return n;
-}
 
 // ---- results --------------------------------------------------------------------------------
 struct Row {
@@ -223,16 +218,24 @@ struct RunOptions {
 };
 
 template <class Est>
-Row run(const std::string& name, const Split& data, const Scale& s, const RunOptions& o, std::uint64_t seed = 1) {
+std::unique_ptr<Est> train_model(const std::string& name, const std::vector<Frame>& train, const Scale& s,
+                                 const RunOptions& o, std::uint64_t seed, double& seconds) {
     EstimatorOptions eo;
     eo.graph.max_refs = o.max_refs;
     eo.seed = seed;
-    Est est(eo, make_trunk(o.in_channels, seed));
+    auto est = std::make_unique<Est>(eo, make_trunk(o.in_channels, seed));
     train::Trainer<Est> trainer(trainer_options(s, name, o.sigma));
-    const auto report = trainer.fit(est, data.train);
-    Row r{name, eval::evaluate(est, data.val, 8, world_bins), report.seconds};
+    seconds = trainer.fit(*est, train).seconds;
+    return est;
+}
+
+template <class Est>
+Row run(const std::string& name, const Split& data, const Scale& s, const RunOptions& o, std::uint64_t seed = 1) {
+    double seconds = 0;
+    auto est = train_model<Est>(name, data.train, s, o, seed, seconds);
+    Row r{name, eval::evaluate(*est, data.val, 8, world_bins), seconds};
     if (o.inspect)
-        for (std::size_t i = 0; i < data.val.size() && i < 3; ++i) o.inspect(data.val[i], est.predict(data.val[i]), int(i));
+        for (std::size_t i = 0; i < data.val.size() && i < 3; ++i) o.inspect(data.val[i], est->predict(data.val[i]), int(i));
     return r;
 }
 
@@ -429,24 +432,24 @@ void table_attention(const Split& d, const Scale& s, Report& rep, const fs::path
     rep.add("attention", "Attention pictures (paper Figure 8: attention_*.png)", {run<R4D>("R4D", d, s, o)});
 }
 
-// Table 5: trained on day frames only, evaluated on day, dawn/dusk and night.
+// Table 5: trained on day frames only (once per model), evaluated on day, dawn/dusk and night.
 void table_ood(const fs::path& worlds, const Scale& s, Report& rep) {
     const fs::path day = worlds / "day";
     ensure_world(day, world_settings(s, sim::Lighting::day), 11, s.frames);
-    Split train = load_world(day);
+    const Split train = load_world(day);
+    std::vector<std::pair<std::string, std::vector<Frame>>> domains{{"day", train.val}};
+    for (const auto& [name, lighting] : {std::pair{"dawn_dusk", sim::Lighting::dawn_dusk}, {"night", sim::Lighting::night}}) {
+        const fs::path root = worlds / name;
+        ensure_world(root, world_settings(s, lighting), 12, std::max(20, s.frames / 4));
+        domains.emplace_back(name, load(root, "trainval"));
+    }
+    double zhu_seconds = 0, r4d_seconds = 0;
+    auto zhu = train_model<Zhu>("Zhu, day", train.train, s, {}, 1, zhu_seconds);
+    auto r4d = train_model<R4D>("R4D, day", train.train, s, {.sigma = s.sigma}, 1, r4d_seconds);
     std::vector<Row> rows;
-    for (const auto& [name, lighting] :
-         {std::pair{"day", sim::Lighting::day}, {"dawn_dusk", sim::Lighting::dawn_dusk}, {"night", sim::Lighting::night}}) {
-        Split d{train.train, {}};
-        if (lighting == sim::Lighting::day) {
-            d.val = train.val;
-        } else {
-            const fs::path root = worlds / name;
-            ensure_world(root, world_settings(s, lighting), 12, std::max(20, s.frames / 4));
-            d.val = load(root, "trainval");
-        }
-        rows.push_back(run<Zhu>(std::string("Zhu, ") + name, d, s, {}));
-        rows.push_back(run<R4D>(std::string("R4D, ") + name, d, s, {.sigma = s.sigma}));
+    for (const auto& [name, frames] : domains) {
+        rows.push_back({"Zhu, " + name, eval::evaluate(*zhu, frames, 8, world_bins), zhu_seconds});
+        rows.push_back({"R4D, " + name, eval::evaluate(*r4d, frames, 8, world_bins), r4d_seconds});
     }
     rep.add("ood", "Trained on day, evaluated per lighting (paper Table 5)", rows);
 }
@@ -523,8 +526,8 @@ int demo(const Args& a) {
     const fs::path world = out / "world";
     ensure_world(world, world_settings(s, sim::Lighting::mixed), 1, a.quick ? 150 : 1000);
     const Split d = load_world(world);
-    std::fprintf(stderr, "demo: %zu train frames (%d targets), %zu val frames (%d targets)\n", d.train.size(),
-                 count_targets(d.train), d.val.size(), count_targets(d.val));
+    std::fprintf(stderr, "demo: %zu train frames (%zu targets), %zu val frames (%zu targets)\n", d.train.size(),
+                 baselines::count_targets(d.train), d.val.size(), baselines::count_targets(d.val));
     Report rep{out};
     RunOptions o{.sigma = s.sigma};
     o.inspect = [&](const Frame& f, const std::vector<TargetPrediction>& p, int i) {

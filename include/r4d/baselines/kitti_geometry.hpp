@@ -108,13 +108,14 @@ inline train::TrainerOptions kitti_r4d_trainer_options(const KittiGeometryOption
     return t;
 }
 
-namespace detail {
-
+// Targets in a list of frames.
 inline std::size_t count_targets(std::span<const Frame> frames) {
     std::size_t n = 0;
     for (const Frame& f : frames) n += f.targets.size();
     return n;
 }
+
+namespace detail {
 
 template <class Fit, class Predictor>
 MethodResult run_method(std::string name, Predictor& predictor, Fit&& fit, std::span<const Frame> eval_frames,
@@ -156,8 +157,8 @@ inline KittiGeometryReport compare_kitti_geometry(const KittiGeometryOptions& o)
     require(!train.empty() && !eval_frames.empty(), "baselines::compare_kitti_geometry",
             "a split has no frame with a target (train '", o.train_split, "': ", train.size(), ", eval '",
             o.eval_split, "': ", eval_frames.size(), ")");
-    KittiGeometryReport report{train.size(), detail::count_targets(train), eval_frames.size(),
-                               detail::count_targets(eval_frames), {}};
+    KittiGeometryReport report{train.size(), count_targets(train), eval_frames.size(),
+                               count_targets(eval_frames), {}};
 
     SVR svr(kitti_svr_options(o));
     report.methods.push_back(detail::run_method("SVR", svr, [&] { svr.fit(train); }, eval_frames, o));

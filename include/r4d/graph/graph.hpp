@@ -102,6 +102,10 @@ inline void validate(const Frame& f) {
 inline Graph build(std::span<const Frame* const> frames, const GraphOptions& options,
                    std::span<const double> offsets = {}) {
     require(options.max_refs >= 0, "graph::build", "max_refs must be >= 0, got ", options.max_refs);
+    std::size_t targets = 0;
+    for (const Frame* f : frames) targets += f->targets.size();
+    require(offsets.empty() || offsets.size() == targets, "graph::build", "got ", offsets.size(),
+            " augmentation offsets for ", targets, " targets");
     Graph g;
     g.frames = static_cast<int>(frames.size());
     g.pair_offsets.push_back(0);
@@ -148,8 +152,6 @@ inline Graph build(std::span<const Frame* const> frames, const GraphOptions& opt
             g.pair_offsets.push_back(g.pairs());
         }
     }
-    require(offsets.empty() || static_cast<int>(offsets.size()) == g.targets(), "graph::build",
-            "got ", offsets.size(), " augmentation offsets for ", g.targets(), " targets");
     return g;
 }
 

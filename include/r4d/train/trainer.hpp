@@ -164,18 +164,14 @@ private:
         return batch;
     }
 
-    bool live() const {
-        if (opt_.progress == TrainerOptions::Progress::never) return false;
-        if (opt_.progress == TrainerOptions::Progress::always) return true;
-        return isatty(fileno(stderr)) != 0;
-    }
     // One line a person can watch: epoch, step, loss, learning rate, ETA; on a terminal it is
     // redrawn in place, elsewhere (with Progress::always) one line per epoch.
     void show(int epoch, std::int64_t iter, std::int64_t total, double loss, double lr,
               std::chrono::steady_clock::time_point start, bool epoch_end, const eval::Metrics* val = nullptr) const {
-        if (opt_.progress == TrainerOptions::Progress::never) return;
         const bool tty = isatty(fileno(stderr)) != 0;
-        if (!live() || (!tty && !epoch_end)) return;
+        const bool wanted = opt_.progress == TrainerOptions::Progress::always ||
+                            (opt_.progress == TrainerOptions::Progress::automatic && tty);
+        if (!wanted || (!tty && !epoch_end)) return;
         const double elapsed = seconds_since(start);
         const double eta = iter > 0 ? elapsed * static_cast<double>(total - iter) / static_cast<double>(iter) : 0;
         std::fprintf(stderr, "%s%s%sepoch %d/%d  step %lld/%lld  loss %.4f  lr %.2e  ETA %.0fs", tty ? "\r\033[K" : "",
