@@ -1,9 +1,14 @@
-// r4d-kitti: facts about a KITTI split under the pseudo long-range rule, as one JSON object.
+// r4d-kitti: facts about a KITTI split under the pseudo long-range rule, and drive-disjoint
+// folds of a split, each as one JSON object.
 //
 //   r4d-kitti stats --root DIR --split NAME_OR_FILE [--cutoff 40] [--classes Car,Van,Truck]
+//   r4d-kitti splits --root DIR --split NAME_OR_FILE --out DIR [--folds 5] [--min-shared 2]
 //
 // Exit codes: 0 success, 1 bad data (r4d::Error), 2 bad arguments.
+#include <r4d/data/drive_groups.hpp>
 #include <r4d/data/pseudo_long_range.hpp>
+#include <r4d/eval/memoriser.hpp>
+#include <r4d/io/atomic_file.hpp>
 
 #include <nlohmann/json.hpp>
 
@@ -12,6 +17,7 @@
 #include <cmath>
 #include <cstdio>
 #include <exception>
+#include <filesystem>
 #include <iostream>
 #include <map>
 #include <string>
@@ -24,7 +30,9 @@ using json = nlohmann::ordered_json;  // keys in the order written
 
 constexpr const char* usage =
     "usage: r4d-kitti stats --root DIR --split NAME_OR_FILE [--cutoff METRES] [--classes A,B,...]\n"
+    "       r4d-kitti splits --root DIR --split NAME_OR_FILE --out DIR [--folds K] [--min-shared N]\n"
     "\n"
+    "stats:\n"
     "Prints one JSON object describing the split under the pseudo long-range rule of R4D:\n"
     "targets are objects of the classes at z >= cutoff, references the other objects of the\n"
     "classes at 0 < z < cutoff; frames without a target are dropped.\n"
@@ -33,15 +41,27 @@ constexpr const char* usage =
     "  --split S        a name (train -> DIR/ImageSets/train.txt) or an image-set file path\n"
     "  --cutoff M       LiDAR range in metres (default 40)\n"
     "  --classes LIST   comma-separated vehicle classes for targets and references\n"
-    "                   (default Car,Van,Truck)\n";
+    "                   (default Car,Van,Truck)\n"
+    "\n"
+    "splits: deals the frames of the split into K drive-disjoint folds (OUT/fold_0.txt ...,\n"
+    "OUT/groups.txt with each frame's group) and prints a JSON report with a leak check. Two\n"
+    "frames are of one drive when they share at least N labelled objects of identical class and\n"
+    "dimensions under an identical P2; groups are balanced over the folds by their pseudo\n"
+    "long-range targets. The leak check is a 1-nearest-neighbour memoriser (each fold against the\n"
+    "others), beside the same memoriser on an every-5th-id split of the same frames.\n"
+    "\n"
+    "  --out DIR        where the fold files go (created)\n"
+    "  --folds K        number of folds (default 5)\n"
+    "  --min-shared N   shared objects that link two frames (default 2)\n";
 
 struct UsageError {
     std::string message;
 };
 
 struct Options {
-    std::string root, split;
+    std::string root, split, out;
     r4d::data::PseudoLongRangeRule rule;
+    int folds = 5, min_shared = 2;
 };
 
 std::vector<std::string> split_list(std::string_view list) {
@@ -56,7 +76,16 @@ std::vector<std::string> split_list(std::string_view list) {
     }
 }
 
-Options parse_stats_options(int argc, char** argv) {
+int parse_count(std::string_view flag, std::string_view value, int lo) {
+    int n = 0;
+    const auto [end, ec] = std::from_chars(value.data(), value.data() + value.size(), n);
+    if (ec != std::errc() || end != value.data() + value.size() || n < lo)
+        throw UsageError{std::string(flag) + ": expected a whole number >= " + std::to_string(lo) + ", got '" +
+                         std::string(value) + "'"};
+    return n;
+}
+
+Options parse_options(std::string_view command, int argc, char** argv) {
     Options o;
     for (int i = 2; i < argc; ++i) {
         const std::string_view flag = argv[i];
@@ -72,11 +101,18 @@ Options parse_stats_options(int argc, char** argv) {
             o.rule.cutoff = cutoff;
         } else if (flag == "--classes") {
             o.rule.target_classes = o.rule.reference_classes = split_list(value);
+        } else if (command == "splits" && flag == "--out") {
+            o.out = value;
+        } else if (command == "splits" && flag == "--folds") {
+            o.folds = parse_count(flag, value, 2);
+        } else if (command == "splits" && flag == "--min-shared") {
+            o.min_shared = parse_count(flag, value, 1);
         } else
             throw UsageError{"unknown option '" + std::string(flag) + "'"};
     }
     if (o.root.empty()) throw UsageError{"--root is required"};
     if (o.split.empty()) throw UsageError{"--split is required"};
+    if (command == "splits" && o.out.empty()) throw UsageError{"--out is required"};
     return o;
 }
 
@@ -134,6 +170,84 @@ json stats(const Options& o) {
             {"classes", o.rule.target_classes}};
 }
 
+// The pseudo long-range frames of the records whose fold is (or, with `other`, is not) `k`.
+std::vector<r4d::Frame> frames_of_fold(const std::vector<r4d::kitti::FrameRecord>& records,
+                                       const std::vector<int>& fold, int k, bool other,
+                                       const r4d::data::PseudoLongRangeRule& rule) {
+    std::vector<r4d::Frame> frames;
+    for (std::size_t i = 0; i < records.size(); ++i)
+        if ((fold[i] == k) != other)
+            if (auto f = r4d::data::make_pseudo_long_range_frame(records[i].id, records[i].labels,
+                                                                  records[i].calib.p2, rule))
+                frames.push_back(std::move(*f));
+    return frames;
+}
+
+json splits(const Options& o) {
+    namespace fs = std::filesystem;
+    const r4d::kitti::Dataset dataset(o.root, o.split);
+    std::vector<r4d::kitti::FrameRecord> records;
+    for (r4d::kitti::FrameRecord r : dataset) records.push_back(std::move(r));
+    const std::vector<int> group = r4d::data::drive_groups(records, o.min_shared);
+    std::vector<double> targets(records.size(), 0.0);
+    for (std::size_t i = 0; i < records.size(); ++i)
+        for (const r4d::Object3D& obj : records[i].labels) targets[i] += o.rule.is_target(obj) ? 1.0 : 0.0;
+    const std::vector<int> fold = r4d::data::group_folds(group, targets, o.folds);
+
+    const fs::path out(o.out);
+    fs::create_directories(out);
+    std::string groups_text;
+    std::vector<std::string> fold_text(static_cast<std::size_t>(o.folds));
+    for (std::size_t i = 0; i < records.size(); ++i) {
+        groups_text += records[i].id + ' ' + std::to_string(group[i]) + '\n';
+        fold_text[static_cast<std::size_t>(fold[i])] += records[i].id + '\n';
+    }
+    r4d::io::write_text_atomically(out / "groups.txt", groups_text);
+
+    json folds = json::array();
+    double memoriser_sum = 0;
+    for (int k = 0; k < o.folds; ++k) {
+        const fs::path file = out / ("fold_" + std::to_string(k) + ".txt");
+        r4d::io::write_text_atomically(file, fold_text[static_cast<std::size_t>(k)]);
+        const auto held = frames_of_fold(records, fold, k, false, o.rule);
+        const auto rest = frames_of_fold(records, fold, k, true, o.rule);
+        std::size_t n_targets = 0, n_frames = 0;
+        std::vector<int> groups_here;
+        for (std::size_t i = 0; i < records.size(); ++i)
+            if (fold[i] == k) ++n_frames, groups_here.push_back(group[i]);
+        for (const auto& f : held) n_targets += f.targets.size();
+        std::sort(groups_here.begin(), groups_here.end());
+        const double lt10 = held.empty() || rest.empty() ? 0.0 : r4d::eval::memoriser_metrics(rest, held).lt10;
+        memoriser_sum += lt10;
+        folds.push_back({{"file", file.string()},
+                         {"frames", n_frames},
+                         {"groups", std::unique(groups_here.begin(), groups_here.end()) - groups_here.begin()},
+                         {"targets", n_targets},
+                         {"memoriser_lt10", lt10}});
+    }
+    // The same memoriser on an every-5th-id split of the same frames: what a leak looks like.
+    std::vector<int> every_fifth(records.size());
+    for (std::size_t i = 0; i < records.size(); ++i) every_fifth[i] = (i + 1) % 5 == 0 ? 0 : 1;
+    const auto fifth_eval = frames_of_fold(records, every_fifth, 0, false, o.rule);
+    const auto fifth_train = frames_of_fold(records, every_fifth, 0, true, o.rule);
+    const double leak = fifth_eval.empty() || fifth_train.empty()
+                            ? 0.0
+                            : r4d::eval::memoriser_metrics(fifth_train, fifth_eval).lt10;
+    const auto largest = *std::max_element(group.begin(), group.end()) + 1;
+    std::vector<int> group_size(static_cast<std::size_t>(largest), 0);
+    for (int g : group) ++group_size[static_cast<std::size_t>(g)];
+    return {{"split", dataset.split_file().string()},
+            {"frames", records.size()},
+            {"groups", largest},
+            {"largest_group_frames", *std::max_element(group_size.begin(), group_size.end())},
+            {"min_shared", o.min_shared},
+            {"folds", folds},
+            {"leak_check",
+             {{"what", "1-nearest-neighbour memoriser, share of targets with relative error < 10 %"},
+              {"group_disjoint_folds_mean", memoriser_sum / o.folds},
+              {"every_fifth_id_split", leak}}}};
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -143,13 +257,15 @@ int main(int argc, char** argv) {
         return 0;
     }
     try {
-        if (command != "stats") throw UsageError{command.empty() ? "missing command" : "unknown command '" + std::string(command) + "'"};
+        if (command != "stats" && command != "splits")
+            throw UsageError{command.empty() ? "missing command" : "unknown command '" + std::string(command) + "'"};
         for (int i = 2; i < argc; ++i)
             if (std::string_view(argv[i]) == "--help") {
                 std::cout << usage;
                 return 0;
             }
-        std::cout << stats(parse_stats_options(argc, argv)).dump(2) << '\n';
+        const Options o = parse_options(command, argc, argv);
+        std::cout << (command == "stats" ? stats(o) : splits(o)).dump(2) << '\n';
         return 0;
     } catch (const UsageError& e) {
         std::cerr << "r4d-kitti: " << e.message << "\n\n" << usage;

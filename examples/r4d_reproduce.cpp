@@ -2,7 +2,7 @@
 //
 //   r4d-reproduce demo [--out DIR] [--quick]
 //   r4d-reproduce sim --root DIR --table NAME --out DIR [--quick]
-//   r4d-reproduce kitti --root DIR --train-split A --eval-split B --out DIR [--quick]
+//   r4d-reproduce kitti --root DIR [--folds DIR | --train-split A --eval-split B] --out DIR [--quick]
 //       [--box-noise F] [--baseline-training long-range|all-distances] [--svr tuned|libsvm-defaults]
 //       [--methods SVR,DisNet,R4D-NA,R4D]
 //
@@ -42,9 +42,12 @@ constexpr const char* usage =
     "usage: r4d-reproduce demo [--out DIR] [--quick]\n"
     "       r4d-reproduce sim --root DIR --table main|embeddings|relative|refs|ood|sigma|camera|per-range|attention|all\n"
     "                         (or a comma-separated list) --out DIR [--quick]\n"
-    "       r4d-reproduce kitti --root DIR --train-split A --eval-split B --out DIR [--quick]\n"
+    "       r4d-reproduce kitti --root DIR [--folds DIR | --train-split A --eval-split B] --out DIR [--quick]\n"
     "                           [--box-noise F] [--baseline-training long-range|all-distances]\n"
     "                           [--svr tuned|libsvm-defaults] [--methods SVR,DisNet,R4D-NA,R4D]\n"
+    "         --folds DIR: cross-validation over DIR/fold_0.txt, fold_1.txt, ... (default tools/kitti_splits,\n"
+    "                      the drive-disjoint folds of r4d-kitti splits): mean +- sd over the folds\n"
+    "         --train-split A --eval-split B: one run instead (e.g. train -> val, the paper's protocol)\n"
     "         --box-noise F: detector-like jitter of every box edge, F x the box side (0 = exact labels)\n";
 
 struct UsageError {
@@ -531,7 +534,8 @@ Args parse(int argc, char** argv) {
         if (f == "--quick") {
             a.quick = true;
         } else if (f == "--out" || f == "--root" || f == "--table" || f == "--train-split" || f == "--eval-split" ||
-                   f == "--box-noise" || f == "--baseline-training" || f == "--svr" || f == "--methods") {
+                   f == "--box-noise" || f == "--baseline-training" || f == "--svr" || f == "--methods" ||
+                   f == "--folds") {
             if (i + 1 >= argc) throw UsageError{f + " needs a value"};
             a.values[f] = argv[++i];
         } else {
@@ -605,13 +609,52 @@ int sim_tables(const Args& a) {
     return 0;
 }
 
+// The kitti command's summary: each method's mean +- standard deviation over the folds.
+std::string kitti_summary_markdown(const baselines::KittiGeometryReport& r) {
+    std::ostringstream os;
+    os.setf(std::ios::fixed);
+    os << "### Real KITTI labels, pseudo long-range, geometry only: mean +- sd over " << r.folds.size()
+       << " fold(s)\n\n| method | <5% | <10% | <15% | Abs Rel | Sq Rel | RMSE | RMSE log |\n"
+       << "|---|---|---|---|---|---|---|---|\n";
+    for (const auto& m : r.summary) {
+        const auto pm = [&](double mean, double sd, double scale, int digits) {
+            os.precision(digits);
+            os << scale * mean << " +- " << scale * sd << " | ";
+        };
+        os << "| " << m.name << " | ";
+        pm(m.mean.lt5, m.spread.lt5, 100, 1);
+        pm(m.mean.lt10, m.spread.lt10, 100, 1);
+        pm(m.mean.lt15, m.spread.lt15, 100, 1);
+        pm(m.mean.abs_rel, m.spread.abs_rel, 100, 1);
+        pm(m.mean.sq_rel, m.spread.sq_rel, 1, 2);
+        pm(m.mean.rmse, m.spread.rmse, 1, 2);
+        pm(m.mean.rmse_log, m.spread.rmse_log, 1, 3);
+        os << "\n";
+    }
+    os << "\n(shares and Abs Rel in %)\n\n";
+    return os.str();
+}
+
 int kitti_table(const Args& a) {
     const fs::path out = a.get("--out");
     baselines::KittiGeometryOptions opt;
     opt.root = a.get("--root");
-    opt.train_split = a.get("--train-split");
-    opt.eval_split = a.get("--eval-split");
+    if (a.values.count("--train-split") || a.values.count("--eval-split")) {
+        if (a.values.count("--folds")) throw UsageError{"--folds or --train-split/--eval-split, not both"};
+        opt.folds.clear();
+        opt.train_split = a.get("--train-split");
+        opt.eval_split = a.get("--eval-split");
+    } else {
+        // The fold files of a folder, fold_0.txt, fold_1.txt, ... (as r4d-kitti splits writes them).
+        const fs::path dir = a.get("--folds", "tools/kitti_splits");
+        opt.folds.clear();
+        for (int k = 0; fs::is_regular_file(dir / ("fold_" + std::to_string(k) + ".txt")); ++k)
+            opt.folds.push_back((dir / ("fold_" + std::to_string(k) + ".txt")).string());
+        if (opt.folds.size() < 2)
+            throw UsageError{"--folds: '" + dir.string() + "' holds fewer than two fold_K.txt files"};
+    }
     opt.quick = a.quick;
+    opt.log = [](const std::string& line) { std::fprintf(stderr, "kitti: %s\n", line.c_str()); };
     const std::string noise = a.get("--box-noise", "0");
     std::size_t used = 0;
     try {
@@ -632,29 +675,58 @@ int kitti_table(const Args& a) {
         std::stringstream list(it->second);
         for (std::string m; std::getline(list, m, ',');) opt.methods.push_back(m);
     }
+    const auto t0 = std::chrono::steady_clock::now();
     const auto result = baselines::compare_kitti_geometry(opt);
-    std::fprintf(stderr, "kitti: %zu train frames (%zu targets), %zu eval frames (%zu targets)\n", result.train_frames,
-                 result.train_targets, result.eval_frames, result.eval_targets);
-    // How detector-like the boxes were: KITTI counts a car detection correct from IoU 0.7.
-    const auto& ov = result.eval_overlap;
-    char overlap[256];
-    std::snprintf(overlap, sizeof overlap,
-                  "Box noise %g of the box side: the %zu eval target boxes have mean IoU %.3f with their label "
-                  "boxes, %.1f %% at IoU >= %g",
-                  result.box_noise, ov.targets, ov.mean_iou, 100 * ov.share_at_threshold, ov.threshold);
-    std::fprintf(stderr, "kitti: %s\n", overlap);
     Report rep{out};
     rep.fields["box_noise"] = baselines::box_noise_json(result);
-    rep.markdown += std::string(overlap) + ".\n\n";
-    std::vector<Row> rows;
-    for (const auto& m : result.methods) {
-        Row r{m.name, {}, m.train_seconds};
-        r.ev.metrics = m.metrics;
-        r.ev.by_distance = m.by_distance;
-        r.ev.seconds_per_target = m.seconds_per_target;
-        rows.push_back(std::move(r));
+    json summary = json::array();
+    for (const auto& m : result.summary) {
+        json mean, sd;
+        baselines::to_json(mean, baselines::MethodResult{m.name, m.mean, {}, m.mean.count, 0, 0});
+        baselines::to_json(sd, baselines::MethodResult{m.name, m.spread, {}, 0, 0, 0});
+        summary.push_back({{"name", m.name}, {"folds", m.folds}, {"mean", mean}, {"sd", sd}});
     }
-    rep.add("kitti", "Real KITTI labels, pseudo long-range, geometry only", rows);
+    rep.fields["summary"] = summary;
+    json memoriser = json::array();
+    for (std::size_t k = 0; k < result.folds.size(); ++k) {
+        const auto& fold = result.folds[k];
+        // How detector-like the boxes were: KITTI counts a car detection correct from IoU 0.7.
+        const auto& ov = fold.eval_overlap;
+        char line[512];
+        std::snprintf(line, sizeof line,
+                      "Eval split %s: %zu train frames (%zu targets), %zu eval frames (%zu targets); leak check: a "
+                      "1-nearest-neighbour memoriser scores %.1f %% < 10 %%; box noise %g of the box side: eval "
+                      "target boxes at mean IoU %.3f with their labels, %.1f %% at IoU >= %g",
+                      fold.eval_split.c_str(), fold.train_frames, fold.train_targets, fold.eval_frames,
+                      fold.eval_targets, 100 * fold.memoriser_lt10, result.box_noise, ov.mean_iou,
+                      100 * ov.share_at_threshold, ov.threshold);
+        std::fprintf(stderr, "kitti: %s\n", line);
+        rep.markdown += std::string(line) + ".\n\n";
+        memoriser.push_back({{"eval_split", fold.eval_split}, {"memoriser_lt10", fold.memoriser_lt10}});
+        std::vector<Row> rows;
+        std::string chosen;
+        for (const auto& m : fold.methods) {
+            Row r{m.name, {}, m.train_seconds};
+            r.ev.metrics = m.metrics;
+            r.ev.by_distance = m.by_distance;
+            r.ev.seconds_per_target = m.seconds_per_target;
+            r.extra["setting"] = m.setting;
+            r.extra["selection"] = json::object();
+            for (const auto& [label, abs_rel] : m.selection) r.extra["selection"][label] = abs_rel;
+            chosen += (chosen.empty() ? "" : "; ") + m.name + ": " + m.setting;
+            rows.push_back(std::move(r));
+        }
+        rep.markdown += "Chosen on the inner validation fold: " + chosen + ".\n\n";
+        rep.add(result.folds.size() == 1 ? "kitti" : "kitti_fold_" + std::to_string(k),
+                "Real KITTI labels, pseudo long-range, geometry only: evaluated on " + fold.eval_split, rows);
+    }
+    rep.fields["leak_check"] = memoriser;
+    const std::string table = kitti_summary_markdown(result);
+    std::cout << table;
+    rep.markdown += table;
+    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    rep.markdown += "Run time: " + std::to_string(int(seconds)) + " s\n";
+    rep.write();
     check_sanity(rep);
     return 0;
 }

@@ -40,12 +40,12 @@ bool same_boxes(const std::vector<Frame>& a, const std::vector<Frame>& b) {
 TEST_CASE("box noise: zero is the identity, a seed gives one result") {
     const auto clean = frames_with_edge_boxes();
     auto zero = clean;
-    baselines::apply_box_noise(zero, 0.0, 7);
+    apply_box_noise(zero, 0.0, 7);
     CHECK(same_boxes(zero, clean));
     auto a = clean, b = clean, c = clean;
-    baselines::apply_box_noise(a, 0.1, 7);
-    baselines::apply_box_noise(b, 0.1, 7);
-    baselines::apply_box_noise(c, 0.1, 8);
+    apply_box_noise(a, 0.1, 7);
+    apply_box_noise(b, 0.1, 7);
+    apply_box_noise(c, 0.1, 8);
     CHECK(same_boxes(a, b));
     CHECK_FALSE(same_boxes(a, clean));
     CHECK_FALSE(same_boxes(a, c));
@@ -63,7 +63,7 @@ TEST_CASE("box noise keeps boxes valid: inside the image, at least a pixel a sid
     for (double fraction : {0.02, 0.1, 0.5}) {
         CAPTURE(fraction);
         auto frames = frames_with_edge_boxes();
-        baselines::apply_box_noise(frames, fraction, 3);
+        apply_box_noise(frames, fraction, 3);
         for (const Frame& f : frames) {
             CHECK_NOTHROW(graph::validate(f));
             const auto check = [&](const Box2D& b) {
@@ -71,8 +71,8 @@ TEST_CASE("box noise keeps boxes valid: inside the image, at least a pixel a sid
                 CHECK(b.y1() >= 0);
                 CHECK(b.x2() <= f.width);
                 CHECK(b.y2() <= f.height);
-                CHECK(b.width() >= baselines::box_noise_min_side - 1e-9);
-                CHECK(b.height() >= baselines::box_noise_min_side - 1e-9);
+                CHECK(b.width() >= box_noise_min_side - 1e-9);
+                CHECK(b.height() >= box_noise_min_side - 1e-9);
             };
             for (const Target& t : f.targets) check(t.box);
             for (const Reference& r : f.references) check(r.box);
@@ -86,7 +86,7 @@ TEST_CASE("box noise: edge offsets have the asked spread, relative to the box's 
     double sx = 0, sy = 0, mx = 0;
     const int n = 4000;
     for (int i = 0; i < n; ++i) {
-        const Box2D j = baselines::jitter_box(box, 0.05, 1242, 375, rng);
+        const Box2D j = jitter_box(box, 0.05, 1242, 375, rng);
         const double dx = (j.x1() - box.x1()) / box.width(), dy = (j.y2() - box.y2()) / box.height();
         mx += dx, sx += dx * dx, sy += dy * dy;
     }
@@ -130,7 +130,7 @@ std::vector<Frame> central_box_frames(int count) {
 TEST_CASE("box noise overlap: 1 at fraction 0, about 0.74 at 0.1") {
     const auto labels = central_box_frames(500);  // 2000 boxes: the mean's error is about 0.002
     auto same = labels;
-    baselines::apply_box_noise(same, 0.0, 4);
+    apply_box_noise(same, 0.0, 4);
     const auto zero = baselines::target_box_overlap(labels, same);
     CHECK(zero.targets == 2000);
     CHECK(zero.mean_iou == 1.0);
@@ -140,7 +140,7 @@ TEST_CASE("box noise overlap: 1 at fraction 0, about 0.74 at 0.1") {
     std::vector<double> means;
     for (double fraction : {0.05, 0.1, 0.15}) {
         auto noisy = labels;
-        baselines::apply_box_noise(noisy, fraction, 4);
+        apply_box_noise(noisy, fraction, 4);
         const auto o = baselines::target_box_overlap(labels, noisy);
         MESSAGE("fraction " << fraction << ": mean IoU " << o.mean_iou << ", share >= 0.7 " << o.share_at_threshold);
         means.push_back(o.mean_iou);
@@ -157,7 +157,7 @@ TEST_CASE("box noise overlap: 1 at fraction 0, about 0.74 at 0.1") {
     auto refs_only = labels;
     for (Frame& f : refs_only) f.references.push_back(Reference{Box2D(10, 10, 50, 40), 20.0});
     auto jittered = refs_only;
-    baselines::apply_box_noise(jittered, 0.1, 4);
+    apply_box_noise(jittered, 0.1, 4);
     for (std::size_t i = 0; i < jittered.size(); ++i) jittered[i].targets = refs_only[i].targets;
     CHECK(baselines::target_box_overlap(refs_only, jittered).mean_iou == 1.0);
 }
@@ -179,10 +179,10 @@ TEST_CASE("box noise: bad values are errors") {
     Rng rng(1);
     for (double bad : {-0.01, 0.51, std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::infinity()}) {
         CAPTURE(bad);
-        CHECK_THROWS_WITH_AS(baselines::apply_box_noise(frames, bad, 1), doctest::Contains("fraction"), r4d::Error);
-        CHECK_THROWS_AS(baselines::jitter_box(Box2D(0, 0, 5, 5), bad, 100, 100, rng), r4d::Error);
+        CHECK_THROWS_WITH_AS(apply_box_noise(frames, bad, 1), doctest::Contains("fraction"), r4d::Error);
+        CHECK_THROWS_AS(jitter_box(Box2D(0, 0, 5, 5), bad, 100, 100, rng), r4d::Error);
     }
-    CHECK_THROWS_WITH_AS(baselines::jitter_box(Box2D(0, 0, 5, 5), 0.1, 0, 100, rng), doctest::Contains("image size"),
+    CHECK_THROWS_WITH_AS(jitter_box(Box2D(0, 0, 5, 5), 0.1, 0, 100, rng), doctest::Contains("image size"),
                          r4d::Error);
 }
 
@@ -236,24 +236,26 @@ TEST_CASE("the KITTI comparison's protocol options, quick size") {
     }
     baselines::KittiGeometryOptions o;
     o.root = root;
-    o.train_split = (test::source_dir() / "tools" / "kitti_splits" / "train80.txt").string();
-    o.eval_split = (test::source_dir() / "tools" / "kitti_splits" / "eval20.txt").string();
+    o.folds.clear();  // one train -> eval run: folds 1-4 -> fold 0
+    for (const auto& f : baselines::default_kitti_folds()) o.folds.push_back((test::source_dir() / f).string());
     o.quick = true;
     o.methods = {"SVR"};
-    const auto clean = baselines::compare_kitti_geometry(o);
+    const auto clean_report = baselines::compare_kitti_geometry(o);
+    const auto& clean = clean_report.folds.at(0);
     REQUIRE(clean.methods.size() == 1);
     CHECK(clean.methods[0].name == "SVR");
     CHECK(clean.eval_overlap.targets == clean.eval_targets);
     CHECK(clean.eval_overlap.mean_iou == 1.0);
     o.box_noise = 0.1;
-    const auto noisy = baselines::compare_kitti_geometry(o);
-    const auto again = baselines::compare_kitti_geometry(o);
+    const auto noisy_report = baselines::compare_kitti_geometry(o);
+    const auto& noisy = noisy_report.folds.at(0);
+    const auto again = baselines::compare_kitti_geometry(o).folds.at(0);
     CHECK(noisy.eval_targets == clean.eval_targets);
-    CHECK(noisy.box_noise == 0.1);
+    CHECK(noisy_report.box_noise == 0.1);
     MESSAGE("quick KITTI eval, box noise 0.1: mean IoU " << noisy.eval_overlap.mean_iou);
     CHECK(noisy.eval_overlap.mean_iou > 0.7);
     CHECK(noisy.eval_overlap.mean_iou < 0.78);
-    const auto j = baselines::box_noise_json(noisy);
+    const auto j = baselines::box_noise_json(noisy_report);
     CHECK(j["fraction"] == 0.1);
     CHECK(j["eval_target_mean_iou"] == noisy.eval_overlap.mean_iou);
     CHECK(j["eval_target_share_iou_ge_0.7"] == noisy.eval_overlap.share_at_threshold);
@@ -262,7 +264,7 @@ TEST_CASE("the KITTI comparison's protocol options, quick size") {
     o.box_noise = 0;
     o.baseline_training = baselines::BaselineTraining::all_distances;
     o.methods = {"DisNet", "SVR"};
-    const auto all = baselines::compare_kitti_geometry(o);
+    const auto all = baselines::compare_kitti_geometry(o).folds.at(0);
     REQUIRE(all.methods.size() == 2);
     CHECK(all.methods[0].name == "DisNet");
     CHECK(all.methods[1].name == "SVR");

@@ -2,6 +2,7 @@
 
 #include <r4d/baselines/kitti_geometry.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 
@@ -9,22 +10,15 @@
 
 using namespace r4d;
 
-namespace {
-std::string split_file(const char* name) { return (test::source_dir() / "tools" / "kitti_splits" / name).string(); }
-}  // namespace
-
-TEST_CASE("the committed KITTI splits partition the train split") {
-    const auto train80 = kitti::read_image_set(split_file("train80.txt"));
-    const auto eval20 = kitti::read_image_set(split_file("eval20.txt"));
-    const auto fit = kitti::read_image_set(split_file("tune_fit.txt"));
-    const auto val = kitti::read_image_set(split_file("tune_val.txt"));
-    CHECK(train80.size() == 2970);
-    CHECK(eval20.size() == 742);
-    CHECK(fit.size() + val.size() == train80.size());
-    std::vector<std::string> all(train80);
-    all.insert(all.end(), eval20.begin(), eval20.end());
+TEST_CASE("the committed KITTI folds partition the train split, drive-disjoint, as r4d-kitti splits makes them") {
+    std::vector<std::string> all;
+    for (const auto& f : baselines::default_kitti_folds()) {
+        const auto ids = kitti::read_image_set(test::source_dir() / f);
+        CHECK(ids.size() > 400);
+        all.insert(all.end(), ids.begin(), ids.end());
+    }
     std::sort(all.begin(), all.end());
-    CHECK(std::adjacent_find(all.begin(), all.end()) == all.end());
+    CHECK(std::adjacent_find(all.begin(), all.end()) == all.end());  // no id on two sides
     const auto root = test::kitti_dir();
     if (!std::filesystem::is_regular_file(root / "ImageSets" / "train.txt")) {
         MESSAGE("no KITTI labels at " << root << ": skipping the comparison with ImageSets/train.txt");
@@ -32,10 +26,27 @@ TEST_CASE("the committed KITTI splits partition the train split") {
     }
     auto train = kitti::read_image_set(root / "ImageSets" / "train.txt");
     std::sort(train.begin(), train.end());
-    CHECK(all == train);
+    CHECK(all == train);  // every id used once
+    // Rebuilt from the labels: the same groups and folds as committed.
+    const kitti::Dataset dataset(root, "train");
+    std::vector<kitti::FrameRecord> records;
+    for (kitti::FrameRecord r : dataset) records.push_back(std::move(r));
+    const auto group = data::drive_groups(records);
+    CHECK(*std::max_element(group.begin(), group.end()) + 1 == 781);
+    std::vector<double> targets(records.size(), 0.0);
+    const data::PseudoLongRangeRule rule;
+    for (std::size_t i = 0; i < records.size(); ++i)
+        for (const Object3D& o : records[i].labels) targets[i] += rule.is_target(o);
+    const auto fold = data::group_folds(group, targets, 5);
+    for (int k = 0; k < 5; ++k) {
+        std::vector<std::string> expected;
+        for (std::size_t i = 0; i < records.size(); ++i)
+            if (fold[i] == k) expected.push_back(records[i].id);
+        CHECK(kitti::read_image_set(test::source_dir() / baselines::default_kitti_folds()[k]) == expected);
+    }
 }
 
-TEST_CASE("the geometry-only KITTI comparison, quick size") {
+TEST_CASE("the geometry-only KITTI comparison, quick size: one fold, hyper-parameters chosen inside train") {
     const auto root = test::kitti_dir();
     if (!std::filesystem::is_directory(root / "label_2")) {
         MESSAGE("no KITTI labels at " << root << ": skipping the quick KITTI comparison");
@@ -43,21 +54,26 @@ TEST_CASE("the geometry-only KITTI comparison, quick size") {
     }
     baselines::KittiGeometryOptions o;
     o.root = root;
-    o.train_split = split_file("train80.txt");
-    o.eval_split = split_file("eval20.txt");
+    o.folds.clear();
+    for (const auto& f : baselines::default_kitti_folds()) o.folds.push_back((test::source_dir() / f).string());
     o.quick = true;
     o.progress = train::TrainerOptions::Progress::never;
     const auto report = baselines::compare_kitti_geometry(o);
-    CHECK(report.train_frames == 300);
-    CHECK(report.eval_frames == 120);
-    REQUIRE(report.methods.size() == 4);
+    REQUIRE(report.folds.size() == 1);
+    const auto& fold = report.folds[0];
+    CHECK(fold.train_frames == 300);
+    CHECK(fold.eval_frames == 120);
+    // Drive-disjoint: the memoriser stays far below its every-5th-id level (~84 %).
+    CHECK(fold.memoriser_lt10 < 0.7);
+    REQUIRE(fold.methods.size() == 4);
+    REQUIRE(report.summary.size() == 4);
     const char* names[] = {"SVR", "DisNet", "R4D-NA", "R4D"};
     for (std::size_t i = 0; i < 4; ++i) {
-        const auto& m = report.methods[i];
+        const auto& m = fold.methods[i];
         CAPTURE(m.name);
-        MESSAGE(m.name << ": <10% " << m.metrics.lt10 << ", abs_rel " << m.metrics.abs_rel);
+        MESSAGE(m.name << ": <10% " << m.metrics.lt10 << ", abs_rel " << m.metrics.abs_rel << " (" << m.setting << ")");
         CHECK(m.name == names[i]);
-        CHECK(m.targets == report.eval_targets);
+        CHECK(m.targets == fold.eval_targets);
         CHECK(m.metrics.lt5 <= m.metrics.lt10);
         CHECK(m.metrics.lt10 <= m.metrics.lt15);
         CHECK(m.metrics.lt10 > 0.2);  // far better than chance, even trained briefly
@@ -65,10 +81,31 @@ TEST_CASE("the geometry-only KITTI comparison, quick size") {
         CHECK(std::isfinite(m.metrics.rmse));
         CHECK(m.train_seconds > 0);
         CHECK(m.seconds_per_target > 0);
+        // A choice was made among the candidates, and the chosen one is the best of them inside train.
+        REQUIRE(m.selection.size() >= 2);
+        const auto best = std::min_element(m.selection.begin(), m.selection.end(),
+                                           [](const auto& a, const auto& b) { return a.second < b.second; });
+        CHECK(best->first == m.setting);
         const nlohmann::json j = m;
         CHECK(j.at("lt10").get<double>() == m.metrics.lt10);
         CHECK(j.at("targets").get<std::size_t>() == m.targets);
+        // One fold: the summary is that fold, with no spread.
+        CHECK(report.summary[i].mean.abs_rel == m.metrics.abs_rel);
+        CHECK(report.summary[i].spread.abs_rel == 0);
     }
+}
+
+TEST_CASE("fold summaries: mean and sample standard deviation of every metric") {
+    eval::Metrics a, b;
+    a.lt10 = 0.8, a.abs_rel = 0.06, a.count = 10;
+    b.lt10 = 0.9, b.abs_rel = 0.04, b.count = 12;
+    const auto s = baselines::detail::summarise("x", {a, b});
+    CHECK(s.folds == 2);
+    CHECK(s.mean.count == 22);
+    CHECK(s.mean.lt10 == doctest::Approx(0.85));
+    CHECK(s.mean.abs_rel == doctest::Approx(0.05));
+    CHECK(s.spread.lt10 == doctest::Approx(std::sqrt(0.005)));
+    CHECK(s.spread.abs_rel == doctest::Approx(std::sqrt(0.0002)));
 }
 
 TEST_CASE("pseudo long-range frames carry KITTI's size and pass validation") {

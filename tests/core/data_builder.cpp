@@ -2,7 +2,11 @@
 // the full KITTI train split.
 #include <doctest/doctest.h>
 
+#include <r4d/data/drive_groups.hpp>
 #include <r4d/data/pseudo_long_range.hpp>
+#include <r4d/eval/memoriser.hpp>
+
+#include <algorithm>
 
 #include <filesystem>
 #include <string>
@@ -117,4 +121,79 @@ TEST_CASE("pseudo long-range KITTI train: the paper's 2181 images and 4233 targe
     for (const auto& kept : car_frames) car_targets += kept.frame.targets.size();
     CHECK(car_frames.size() == 1951);
     CHECK(car_targets == 3535);
+}
+
+// ---- drive-disjoint groups and folds ----------------------------------------------------------
+namespace {
+
+Object3D sized(std::string type, double h, double w, double l, double z = 30) {
+    Object3D o = object(std::move(type), z);
+    o.height = h, o.width = w, o.length = l;
+    return o;
+}
+
+kitti::FrameRecord record(std::string id, double focal, std::vector<Object3D> labels) {
+    kitti::FrameRecord r;
+    r.id = std::move(id);
+    r.calib.p2 = Camera::pinhole(focal, focal, 600, 180);
+    r.labels = std::move(labels);
+    return r;
+}
+
+}  // namespace
+
+TEST_CASE("drive groups: two shared objects of identical class and size under one P2 link two frames") {
+    const auto car_a = sized("Car", 1.50, 1.60, 3.90), car_b = sized("Car", 1.42, 1.71, 4.02);
+    const auto van = sized("Van", 2.10, 1.90, 5.00), truck = sized("Truck", 3.30, 2.60, 9.00);
+    const std::vector<kitti::FrameRecord> frames{
+        record("a", 721, {car_a, car_b, van}),
+        record("b", 721, {car_b, van, sized("Car", 1.5, 1.5, 3.5)}),  // shares car_b and van with a: linked
+        record("c", 721, {van, truck, sized("Pedestrian", 1.8, 0.6, 0.8)}),  // one object with b: no link
+        record("d", 707, {car_a, car_b}),                               // same objects, another P2: no link
+        record("e", 721, {truck, sized("Pedestrian", 1.8, 0.6, 0.8)}),  // two with c: linked to c
+        record("f", 721, {car_a, car_a, sized("DontCare", -1, -1, -1)}),  // one identity (twice) with a: no link
+        record("g", 721, {van, sized("Car", 1.5, 1.5, 3.5)}),           // two with b: linked, so also to a
+    };
+    const auto g = data::drive_groups(frames);
+    CHECK(g == std::vector<int>{0, 0, 1, 2, 1, 3, 0});
+    CHECK(data::drive_groups(frames, 1) == std::vector<int>{0, 0, 0, 1, 0, 0, 0});  // one shared object links
+    CHECK_THROWS_AS(data::drive_groups(frames, 0), r4d::Error);
+}
+
+TEST_CASE("group folds keep each group whole, use every frame once and balance the weight") {
+    // 12 groups of 1-4 frames, weights 0-3 per frame.
+    std::vector<int> group;
+    std::vector<double> weight;
+    for (int g = 0; g < 12; ++g)
+        for (int i = 0; i <= g % 4; ++i) group.push_back(g), weight.push_back((g + i) % 4);
+    const auto fold = data::group_folds(group, weight, 3);
+    REQUIRE(fold.size() == group.size());
+    std::vector<double> per_fold(3, 0.0);
+    for (std::size_t f = 0; f < fold.size(); ++f) {
+        REQUIRE(fold[f] >= 0);
+        REQUIRE(fold[f] < 3);
+        per_fold[static_cast<std::size_t>(fold[f])] += weight[f];
+        for (std::size_t h = 0; h < fold.size(); ++h)
+            if (group[h] == group[f]) CHECK(fold[h] == fold[f]);  // no group on two sides
+    }
+    const auto [lo, hi] = std::minmax_element(per_fold.begin(), per_fold.end());
+    CHECK(*hi - *lo <= 3);  // at most the heaviest group apart
+    CHECK(data::group_folds(group, weight, 3) == fold);  // deterministic
+    CHECK_THROWS_AS(data::group_folds(group, weight, 1), r4d::Error);
+    CHECK_THROWS_AS(data::group_folds(std::vector<int>{0, 1}, std::vector<double>{1, 1}, 3), r4d::Error);
+    CHECK_THROWS_AS(data::group_folds(std::vector<int>{0, 1}, std::vector<double>{1}, 2), r4d::Error);
+}
+
+TEST_CASE("the memoriser recalls near-duplicates and knows nothing else") {
+    Frame train;
+    train.targets = {Target{Box2D(100, 100, 140, 120), "Car", 50.0}, Target{Box2D(300, 150, 320, 160), "Car", 90.0}};
+    Frame same = train;
+    CHECK(eval::memoriser_metrics(std::span(&train, 1), std::span(&same, 1)).lt10 == 1.0);
+    Frame other;  // boxes like the first target's, another distance
+    other.targets = {Target{Box2D(101, 100, 141, 121), "Car", 70.0}};
+    const auto m = eval::memoriser_metrics(std::span(&train, 1), std::span(&other, 1));
+    CHECK(m.count == 1);
+    CHECK(m.lt10 == 0.0);
+    CHECK(m.abs_rel == doctest::Approx(20.0 / 70.0));
+    CHECK_THROWS_AS(eval::memoriser_metrics(std::span<const Frame>{}, std::span(&other, 1)), r4d::Error);
 }

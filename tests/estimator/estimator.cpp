@@ -23,6 +23,8 @@ using GeoSeparate = Estimator<backbone::None, nodes<BoxEmbedding<8>>,
 using GeoRelative = Estimator<backbone::None, nodes<BoxEmbedding<16>>, edges<SharedReference, GeoDistance<16>>,
                               fusion::Mean, heads<RelativeHead>>;
 using GeoTargetOnly = Estimator<backbone::None, nodes<BoxEmbedding<16>>, edges<>, fusion::Mean, heads<AbsoluteHead>>;
+using RatioR4D = Estimator<backbone::None, nodes<BoxEmbedding<16>>, edges<SharedReference, GeoRatio<16>>,
+                           fusion::Attention<2, 16>, heads<BasicAbsoluteHead<32>, BasicRelativeHead<32>>>;
 
 std::vector<const Frame*> pointers(const std::vector<Frame>& frames) {
     std::vector<const Frame*> p;
@@ -69,6 +71,10 @@ TEST_CASE("every geometry-only composition passes the gradient check end to end"
     SUBCASE("target only") {
         GeoTargetOnly est;
         check_estimator_gradients(est, frames);
+    }
+    SUBCASE("ratio geo-distance features (GeoRatio), both heads") {
+        RatioR4D est;
+        check_estimator_gradients(est, frames, offsets);
     }
 }
 
@@ -245,6 +251,26 @@ TEST_CASE("training: references beat the target-only estimator on the toy world;
     for (std::size_t i = 0; i < wa.size(); ++i) identical = identical && (wa[i].array() == wb[i].array()).all();
     CHECK(identical);
     CHECK(eval::evaluate(again, val).predictions == r4d_eval.predictions);
+}
+
+TEST_CASE("training with reference dropout and box jitter: deterministic, learns, checks its options") {
+    const auto train = test::toy_frames(120, 31);
+    const auto val = test::toy_frames(40, 32);
+    train::TrainerOptions opt{.epochs = 10, .batch_frames = 8, .lr = 3e-3, .warmup_iters = 20};
+    opt.progress = train::TrainerOptions::Progress::never;
+    opt.reference_dropout = 0.5;
+    opt.box_jitter = 0.02;
+    RatioR4D a, b;
+    const auto ra = train::Trainer<RatioR4D>(opt).fit(a, train);
+    train::Trainer<RatioR4D>(opt).fit(b, train);
+    CHECK(eval::evaluate(a, val).predictions == eval::evaluate(b, val).predictions);  // seeded
+    CHECK(ra.epochs.back().train_loss < 0.5 * ra.epochs.front().train_loss);
+    CHECK(eval::evaluate(a, val).metrics.abs_rel < 0.25);
+    opt.reference_dropout = 1.0;  // would drop every reference
+    CHECK_THROWS_AS(train::Trainer<RatioR4D>{opt}, r4d::Error);
+    opt.reference_dropout = 0;
+    opt.box_jitter = 0.6;
+    CHECK_THROWS_AS(train::Trainer<RatioR4D>{opt}, r4d::Error);
 }
 
 TEST_CASE("predict allocates only its results after a warm-up call on a frame of the same size") {

@@ -13,6 +13,7 @@ inline Frame toy_frame(Rng& rng, int index, int refs, int targets = 2) {
     f.id = "toy" + std::to_string(index);
     f.width = 320;
     f.height = 96;
+    f.camera = Camera::pinhole(300, 300, 160, 48);  // what BoxEmbedding and GeoRatio read
     const double k = rng.uniform(500.0, 1500.0);  // pixels x metres
     const auto box_at = [&](double d) {
         const double h = k / d * 0.1, w = 1.6 * h;

@@ -10,12 +10,11 @@
 // 100 m scale, as the estimator's), AdamW with a cosine learning-rate decay, minibatches drawn
 // by r4d::Rng: for one seed and thread count, training is deterministic bit for bit.
 //
-// Size priors: the class averages (height x width x length) over the labels of the frames of
-// tools/kitti_splits/train80.txt: Car 1.53 x 1.62 x 3.89 m (11,495 objects), Van 2.19 x 1.92 x
-// 5.15 m (1,021), Truck 3.35 x 2.60 x 9.16 m (378). A target of a class without a prior is an
-// error. epochs and lr: a grid {50, 100, 200, 400} x {3e-4, 1e-3, 3e-3} trained on
-// tools/kitti_splits/tune_fit.txt, scored by Abs Rel on tune_val.txt (never eval20.txt): 200 and
-// 3e-3 gave 4.74 % (the grid spanned 4.74 to 5.06 %).
+// Size priors: the class averages (height x width x length) over the labels of KITTI's train
+// split: Car 1.53 x 1.62 x 3.89 m, Van 2.19 x 1.92 x 5.15 m, Truck 3.35 x 2.60 x 9.16 m. A target of
+// a class without a prior is an error. epochs and lr: r4d-reproduce kitti chooses them per fold
+// on a drive-disjoint inner validation fold (baselines/kitti_geometry.hpp); the defaults (200,
+// 3e-3) are a good start.
 #include <algorithm>
 #include <cmath>
 #include <cstdint>

@@ -4,9 +4,9 @@
 // pseudo long-range rule (targets: Car, Van, Truck at z >= 40 m; references: the vehicles nearer).
 //
 // The labels come without images, so the R4D estimators have no backbone: BoxEmbedding nodes
-// (the box's own cues, shared by targets and references), SharedReference + GeoDistance edges,
-// Mean (R4D-NA) or Attention (R4D) fusion, both heads, and the paper's KITTI distance
-// augmentation (sigma 50 m). Frames are 1242 x 375 (KITTI's usual size; the labels carry none)
+// (the box's size and class, shared by targets and references), SharedReference + GeoRatio edges,
+// Mean (R4D-NA) or Attention (R4D) fusion, both heads; distance augmentation (off or the paper's
+// KITTI sigma, 50 m, chosen per fold) and reference dropout in training. Frames are 1242 x 375 (KITTI's usual size; the labels carry none)
 // unless the frame's image exists, whose size is then used.
 //
 // Protocol options (KittiGeometryOptions; docs/results.md shows what each moves): detector-like
@@ -15,12 +15,19 @@
 // defaults. The defaults follow what the paper states: given (label) boxes, every method trained
 // on the pseudo long-range training targets.
 //
-// Splits: any ImageSets name or file. The repository holds only KITTI's train-split labels;
-// tools/kitti_splits/ carves them into train80.txt / eval20.txt (every 5th id held out) and, for
-// choosing hyper-parameters without touching eval20, train80 into tune_fit.txt / tune_val.txt
-// (make_splits.sh writes all four). Every default below was chosen on tune_fit -> tune_val.
+// The protocol: drive-disjoint cross-validation. tools/kitti_splits/fold_0..4.txt (made by
+// `r4d-kitti splits`, data/drive_groups.hpp) deal KITTI's train split into five folds that share
+// no drive; every fold is evaluated once by methods trained on the other four, and the report
+// gives each method's mean and standard deviation over the folds. Every hyper-parameter of every
+// method is chosen inside the training side: each outer fold trains every candidate
+// (kitti_candidates) on three of its four training folds and keeps the one with the lowest Abs
+// Rel on the fourth (the next fold in order), then trains that one on all four. A single
+// train -> eval run (e.g. KITTI's train -> val, the paper's protocol, on a root that has the val
+// labels) validates on a drive-disjoint fifth of the train split instead. Each run reports a
+// 1-nearest-neighbour memoriser (eval/memoriser.hpp) as its leak check.
 #include <nlohmann/json.hpp>
 
+#include <array>
 #include <chrono>
 #include <cstdint>
 #include <filesystem>
@@ -34,17 +41,20 @@
 #include "r4d/baselines/box_noise.hpp"
 #include "r4d/baselines/disnet.hpp"
 #include "r4d/baselines/svr.hpp"
+#include "r4d/data/drive_groups.hpp"
 #include "r4d/data/pseudo_long_range.hpp"
 #include "r4d/estimator.hpp"
 #include "r4d/eval/evaluate.hpp"
+#include "r4d/eval/memoriser.hpp"
 #include "r4d/train/trainer.hpp"
 
 namespace r4d::baselines {
 
-// The geometry-only estimators of the comparison.
-using KittiR4D = Estimator<backbone::None, nodes<BoxEmbedding<64>>, edges<SharedReference, GeoDistance<64>>,
+// The geometry-only estimators of the comparison: box sizes and classes as node features, the
+// geo-distance cues in ratios and logs (GeoRatio) as the pair feature.
+using KittiR4D = Estimator<backbone::None, nodes<BoxEmbedding<64>>, edges<SharedReference, GeoRatio<64>>,
                            fusion::Attention<2, 64>, heads<BasicAbsoluteHead<128>, BasicRelativeHead<128>>>;
-using KittiR4DNA = Estimator<backbone::None, nodes<BoxEmbedding<64>>, edges<SharedReference, GeoDistance<64>>,
+using KittiR4DNA = Estimator<backbone::None, nodes<BoxEmbedding<64>>, edges<SharedReference, GeoRatio<64>>,
                              fusion::Mean, heads<BasicAbsoluteHead<128>, BasicRelativeHead<128>>>;
 
 inline constexpr int kitti_width = 1242, kitti_height = 375;
@@ -70,7 +80,7 @@ enum class BaselineTraining {
 };
 // How the SVR is configured.
 enum class SvrSetup {
-    tuned,            // standardised features, C / gamma / epsilon chosen on tune_fit -> tune_val (svr.hpp)
+    tuned,            // standardised features, C and gamma chosen per fold inside train (kitti_candidates)
     libsvm_defaults,  // raw pixels, libsvm's defaults (libsvm_default_svr_options)
 };
 
@@ -79,10 +89,21 @@ inline const std::vector<std::string>& kitti_method_names() {
     return names;
 }
 
+// The drive-disjoint folds of KITTI's train split that r4d-kitti splits wrote into
+// tools/kitti_splits/ (relative to the working directory).
+inline std::vector<std::string> default_kitti_folds(int folds = 5) {
+    std::vector<std::string> files;
+    for (int k = 0; k < folds; ++k) files.push_back("tools/kitti_splits/fold_" + std::to_string(k) + ".txt");
+    return files;
+}
+
 struct KittiGeometryOptions {
     std::filesystem::path root;
-    std::string train_split = "tools/kitti_splits/train80.txt";  // relative paths: from the working directory
-    std::string eval_split = "tools/kitti_splits/eval20.txt";
+    // Cross-validation: every fold is evaluated once, by methods trained on all the other folds.
+    // Empty: one train_split -> eval_split run (e.g. KITTI's train -> val on a root that has the
+    // val labels). Splits are ImageSets names or files.
+    std::vector<std::string> folds = default_kitti_folds();
+    std::string train_split, eval_split;
     data::PseudoLongRangeRule rule{};
     double sigma = 50.0;  // metres: the distance augmentation of both R4D estimators
     // Protocol options (docs/results.md, kitti section, for what each moves). The defaults are the
@@ -92,7 +113,8 @@ struct KittiGeometryOptions {
     BaselineTraining baseline_training = BaselineTraining::long_range;
     SvrSetup svr_setup = SvrSetup::tuned;
     std::vector<std::string> methods = kitti_method_names();  // which to run, a subset, in this order
-    // CI size: the first 300 / 120 frames of the splits and short training (well under a minute).
+    // CI size: the first fold only, the first 300 / 120 frames of its sides and short training
+    // (well under a minute).
     bool quick = false;
     std::uint64_t seed = 1;
     train::TrainerOptions::Progress progress = train::TrainerOptions::Progress::automatic;
@@ -106,40 +128,86 @@ struct MethodResult {
     std::size_t targets = 0;
     double train_seconds = 0;
     double seconds_per_target = 0;  // mean inference latency, batches of 8 frames
+    std::string setting;            // the hyper-parameters chosen on the inner validation fold
+    std::vector<std::pair<std::string, double>> selection;  // each candidate's inner-validation Abs Rel
+};
+
+// One train -> eval run: a fold of the cross-validation, or the single split.
+struct FoldResult {
+    std::string eval_split;
+    std::size_t train_frames = 0, train_targets = 0, eval_frames = 0, eval_targets = 0;
+    TargetBoxOverlap eval_overlap;  // the eval target boxes the methods saw against the label boxes
+    double memoriser_lt10 = 0;      // the leak check (eval/memoriser.hpp) of this train -> eval pair
+    std::vector<MethodResult> methods;  // in the order of KittiGeometryOptions::methods
+};
+
+// A method's metrics over the folds: the mean and the sample standard deviation (0 for one fold).
+struct MethodSummary {
+    std::string name;
+    eval::Metrics mean, spread;
+    std::size_t folds = 0;
 };
 
 struct KittiGeometryReport {
-    std::size_t train_frames = 0, train_targets = 0, eval_frames = 0, eval_targets = 0;
     double box_noise = 0;
-    TargetBoxOverlap eval_overlap;  // the eval target boxes the methods saw against the label boxes
-    std::vector<MethodResult> methods;  // SVR, DisNet, R4D-NA, R4D
+    std::vector<FoldResult> folds;
+    std::vector<MethodSummary> summary;  // one per method
 };
 
-// The options each method trains with, full or quick.
-inline SvrOptions kitti_svr_options(const KittiGeometryOptions& o) {
-    SvrOptions s = o.svr_setup == SvrSetup::libsvm_defaults ? libsvm_default_svr_options() : SvrOptions{};
-    s.seed = o.seed;
-    return s;
-}
-inline DisNetOptions kitti_disnet_options(const KittiGeometryOptions& o) {
-    DisNetOptions d;
-    d.seed = o.seed;
-    if (o.quick) d.epochs = 60;
-    return d;
-}
-// R4D's epochs: 30, 100, 200, 400 at lr 1e-3 gave Abs Rel 5.5, 4.3, 3.5, 2.8 % on tune_fit ->
-// tune_val (lr 3e-3 was worse); 200 keeps the whole comparison at a few minutes on 2 cores.
-inline train::TrainerOptions kitti_r4d_trainer_options(const KittiGeometryOptions& o, std::string label) {
-    train::TrainerOptions t;
-    t.epochs = o.quick ? 20 : 200;
-    t.batch_frames = 8;
-    t.lr = 1e-3;
-    t.warmup_iters = o.quick ? 10 : 100;
-    t.augmentation = train::Augmentation{o.sigma, false};
-    t.seed = o.seed;
-    t.progress = o.progress;
-    t.label = std::move(label);
-    return t;
+// The hyper-parameter candidates of each method. Every outer fold chooses among them by Abs Rel
+// on an inner validation fold carved, drive-disjoint, from its training side (never from the
+// fold it reports): the ranges are what earlier runs found near the best, the choice is the
+// protocol's.
+struct Candidate {
+    std::string label;
+    SvrOptions svr;
+    DisNetOptions disnet;
+    train::TrainerOptions r4d;
+};
+
+inline std::vector<Candidate> kitti_candidates(const std::string& method, const KittiGeometryOptions& o) {
+    std::vector<Candidate> list;
+    const auto add = [&](std::string label, auto&& set) {
+        Candidate c{std::move(label), {}, {}, {}};
+        set(c);
+        list.push_back(std::move(c));
+    };
+    if (method == "SVR") {
+        if (o.svr_setup == SvrSetup::libsvm_defaults)
+            return {{"libsvm defaults", libsvm_default_svr_options(), {}, {}}};
+        for (double C : {1.0, 10.0, 100.0})
+            for (double gamma : {0.5, 2.0, 8.0})
+                add(r4d::detail::concat("C ", C, ", gamma ", gamma), [&](Candidate& c) {
+                    c.svr.C = C;
+                    c.svr.gamma = gamma;
+                    c.svr.seed = o.seed;
+                });
+    } else if (method == "DisNet") {
+        for (int epochs : {100, 200})
+            for (double lr : {1e-3, 3e-3})
+                add(r4d::detail::concat(epochs, " epochs, lr ", lr), [&](Candidate& c) {
+                    c.disnet.epochs = o.quick ? 30 : epochs;
+                    c.disnet.lr = lr;
+                    c.disnet.seed = o.seed;
+                });
+    } else {
+        // Distance augmentation off or at the paper's KITTI sigma; half of the references dropped
+        // from every training batch (without it the reference path memorised drives: -6 points).
+        for (double sigma : {0.0, o.sigma})
+            add(r4d::detail::concat("sigma ", sigma, " m, reference dropout 0.5"), [&](Candidate& c) {
+                train::TrainerOptions& t = c.r4d;
+                t.epochs = o.quick ? 20 : 100;
+                t.batch_frames = 8;
+                t.lr = 1e-3;
+                t.warmup_iters = o.quick ? 10 : 100;
+                if (sigma > 0) t.augmentation = train::Augmentation{sigma, false};
+                t.reference_dropout = 0.5;
+                t.seed = o.seed;
+                t.progress = o.progress;
+                t.label = method;
+            });
+    }
+    return list;
 }
 
 // Targets in a list of frames.
@@ -171,11 +239,52 @@ MethodResult run_method(std::string name, Predictor& predictor, Fit&& fit, std::
 }
 
 template <class Est>
-MethodResult run_estimator(std::string name, std::span<const Frame> train, std::span<const Frame> eval_frames,
-                           const KittiGeometryOptions& o) {
+MethodResult run_estimator(std::string name, const train::TrainerOptions& t, std::span<const Frame> train,
+                           std::span<const Frame> eval_frames, const KittiGeometryOptions& o) {
     Est est({.seed = o.seed});
-    train::Trainer<Est> trainer(kitti_r4d_trainer_options(o, name));
+    train::Trainer<Est> trainer(t);
     return run_method(std::move(name), est, [&] { trainer.fit(est, train); }, eval_frames, o);
+}
+
+// Frames for one method: what R4D trains on, what the target-only baselines train on (the same
+// or every vehicle at any distance), what it is evaluated on.
+struct Sides {
+    std::span<const Frame> train, baseline_train, eval;
+};
+
+inline MethodResult run_candidate(const std::string& method, const Candidate& c, const Sides& s,
+                                  const KittiGeometryOptions& o) {
+    if (method == "SVR") {
+        SVR svr(c.svr);
+        return run_method(method, svr, [&] { svr.fit(s.baseline_train); }, s.eval, o);
+    }
+    if (method == "DisNet") {
+        DisNet disnet(c.disnet);
+        return run_method(method, disnet, [&] { disnet.fit(s.baseline_train); }, s.eval, o);
+    }
+    if (method == "R4D-NA") return run_estimator<KittiR4DNA>(method, c.r4d, s.train, s.eval, o);
+    return run_estimator<KittiR4D>(method, c.r4d, s.train, s.eval, o);
+}
+
+// Chooses the candidate with the lowest Abs Rel on `inner` (trained on its train sides), then
+// trains it on `outer`'s and reports it there.
+inline MethodResult select_and_run(const std::string& method, const Sides& inner, const Sides& outer,
+                                   const KittiGeometryOptions& o) {
+    const auto candidates = kitti_candidates(method, o);
+    std::size_t best = 0;
+    std::vector<std::pair<std::string, double>> scores;
+    if (candidates.size() > 1) {
+        KittiGeometryOptions quiet = o;
+        quiet.log = nullptr;
+        for (std::size_t i = 0; i < candidates.size(); ++i) {
+            scores.emplace_back(candidates[i].label, run_candidate(method, candidates[i], inner, quiet).metrics.abs_rel);
+            if (scores[i].second < scores[best].second) best = i;
+        }
+    }
+    MethodResult r = run_candidate(method, candidates[best], outer, o);
+    r.setting = candidates[best].label;
+    r.selection = std::move(scores);
+    return r;
 }
 
 }  // namespace detail
@@ -183,6 +292,8 @@ MethodResult run_estimator(std::string name, std::span<const Frame> train, std::
 inline void validate(const KittiGeometryOptions& o) {
     const char* where = "baselines::KittiGeometryOptions";
     require(!o.root.empty(), where, "no KITTI root given");
+    require(o.folds.empty() ? !o.train_split.empty() && !o.eval_split.empty() : o.folds.size() >= 2, where,
+            "give at least two folds, or a train and an eval split");
     check_box_noise_fraction(o.box_noise);
     require(!o.methods.empty(), where, "no method chosen");
     const auto& known = kitti_method_names();
@@ -195,58 +306,150 @@ inline void validate(const KittiGeometryOptions& o) {
     }
 }
 
-inline KittiGeometryReport compare_kitti_geometry(const KittiGeometryOptions& o) {
-    validate(o);
+namespace detail {
+
+// Each metric's mean and sample standard deviation over the folds.
+inline MethodSummary summarise(std::string name, const std::vector<eval::Metrics>& per_fold) {
+    MethodSummary s{std::move(name), {}, {}, per_fold.size()};
+    const auto fields = [](eval::Metrics& m) {
+        return std::array<double*, 7>{&m.lt5, &m.lt10, &m.lt15, &m.abs_rel, &m.sq_rel, &m.rmse, &m.rmse_log};
+    };
+    const double n = static_cast<double>(per_fold.size());
+    for (eval::Metrics m : per_fold) {
+        s.mean.count += m.count;
+        for (std::size_t k = 0; k < 7; ++k) *fields(s.mean)[k] += *fields(m)[k] / n;
+    }
+    if (per_fold.size() > 1)
+        for (eval::Metrics m : per_fold)
+            for (std::size_t k = 0; k < 7; ++k) {
+                const double d = *fields(m)[k] - *fields(s.mean)[k];
+                *fields(s.spread)[k] += d * d / (n - 1);
+            }
+    for (double* v : fields(s.spread)) *v = std::sqrt(*v);
+    return s;
+}
+
+// Frames whose id is (or, with `inside` false, is not) in `ids`.
+inline std::vector<Frame> frames_with_ids(std::span<const Frame> frames, const std::vector<std::string>& ids,
+                                          bool inside) {
+    std::vector<Frame> out;
+    for (const Frame& f : frames)
+        if ((std::find(ids.begin(), ids.end(), f.id) != ids.end()) == inside) out.push_back(f);
+    return out;
+}
+
+// One outer fold: `inner_ids` are the training frames that validate the hyper-parameters.
+inline FoldResult run_fold(std::vector<Frame> train, std::vector<Frame> eval_frames, std::vector<Frame> baseline_train,
+                           const std::vector<std::string>& inner_ids, std::string eval_split,
+                           const KittiGeometryOptions& o) {
     const auto cap = [&](std::vector<Frame>& frames, std::size_t n) {
         if (o.quick && frames.size() > n) frames.resize(n);
     };
-    std::vector<Frame> train = load_pseudo_long_range_frames(o.root, o.train_split, o.rule);
-    std::vector<Frame> eval_frames = load_pseudo_long_range_frames(o.root, o.eval_split, o.rule);
     cap(train, 300);
     cap(eval_frames, 120);
+    cap(baseline_train, 300);
     require(!train.empty() && !eval_frames.empty(), "baselines::compare_kitti_geometry",
-            "a split has no frame with a target (train '", o.train_split, "': ", train.size(), ", eval '",
-            o.eval_split, "': ", eval_frames.size(), ")");
-    // Every vehicle a target: a cutoff below any label's z turns the rule into "all distances".
-    std::vector<Frame> baseline_train;
-    if (o.baseline_training == BaselineTraining::all_distances) {
-        data::PseudoLongRangeRule all = o.rule;
-        all.cutoff = std::numeric_limits<double>::min();
-        baseline_train = load_pseudo_long_range_frames(o.root, o.train_split, all);
-        cap(baseline_train, 300);
-    }
+            "a split has no frame with a target (", train.size(), " train frames, ", eval_frames.size(),
+            " eval frames of '", eval_split, "')");
     // Independent noise streams for the three frame sets, all from the one seed.
     const std::vector<Frame> eval_labels = eval_frames;
     apply_box_noise(train, o.box_noise, o.seed ^ 0xb0c5ULL);
     apply_box_noise(eval_frames, o.box_noise, o.seed ^ 0xe7a1ULL);
     apply_box_noise(baseline_train, o.box_noise, o.seed ^ 0xa11dULL);
-    const std::span<const Frame> baseline_fit = baseline_train.empty() ? train : baseline_train;
-    KittiGeometryReport report{train.size(), count_targets(train), eval_frames.size(), count_targets(eval_frames),
-                               o.box_noise, target_box_overlap(eval_labels, eval_frames), {}};
+    if (baseline_train.empty()) baseline_train = train;
+    // The inner split: validation frames from inner_ids, fitting frames the rest of the train side.
+    const auto inner_val = frames_with_ids(train, inner_ids, true);
+    const auto inner_fit = frames_with_ids(train, inner_ids, false);
+    const auto inner_baseline_fit = frames_with_ids(baseline_train, inner_ids, false);
+    require(!inner_val.empty() && !inner_fit.empty(), "baselines::compare_kitti_geometry",
+            "the inner validation split of '", eval_split, "' is empty on one side (", inner_val.size(), " / ",
+            inner_fit.size(), " frames)");
+    const Sides inner{inner_fit, inner_baseline_fit, inner_val}, outer{train, baseline_train, eval_frames};
+    FoldResult fold{std::move(eval_split),
+                    train.size(),
+                    count_targets(train),
+                    eval_frames.size(),
+                    count_targets(eval_frames),
+                    target_box_overlap(eval_labels, eval_frames),
+                    eval::memoriser_metrics(train, eval_frames).lt10,
+                    {}};
+    for (const std::string& m : o.methods) fold.methods.push_back(select_and_run(m, inner, outer, o));
+    return fold;
+}
 
-    for (const std::string& m : o.methods) {
-        if (m == "SVR") {
-            SVR svr(kitti_svr_options(o));
-            report.methods.push_back(detail::run_method(m, svr, [&] { svr.fit(baseline_fit); }, eval_frames, o));
-        } else if (m == "DisNet") {
-            DisNet disnet(kitti_disnet_options(o));
-            report.methods.push_back(
-                detail::run_method(m, disnet, [&] { disnet.fit(baseline_fit); }, eval_frames, o));
-        } else if (m == "R4D-NA") {
-            report.methods.push_back(detail::run_estimator<KittiR4DNA>(m, train, eval_frames, o));
-        } else {
-            report.methods.push_back(detail::run_estimator<KittiR4D>(m, train, eval_frames, o));
+// A drive-disjoint fifth of a split's frames (data/drive_groups.hpp): the inner validation of a
+// single train -> eval run.
+inline std::vector<std::string> inner_validation_ids(const std::filesystem::path& root, const std::string& split,
+                                                     const data::PseudoLongRangeRule& rule) {
+    const kitti::Dataset dataset(root, split);
+    std::vector<kitti::FrameRecord> records;
+    for (kitti::FrameRecord r : dataset) records.push_back(std::move(r));
+    std::vector<double> targets(records.size(), 0.0);
+    for (std::size_t i = 0; i < records.size(); ++i)
+        for (const Object3D& obj : records[i].labels) targets[i] += rule.is_target(obj) ? 1.0 : 0.0;
+    const auto fold = data::group_folds(data::drive_groups(records), targets, 5);
+    std::vector<std::string> ids;
+    for (std::size_t i = 0; i < records.size(); ++i)
+        if (fold[i] == 0) ids.push_back(records[i].id);
+    return ids;
+}
+
+}  // namespace detail
+
+inline KittiGeometryReport compare_kitti_geometry(const KittiGeometryOptions& o) {
+    validate(o);
+    // Every vehicle a target: a cutoff below any label's z turns the rule into "all distances".
+    data::PseudoLongRangeRule all = o.rule;
+    all.cutoff = std::numeric_limits<double>::min();
+    const bool all_distances = o.baseline_training == BaselineTraining::all_distances;
+    const auto load = [&](const std::string& split, bool every_vehicle) {
+        return load_pseudo_long_range_frames(o.root, split, every_vehicle ? all : o.rule);
+    };
+    KittiGeometryReport report{o.box_noise, {}, {}};
+    if (o.folds.empty()) {
+        report.folds.push_back(detail::run_fold(load(o.train_split, false), load(o.eval_split, false),
+                                                all_distances ? load(o.train_split, true) : std::vector<Frame>{},
+                                                detail::inner_validation_ids(o.root, o.train_split, o.rule),
+                                                o.eval_split, o));
+    } else {
+        std::vector<std::vector<Frame>> folds, baseline_folds;
+        std::vector<std::vector<std::string>> fold_ids;
+        for (const std::string& f : o.folds) {
+            folds.push_back(load(f, false));
+            baseline_folds.push_back(all_distances ? load(f, true) : std::vector<Frame>{});
+            if (o.quick)  // CI size: a part of each fold (run_fold caps the sides further)
+                for (auto* v : {&folds.back(), &baseline_folds.back()}) v->resize(std::min<std::size_t>(v->size(), 120));
+            fold_ids.push_back(kitti::Dataset(o.root, f).ids());
         }
+        for (std::size_t k = 0; k < folds.size(); ++k) {
+            std::vector<Frame> train, baseline_train;
+            for (std::size_t j = 0; j < folds.size(); ++j) {
+                if (j == k) continue;
+                train.insert(train.end(), folds[j].begin(), folds[j].end());
+                baseline_train.insert(baseline_train.end(), baseline_folds[j].begin(), baseline_folds[j].end());
+            }
+            if (o.log) o.log(r4d::detail::concat("fold ", k + 1, "/", folds.size(), ": evaluating on ", o.folds[k]));
+            // The next fold validates the hyper-parameters of this one (inside its training side).
+            report.folds.push_back(detail::run_fold(std::move(train), folds[k], std::move(baseline_train),
+                                                    fold_ids[(k + 1) % folds.size()], o.folds[k], o));
+            if (o.quick) break;  // CI size: one fold
+        }
+    }
+    for (std::size_t m = 0; m < o.methods.size(); ++m) {
+        std::vector<eval::Metrics> per_fold;
+        for (const FoldResult& f : report.folds) per_fold.push_back(f.methods[m].metrics);
+        report.summary.push_back(detail::summarise(o.methods[m], per_fold));
     }
     return report;
 }
 
 // results.json's "box_noise" field: the fraction and how detector-like it made the eval boxes.
 inline nlohmann::json box_noise_json(const KittiGeometryReport& r) {
+    const TargetBoxOverlap& ov = r.folds.front().eval_overlap;
     return {{"fraction", r.box_noise},
-            {"eval_targets", r.eval_overlap.targets},
-            {"eval_target_mean_iou", r.eval_overlap.mean_iou},
-            {"eval_target_share_iou_ge_0.7", r.eval_overlap.share_at_threshold}};
+            {"eval_targets", ov.targets},
+            {"eval_target_mean_iou", ov.mean_iou},
+            {"eval_target_share_iou_ge_0.7", ov.share_at_threshold}};
 }
 
 // One results.json entry: name, the seven metrics (fractions), targets, train_seconds,

@@ -8,11 +8,9 @@
 // standardised features. Output: the distance in metres (epsilon is in metres too);
 // predictions are clamped to at least min_distance, since an RBF regression can undershoot.
 //
-// Hyper-parameters: the defaults come from a grid search C in {1, 10, 100, 1000}, gamma in
-// {0.1, 0.5, 2, 8}, epsilon in {0.5, 2}, both feature kinds, trained on
-// tools/kitti_splits/tune_fit.txt and scored by Abs Rel on tune_val.txt (both carved from
-// train80.txt; never eval20.txt): pixels, C 10, gamma 8, epsilon 0.5 gave 5.63 % (the inverse
-// features 5.67 %; the whole grid spanned 5.6 to 7.4 %). libsvm's training time grows about quadratically with the sample count: above
+// Hyper-parameters: the defaults (pixels, C 10, gamma 8, epsilon 0.5) are a good start on
+// KITTI; r4d-reproduce kitti chooses C and gamma per fold on a drive-disjoint inner validation
+// fold (baselines/kitti_geometry.hpp). libsvm's training time grows about quadratically with the sample count: above
 // max_samples targets a seeded random subset is used (KITTI's ~3400 training targets fit whole
 // and train in under a second here).
 #include <svm.h>

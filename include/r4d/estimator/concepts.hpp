@@ -46,14 +46,13 @@ concept Backbone = Component<B> && requires(B b, const Tensor4& x, bool on) {
     b.train(on);
 };
 
-// NodeExtractor: one embedding row per box. forward(ctx, boxes, frame of each box) -> [n x dim];
+// NodeExtractor: one embedding row per box. forward(ctx, NodeBoxes) -> [n x dim];
 // backward(ctx, grad [n x dim]) accumulates parameter gradients and, when ctx.feature_grad is
 // set, the feature-map gradient.
 template <class N>
-concept NodeExtractor = Component<N> && requires(N n, const Context& ctx, std::span<const Box2D> boxes,
-                                                 std::span<const int> frames, const Matrix& g) {
+concept NodeExtractor = Component<N> && requires(N n, const Context& ctx, const NodeBoxes& nodes, const Matrix& g) {
     { n.dim() } -> std::convertible_to<Eigen::Index>;
-    { n.forward(ctx, boxes, frames) } -> std::convertible_to<const Matrix&>;
+    { n.forward(ctx, nodes) } -> std::convertible_to<const Matrix&>;
     n.backward(ctx, g);
 };
 

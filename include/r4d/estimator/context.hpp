@@ -2,6 +2,7 @@
 // What the components of an estimator see of one batch of frames: the graph, the backbone's
 // feature map (absent for geometry-only estimators) and, in training, where the feature-map
 // gradient collects.
+#include <span>
 #include <string>
 
 #include "r4d/core/tensor.hpp"
@@ -16,6 +17,15 @@ struct SetupInfo {
     int feature_channels = 0;   // channels of the backbone map (0: no backbone)
     int feature_stride = 1;     // input pixels per feature pixel
     double distance_scale = graph::default_distance_scale;
+};
+
+// The boxes a node extractor embeds (one row each): targets, references or both, with the batch
+// frame and the object class (graph::object_class) of each.
+struct NodeBoxes {
+    std::span<const Box2D> boxes;
+    std::span<const int> frames;
+    std::span<const int> classes;
+    std::size_t size() const { return boxes.size(); }
 };
 
 struct Context {

@@ -379,15 +379,18 @@ private:
         // Node embeddings of targets, and of references when shared: one batched call each.
         boxes_.assign(g.target_box.begin(), g.target_box.end());
         box_frames_.assign(g.target_frame.begin(), g.target_frame.end());
+        box_classes_.assign(g.target_class.begin(), g.target_class.end());
         if constexpr (shares_references) {
             boxes_.insert(boxes_.end(), g.ref_box.begin(), g.ref_box.end());
             box_frames_.insert(box_frames_.end(), g.ref_frame.begin(), g.ref_frame.end());
+            box_classes_.insert(box_classes_.end(), g.ref_class.begin(), g.ref_class.end());
         }
+        const NodeBoxes node_boxes{boxes_, box_frames_, box_classes_};
         node_emb_.resize(static_cast<Eigen::Index>(boxes_.size()), node_width_);
         {
             Eigen::Index col = 0;
             std::apply([&](auto&... n) {
-                ((node_emb_.middleCols(col, n.dim()) = n.forward(ctx, boxes_, box_frames_), col += n.dim()), ...);
+                ((node_emb_.middleCols(col, n.dim()) = n.forward(ctx, node_boxes), col += n.dim()), ...);
             }, nodes_);
         }
         const auto target_emb = node_emb_.topRows(T);
@@ -481,7 +484,7 @@ private:
     Tensor4 input_, feature_grad_;
     const Tensor4* features_ = nullptr;
     std::vector<Box2D> boxes_;
-    std::vector<int> box_frames_;
+    std::vector<int> box_frames_, box_classes_;
     nn::Sets sets_;
     nn::PairRows pair_rows_;
     nn::PairGrads d_pairs_;

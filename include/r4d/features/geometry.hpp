@@ -1,7 +1,9 @@
 #pragma once
 // Extractors that read box geometry only: GeoDistance<D> (the paper's geo-distance embedding of a
-// pair) and BoxEmbedding<D> (a box's monocular cues, the node feature of the geometry-only
-// estimator used on KITTI labels, which come without images).
+// pair), GeoRatio<D> (the same cues in ratios, logs and camera angles: what generalises across
+// KITTI's drives, docs/results.md) and BoxEmbedding<D> (a box's monocular cues and class, the
+// node feature of the geometry-only estimator used on KITTI labels, which come without images).
+// BoxEmbedding and GeoRatio read the frame's camera (focal length, principal point).
 #include <span>
 #include <string>
 #include <vector>
@@ -35,19 +37,41 @@ private:
     Matrix x_;
 };
 
+// EdgeExtractor: three Linear + LayerNorm + ReLU layers on graph::geo_ratio_features.
+template <int D>
+class GeoRatio {
+public:
+    static std::string signature() { return "GeoRatio<" + std::to_string(D) + ">"; }
+    Eigen::Index dim() const { return D; }
+    void setup(const SetupInfo&, Rng& rng) { mlp_ = nn::MLP<>({graph::geo_ratio_feature_count, D, D, D}, rng, {.norm = false}); }
+    template <class F>
+    void visit_parameters(F&& f, const std::string& prefix = "") {
+        mlp_.visit_parameters(f, nn::join(prefix, "mlp"));
+    }
+    const Matrix& forward(const Context& ctx) {
+        x_ = graph::geo_ratio_features(ctx.graph, ctx.distance_scale);
+        return mlp_.forward(x_);
+    }
+    void backward(const Context&, const Matrix& grad) { mlp_.backward(grad); }
+
+private:
+    nn::MLP<> mlp_;
+    Matrix x_;
+};
+
 // NodeExtractor: two Linear + LayerNorm + ReLU layers on graph::box_features.
 template <int D>
 class BoxEmbedding {
 public:
     static std::string signature() { return "BoxEmbedding<" + std::to_string(D) + ">"; }
     Eigen::Index dim() const { return D; }
-    void setup(const SetupInfo&, Rng& rng) { mlp_ = nn::MLP<>({graph::box_feature_count, D, D}, rng); }
+    void setup(const SetupInfo&, Rng& rng) { mlp_ = nn::MLP<>({graph::box_feature_count, D, D}, rng, {.norm = false}); }
     template <class F>
     void visit_parameters(F&& f, const std::string& prefix = "") {
         mlp_.visit_parameters(f, nn::join(prefix, "mlp"));
     }
-    const Matrix& forward(const Context& ctx, std::span<const Box2D> boxes, std::span<const int> frames) {
-        x_ = graph::box_features(boxes, frames, ctx.graph);
+    const Matrix& forward(const Context& ctx, const NodeBoxes& nodes) {
+        x_ = graph::box_features(nodes.boxes, nodes.frames, nodes.classes, ctx.graph);
         return mlp_.forward(x_);
     }
     void backward(const Context&, const Matrix& grad) { mlp_.backward(grad); }

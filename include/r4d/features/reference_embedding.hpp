@@ -31,7 +31,10 @@ public:
     void visit_parameters(F&& f, const std::string& prefix = "") {
         node_.visit_parameters(f, prefix);
     }
-    const Matrix& forward(const Context& ctx) { return node_.forward(ctx, ctx.graph.ref_box, ctx.graph.ref_frame); }
+    const Matrix& forward(const Context& ctx) {
+        const auto& g = ctx.graph;
+        return node_.forward(ctx, NodeBoxes{g.ref_box, g.ref_frame, g.ref_class});
+    }
     void backward(const Context& ctx, const Matrix& grad) { node_.backward(ctx, grad); }
 
 private:

@@ -72,8 +72,8 @@ public:
     void visit_parameters(F&& f, const std::string& prefix = "") {
         net_.visit_parameters(f, prefix);
     }
-    const Matrix& forward(const Context& ctx, std::span<const Box2D> boxes, std::span<const int> frames) {
-        return net_.forward(ctx, boxes, frames, "RoiEmbedding");
+    const Matrix& forward(const Context& ctx, const NodeBoxes& nodes) {
+        return net_.forward(ctx, nodes.boxes, nodes.frames, "RoiEmbedding");
     }
     void backward(const Context& ctx, const Matrix& grad) { net_.backward(ctx, grad); }
     // The ROI FC's forward in bf16 (inference; see nn::Linear::set_weight_precision).

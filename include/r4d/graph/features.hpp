@@ -45,19 +45,66 @@ inline Matrix geo_features(const Graph& g, double distance_scale = default_dista
     return x;
 }
 
-// Per box: centre (2), size (2), image-height-normalised inverse height and width (2), log of
-// the height in pixels (1), bottom edge (1): the monocular cues a box carries by itself.
-inline constexpr int box_feature_count = 8;
+// Per box, its size in camera terms (f: the frame's focal length), so that it transfers between
+// cameras, and its class:
+//   f / h / 100, f / w / 100   the distance (hm) at which a 1 m object would be that tall, wide
+//   log(f / h), log(f / w)     the same, in logs (distance = size x f / pixels: a sum in logs)
+//   the object class, one-hot (object_class_count)
+// Only the size: with the box's position in the image as well, the networks memorised KITTI's
+// parked vehicles (one drive, one place) and lost 6-8 points of "< 10 %" on drive-disjoint folds.
+inline constexpr int box_feature_count = 4 + object_class_count;
 
-inline Matrix box_features(std::span<const Box2D> boxes, std::span<const int> frame_of, const Graph& g) {
+inline Matrix box_features(std::span<const Box2D> boxes, std::span<const int> frame_of, std::span<const int> classes,
+                           const Graph& g) {
     Matrix x(static_cast<Eigen::Index>(boxes.size()), box_feature_count);
     for (std::size_t i = 0; i < boxes.size(); ++i) {
         const Box2D& b = boxes[i];
-        const double W = g.frame_width[frame_of[i]], H = g.frame_height[frame_of[i]];
-        const double v[box_feature_count] = {b.center_x() / W, b.center_y() / H, b.width() / W, b.height() / H,
-                                             H / b.height() / 100.0, H / b.width() / 100.0,
-                                             std::log(b.height()), b.y2() / H};
-        for (int k = 0; k < box_feature_count; ++k) x(static_cast<Eigen::Index>(i), k) = static_cast<float>(v[k]);
+        const double f = g.frame_fx[frame_of[i]];
+        const double v[4] = {f / b.height() / 100.0, f / b.width() / 100.0, std::log(f / b.height()),
+                             std::log(f / b.width())};
+        const auto row = static_cast<Eigen::Index>(i);
+        for (int k = 0; k < 4; ++k) x(row, k) = static_cast<float>(v[k]);
+        for (int k = 0; k < object_class_count; ++k) x(row, 4 + k) = classes[i] == k ? 1.0f : 0.0f;
+    }
+    return x;
+}
+
+// Per pair, the geo-distance cues in ratios and logs (GeoRatio): a target's distance is roughly
+// the reference's distance times the ratio of their box sizes, a product that an MLP learns
+// badly from raw pixels but easily as a sum of logs; and a reference's distance times its bottom
+// edge's viewing angle is the camera's height above the reference's ground (the ground plane
+// that references calibrate).
+//   log(h_r / h_t), log(w_r / w_t)           relative scale
+//   d_r / s, d_r h_r / (h_t s), d_r w_r / (w_t s)   reference distance and the two ratio
+//                                            estimates of the target's (s: distance scale)
+//   d_r (y_bottom,r - c_y) / f               camera height above the reference's ground (m)
+//   (y_bottom,t - c_y) / f, (y_bottom,r - c_y) / f, (x_t - x_r) / f   viewing angles
+//   the reference's class and kind, one-hot
+inline constexpr int geo_ratio_feature_count = 9 + object_class_count + reference_kind_count;
+
+inline Matrix geo_ratio_features(const Graph& g, double distance_scale = default_distance_scale) {
+    Matrix x(g.pairs(), geo_ratio_feature_count);
+    for (int p = 0; p < g.pairs(); ++p) {
+        const int ti = g.pair_target[p], ri = g.pair_ref[p];
+        const Box2D& t = g.target_box[ti];
+        const Box2D& r = g.ref_box[ri];
+        const int fi = g.target_frame[ti];
+        const double f = g.frame_fx[fi], cy = g.frame_cy[fi];
+        const double d = g.pair_ref_distance[p];
+        const double height_ratio = r.height() / t.height(), width_ratio = r.width() / t.width();
+        const double v[9] = {std::log(height_ratio),
+                             std::log(width_ratio),
+                             d / distance_scale,
+                             d * height_ratio / distance_scale,
+                             d * width_ratio / distance_scale,
+                             d * (r.y2() - cy) / f,
+                             (t.y2() - cy) / f,
+                             (r.y2() - cy) / f,
+                             (t.center_x() - r.center_x()) / f};
+        for (int k = 0; k < 9; ++k) x(p, k) = static_cast<float>(v[k]);
+        for (int k = 0; k < object_class_count; ++k) x(p, 9 + k) = g.ref_class[ri] == k ? 1.0f : 0.0f;
+        for (int k = 0; k < reference_kind_count; ++k)
+            x(p, 9 + object_class_count + k) = static_cast<int>(g.ref_kind[ri]) == k ? 1.0f : 0.0f;
     }
     return x;
 }

@@ -8,6 +8,7 @@
 #include <numeric>
 #include <span>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "r4d/core/frame.hpp"
@@ -26,15 +27,28 @@ struct GraphOptions {
     Selection selection = Selection::nearest_in_image;
 };
 
+// The object classes features tell apart (KITTI's vehicle classes, which the synthetic world
+// uses too); any other or missing class name is `other`.
+inline constexpr int object_class_count = 4;
+inline int object_class(std::string_view type) {
+    if (type == "Car") return 0;
+    if (type == "Van") return 1;
+    if (type == "Truck") return 2;
+    return 3;
+}
+
 struct Graph {
     int frames = 0;
     std::vector<int> frame_width, frame_height;  // per frame
+    std::vector<double> frame_fx, frame_cx, frame_cy;  // per frame: focal length and principal point (pixels)
 
     std::vector<Box2D> target_box;
     std::vector<int> target_frame;
+    std::vector<int> target_class;  // object_class of the target's type
 
     std::vector<Box2D> ref_box;
     std::vector<int> ref_frame;
+    std::vector<int> ref_class;
     std::vector<double> ref_distance;
     std::vector<ReferenceKind> ref_kind;
     std::vector<double> ref_confidence;
@@ -123,10 +137,11 @@ inline void build(std::span<const Frame* const> frames, const GraphOptions& opti
     require(offsets.empty() || offsets.size() == targets, "graph::build", "got ", offsets.size(),
             " augmentation offsets for ", targets, " targets");
     for (const Frame* f : frames) validate(*f);  // before g changes: a bad batch leaves g as it was
-    for (auto* v : {&g.frame_width, &g.frame_height, &g.target_frame, &g.ref_frame, &g.pair_target, &g.pair_ref,
-                    &g.pair_offsets, &g.candidates})
+    for (auto* v : {&g.frame_width, &g.frame_height, &g.target_frame, &g.target_class, &g.ref_frame, &g.ref_class,
+                    &g.pair_target, &g.pair_ref, &g.pair_offsets, &g.candidates})
         v->clear();
-    for (auto* v : {&g.ref_distance, &g.ref_confidence, &g.pair_ref_distance}) v->clear();
+    for (auto* v : {&g.frame_fx, &g.frame_cx, &g.frame_cy, &g.ref_distance, &g.ref_confidence, &g.pair_ref_distance})
+        v->clear();
     g.target_box.clear();
     g.ref_box.clear();
     g.ref_kind.clear();
@@ -137,10 +152,14 @@ inline void build(std::span<const Frame* const> frames, const GraphOptions& opti
         const Frame& f = *frames[fi];
         g.frame_width.push_back(f.width);
         g.frame_height.push_back(f.height);
+        g.frame_fx.push_back(f.camera.fx());
+        g.frame_cx.push_back(f.camera.cx());
+        g.frame_cy.push_back(f.camera.cy());
         const int ref_base = g.references();
         for (const Reference& r : f.references) {
             g.ref_box.push_back(r.box);
             g.ref_frame.push_back(fi);
+            g.ref_class.push_back(object_class(r.type));
             g.ref_distance.push_back(r.distance);
             g.ref_kind.push_back(r.kind);
             g.ref_confidence.push_back(r.confidence);
@@ -149,6 +168,7 @@ inline void build(std::span<const Frame* const> frames, const GraphOptions& opti
             const int ti = g.targets();
             g.target_box.push_back(t.box);
             g.target_frame.push_back(fi);
+            g.target_class.push_back(object_class(t.type));
             candidates.resize(f.references.size());
             std::iota(candidates.begin(), candidates.end(), 0);
             const auto keep = std::min<std::size_t>(candidates.size(), static_cast<std::size_t>(options.max_refs));

@@ -21,6 +21,7 @@
 #include <string>
 #include <vector>
 
+#include "r4d/core/box_noise.hpp"
 #include "r4d/core/random.hpp"
 #include "r4d/eval/evaluate.hpp"
 #include "r4d/nn/optim.hpp"
@@ -46,6 +47,14 @@ struct TrainerOptions {
     double clip_norm = 10.0;
     LossWeights loss{};
     std::optional<Augmentation> augmentation;  // none: no distance augmentation
+    // Box jitter (core/box_noise.hpp): every training batch sees its target and reference boxes
+    // with each edge moved by this fraction of the box side, drawn anew each time; 0 = off. A
+    // regulariser against memorising exact label boxes.
+    double box_jitter = 0;
+    // Reference dropout: every training batch sees each reference with this probability removed,
+    // drawn anew each time; 0 = off. Keeps the target's own path good and the model from leaning
+    // on one scene's references.
+    double reference_dropout = 0;
     std::uint64_t seed = 7;
     std::filesystem::path checkpoint;           // when set: the best epoch's weights, by val abs_rel
     enum class Progress { automatic, always, never } progress = Progress::automatic;
@@ -87,6 +96,9 @@ public:
                 "epochs, batch_frames and lr must be positive");
         require(!opt_.augmentation || (opt_.augmentation->sigma >= 0 && std::isfinite(opt_.augmentation->sigma)),
                 "train::Trainer", "augmentation sigma must be finite and >= 0");
+        check_box_noise_fraction(opt_.box_jitter);
+        require(opt_.reference_dropout >= 0 && opt_.reference_dropout < 1, "train::Trainer",
+                "reference_dropout must be in [0, 1), got ", opt_.reference_dropout);
     }
 
     // Trains on `train_frames` (frames without targets are skipped); evaluates on `val_frames`
@@ -116,7 +128,8 @@ public:
             double loss_sum = 0;
             int loss_count = 0;
             for (std::size_t b = 0; b < usable.size(); b += static_cast<std::size_t>(opt_.batch_frames)) {
-                const auto batch = same_size_batch(usable, b);
+                auto batch = same_size_batch(usable, b);
+                if (opt_.box_jitter > 0 || opt_.reference_dropout > 0) perturb(batch, rng);
                 const auto offsets = draw_offsets(batch, opt_.augmentation, rng);
                 nn::zero_grad(est);
                 const StepLosses l = est.train_step(batch, offsets, opt_.loss);
@@ -156,6 +169,18 @@ private:
     static void shuffle(std::vector<const Frame*>& v, Rng& rng) {
         for (std::size_t i = v.size(); i > 1; --i) std::swap(v[i - 1], v[rng.below(i)]);
     }
+    // Points the batch at copies of its frames with jittered boxes and dropped references.
+    void perturb(std::vector<const Frame*>& batch, Rng& rng) {
+        perturbed_.resize(batch.size());
+        for (std::size_t i = 0; i < batch.size(); ++i) {
+            Frame& f = perturbed_[i] = *batch[i];
+            if (opt_.reference_dropout > 0)
+                std::erase_if(f.references, [&](const Reference&) { return rng.uniform() < opt_.reference_dropout; });
+            for (Target& t : f.targets) t.box = jitter_box(t.box, opt_.box_jitter, f.width, f.height, rng);
+            for (Reference& r : f.references) r.box = jitter_box(r.box, opt_.box_jitter, f.width, f.height, rng);
+            batch[i] = &f;
+        }
+    }
     // Frames [b, b + batch) that share the first one's image size (a backbone batch needs one).
     std::vector<const Frame*> same_size_batch(const std::vector<const Frame*>& v, std::size_t b) const {
         std::vector<const Frame*> batch{v[b]};
@@ -183,6 +208,7 @@ private:
     }
 
     TrainerOptions opt_;
+    std::vector<Frame> perturbed_;  // the batch's perturbed copies (box_jitter, reference_dropout)
 };
 
 }  // namespace r4d::train
