@@ -6,6 +6,7 @@
 #include <cmath>
 #include <filesystem>
 
+#include "../core/temp_dir.hpp"
 #include "../test_util.hpp"
 
 using namespace r4d;
@@ -128,4 +129,43 @@ TEST_CASE("pseudo long-range frames carry KITTI's size and pass validation") {
     }
     CHECK(frames.size() == 2181);  // the paper's pseudo long-range train split
     CHECK(targets == 4233);
+}
+
+TEST_CASE("a single train -> val run (the paper's protocol) validates on a drive-disjoint fifth of train") {
+    const auto root = test::kitti_dir();
+    if (!std::filesystem::is_directory(root / "label_2")) {
+        MESSAGE("no KITTI labels at " << root << ": skipping");
+        return;
+    }
+    // A root with KITTI's layout whose train is folds 1-4 and whose val is fold 0.
+    const test::TempDir dir;
+    std::filesystem::create_directory_symlink(std::filesystem::absolute(root / "label_2"), dir / "label_2");
+    std::filesystem::create_directory_symlink(std::filesystem::absolute(root / "calib"), dir / "calib");
+    std::filesystem::create_directories(dir / "ImageSets");
+    const auto folds = baselines::default_kitti_folds();
+    std::string train_text;
+    for (std::size_t k = 1; k < folds.size(); ++k)
+        for (const auto& id : kitti::read_image_set(test::source_dir() / folds[k])) train_text += id + "\n";
+    io::write_text_atomically(dir / "ImageSets" / "train.txt", train_text);
+    std::filesystem::copy_file(test::source_dir() / folds[0], dir / "ImageSets" / "val.txt");
+
+    const auto inner = baselines::detail::inner_validation_ids(dir.path(), "train", {});
+    const auto train_ids = kitti::read_image_set(dir / "ImageSets" / "train.txt");
+    CHECK(inner.size() > train_ids.size() / 8);
+    CHECK(inner.size() < train_ids.size() / 3);
+    for (const auto& id : inner) CHECK(std::find(train_ids.begin(), train_ids.end(), id) != train_ids.end());
+
+    baselines::KittiGeometryOptions o;
+    o.root = dir.path();
+    o.folds.clear();
+    o.train_split = "train";
+    o.eval_split = "val";
+    o.methods = {"SVR", "DisNet"};
+    o.quick = true;
+    const auto report = baselines::compare_kitti_geometry(o);
+    REQUIRE(report.folds.size() == 1);
+    CHECK(report.folds[0].eval_split == "val");
+    CHECK(report.folds[0].methods[0].selection.size() == 9);
+    CHECK(report.folds[0].methods[1].selection.size() == 4);
+    CHECK(report.folds[0].methods[1].metrics.lt10 > 0.5);
 }
