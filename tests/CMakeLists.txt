@@ -18,3 +18,18 @@ foreach(dir core nn cnn estimator sim references baselines reliability parity re
         add_subdirectory(${dir})
     endif()
 endforeach()
+
+# Every public header compiles on its own (it includes what it uses): one translation unit per
+# header, built with the tests, at -O0 since only the compiling matters.
+file(GLOB_RECURSE r4d_public_headers RELATIVE ${PROJECT_SOURCE_DIR}/include CONFIGURE_DEPENDS
+     ${PROJECT_SOURCE_DIR}/include/r4d/*.hpp)
+set(r4d_header_check_sources)
+foreach(header ${r4d_public_headers})
+    string(MAKE_C_IDENTIFIER ${header} name)
+    set(source ${CMAKE_CURRENT_BINARY_DIR}/header_check/${name}.cpp)
+    file(GENERATE OUTPUT ${source} CONTENT "#include <${header}>\n")
+    list(APPEND r4d_header_check_sources ${source})
+endforeach()
+add_library(r4d_header_check OBJECT ${r4d_header_check_sources})
+target_link_libraries(r4d_header_check PRIVATE r4d::sim r4d::baselines r4d_build_flags)
+target_compile_options(r4d_header_check PRIVATE -O0)

@@ -3,7 +3,9 @@
 #include <r4d/estimator.hpp>
 #include <r4d/train/trainer.hpp>
 
+#include <algorithm>
 #include <cstdio>
+#include <span>
 #include <filesystem>
 
 #include "allocation_counter.hpp"
@@ -281,4 +283,46 @@ TEST_CASE("predict allocates only its results after a warm-up call on a frame of
         const Frame f = test::toy_frame(rng, 0, refs, 3);
         CHECK(test::predict_allocations(est, f) == test::result_allocations(f, 3));
     }
+}
+
+namespace {
+// Records what the trainer feeds it: which frames, in which batches.
+struct RecordingEstimator {
+    nn::Parameter w{1, 1};
+    std::vector<std::string> seen;
+    bool mixed_sizes = false;
+    template <class F>
+    void visit_parameters(F&& f, const std::string& prefix = "") {
+        f(nn::join(prefix, "w"), w);
+    }
+    void train(bool) {}
+    StepLosses train_step(std::span<const Frame* const> batch, std::span<const double>, const LossWeights&) {
+        for (const Frame* f : batch) {
+            seen.push_back(f->id);
+            mixed_sizes |= f->width != batch.front()->width || f->height != batch.front()->height;
+        }
+        return {.total = 1.0};
+    }
+    void save(const std::filesystem::path&) {}
+    struct Prediction {
+        double distance = 1;
+    };
+    std::vector<std::vector<Prediction>> predict(std::span<const Frame* const> frames) {  // fit's validation
+        std::vector<std::vector<Prediction>> out;
+        for (const Frame* f : frames) out.emplace_back(f->targets.size());
+        return out;
+    }
+};
+}  // namespace
+
+TEST_CASE("the trainer trains every frame once per epoch, in batches of one image size") {
+    auto frames = test::toy_frames(17, 41);
+    for (std::size_t i = 0; i < frames.size(); i += 3) frames[i].width = 640, frames[i].height = 192;
+    train::TrainerOptions opt{.epochs = 3, .batch_frames = 4, .warmup_iters = 0};
+    opt.progress = train::TrainerOptions::Progress::never;
+    RecordingEstimator est;
+    train::Trainer<RecordingEstimator>(opt).fit(est, frames);
+    CHECK_FALSE(est.mixed_sizes);
+    REQUIRE(est.seen.size() == 3 * frames.size());
+    for (const Frame& f : frames) CHECK(std::count(est.seen.begin(), est.seen.end(), f.id) == 3);
 }

@@ -29,6 +29,7 @@
 
 #include "r4d/estimator/backbone.hpp"
 #include "r4d/estimator/concepts.hpp"
+#include "r4d/estimator/losses.hpp"
 #include "r4d/features/reference_embedding.hpp"
 #include "r4d/graph/graph.hpp"
 #include "r4d/io/weights.hpp"
@@ -56,17 +57,6 @@ struct TargetPrediction {
     std::vector<int> references;       // indices into the frame's references, in pair order
     std::vector<double> weights;       // fusion weight of each of those references
     std::vector<double> relative;      // d_target - d_ref per reference (with a relative head)
-};
-
-struct LossWeights {
-    double absolute = 1.0;
-    double relative = 1.0;
-    double beta = 0.05;  // SmoothL1 beta in network units (5 m at the default scale)
-};
-
-struct StepLosses {
-    double total = 0, absolute = 0, relative = 0;
-    int targets = 0, pairs = 0;
 };
 
 template <class Backbone, class Nodes, class Edges, class Fusion, class Heads>

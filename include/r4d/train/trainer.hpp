@@ -23,6 +23,7 @@
 
 #include "r4d/core/box_noise.hpp"
 #include "r4d/core/random.hpp"
+#include "r4d/estimator/losses.hpp"
 #include "r4d/eval/evaluate.hpp"
 #include "r4d/nn/optim.hpp"
 #include "r4d/nn/schedule.hpp"
@@ -108,8 +109,7 @@ public:
         for (const Frame& f : train_frames)
             if (!f.targets.empty()) usable.push_back(&f);
         require(!usable.empty(), "train::Trainer::fit", "no training frame has a target");
-        const auto batches_per_epoch =
-            static_cast<std::int64_t>((usable.size() + opt_.batch_frames - 1) / opt_.batch_frames);
+        const auto batches_per_epoch = static_cast<std::int64_t>(batch_count(usable));
         const std::int64_t total = batches_per_epoch * opt_.epochs;
         const nn::Schedule decay = opt_.decay == Decay::cosine
                                        ? nn::cosine_decay(total, 0.01)
@@ -127,8 +127,7 @@ public:
             est.train(true);
             double loss_sum = 0;
             int loss_count = 0;
-            for (std::size_t b = 0; b < usable.size(); b += static_cast<std::size_t>(opt_.batch_frames)) {
-                auto batch = same_size_batch(usable, b);
+            for (auto& batch : batches(usable, rng)) {
                 if (opt_.box_jitter > 0 || opt_.reference_dropout > 0) perturb(batch, rng);
                 const auto offsets = draw_offsets(batch, opt_.augmentation, rng);
                 nn::zero_grad(est);
@@ -181,12 +180,31 @@ private:
             batch[i] = &f;
         }
     }
-    // Frames [b, b + batch) that share the first one's image size (a backbone batch needs one).
-    std::vector<const Frame*> same_size_batch(const std::vector<const Frame*>& v, std::size_t b) const {
-        std::vector<const Frame*> batch{v[b]};
-        for (std::size_t i = b + 1; i < std::min(v.size(), b + opt_.batch_frames); ++i)
-            if (v[i]->width == v[b]->width && v[i]->height == v[b]->height) batch.push_back(v[i]);
-        return batch;
+    // An epoch's batches of the shuffled frames: consecutive runs of at most batch_frames frames
+    // of one image size (a backbone batch needs one). With several sizes the frames are grouped
+    // by size first (keeping the shuffled order within a size) and the batches shuffled, so no
+    // frame is left out; with one size this is plain chunking of the shuffled frames.
+    std::vector<std::vector<const Frame*>> batches(std::vector<const Frame*>& frames, Rng& rng) const {
+        const auto size_of = [](const Frame* f) { return std::pair{f->width, f->height}; };
+        const bool one_size = std::all_of(frames.begin(), frames.end(),
+                                          [&](const Frame* f) { return size_of(f) == size_of(frames.front()); });
+        if (!one_size)
+            std::stable_sort(frames.begin(), frames.end(),
+                             [&](const Frame* a, const Frame* b) { return size_of(a) < size_of(b); });
+        std::vector<std::vector<const Frame*>> out;
+        for (const Frame* f : frames) {
+            if (out.empty() || static_cast<int>(out.back().size()) >= opt_.batch_frames ||
+                size_of(out.back().front()) != size_of(f))
+                out.emplace_back();
+            out.back().push_back(f);
+        }
+        if (!one_size)
+            for (std::size_t i = out.size(); i > 1; --i) std::swap(out[i - 1], out[rng.below(i)]);
+        return out;
+    }
+    std::size_t batch_count(std::vector<const Frame*> frames) const {
+        Rng unused(0);
+        return batches(frames, unused).size();
     }
 
     // One line a person can watch: epoch, step, loss, learning rate, ETA; on a terminal it is
