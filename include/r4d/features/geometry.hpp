@@ -14,52 +14,46 @@
 
 namespace r4d {
 
+namespace detail {
+// An EdgeExtractor that embeds per-pair features with three Linear (+ LayerNorm) + ReLU layers.
+template <int D, int Inputs, Matrix (*Features)(const graph::Graph&, double), bool Norm>
+class PairFeatureMlp {
+public:
+    Eigen::Index dim() const { return D; }
+    void setup(const SetupInfo&, Rng& rng) { mlp_ = nn::MLP<>({Inputs, D, D, D}, rng, {.norm = Norm}); }
+    template <class F>
+    void visit_parameters(F&& f, const std::string& prefix = "") {
+        mlp_.visit_parameters(f, nn::join(prefix, "mlp"));
+    }
+    const Matrix& forward(const Context& ctx) {
+        x_ = Features(ctx.graph, ctx.distance_scale);
+        return mlp_.forward(x_);
+    }
+    void backward(const Context&, const Matrix& grad) { mlp_.backward(grad); }
+
+private:
+    nn::MLP<> mlp_;
+    Matrix x_;
+};
+}  // namespace detail
+
 // EdgeExtractor: three Linear + LayerNorm + ReLU layers on graph::geo_features (centres, shift,
 // sizes, relative scale, reference distance as the pair sees it, reference kind one-hot).
 template <int D>
-class GeoDistance {
+class GeoDistance : public detail::PairFeatureMlp<D, graph::geo_feature_count, graph::geo_features, true> {
 public:
     static std::string signature() { return "GeoDistance<" + std::to_string(D) + ">"; }
-    Eigen::Index dim() const { return D; }
-    void setup(const SetupInfo&, Rng& rng) { mlp_ = nn::MLP<>({graph::geo_feature_count, D, D, D}, rng); }
-    template <class F>
-    void visit_parameters(F&& f, const std::string& prefix = "") {
-        mlp_.visit_parameters(f, nn::join(prefix, "mlp"));
-    }
-    const Matrix& forward(const Context& ctx) {
-        x_ = graph::geo_features(ctx.graph, ctx.distance_scale);
-        return mlp_.forward(x_);
-    }
-    void backward(const Context&, const Matrix& grad) { mlp_.backward(grad); }
-
-private:
-    nn::MLP<> mlp_;
-    Matrix x_;
 };
 
-// EdgeExtractor: three Linear + LayerNorm + ReLU layers on graph::geo_ratio_features.
+// EdgeExtractor: three Linear + ReLU layers on graph::geo_ratio_features. No LayerNorm: a norm
+// over the hidden units removes the magnitude that ratio estimates of a distance live in.
 template <int D>
-class GeoRatio {
+class GeoRatio : public detail::PairFeatureMlp<D, graph::geo_ratio_feature_count, graph::geo_ratio_features, false> {
 public:
     static std::string signature() { return "GeoRatio<" + std::to_string(D) + ">"; }
-    Eigen::Index dim() const { return D; }
-    void setup(const SetupInfo&, Rng& rng) { mlp_ = nn::MLP<>({graph::geo_ratio_feature_count, D, D, D}, rng, {.norm = false}); }
-    template <class F>
-    void visit_parameters(F&& f, const std::string& prefix = "") {
-        mlp_.visit_parameters(f, nn::join(prefix, "mlp"));
-    }
-    const Matrix& forward(const Context& ctx) {
-        x_ = graph::geo_ratio_features(ctx.graph, ctx.distance_scale);
-        return mlp_.forward(x_);
-    }
-    void backward(const Context&, const Matrix& grad) { mlp_.backward(grad); }
-
-private:
-    nn::MLP<> mlp_;
-    Matrix x_;
 };
 
-// NodeExtractor: two Linear + LayerNorm + ReLU layers on graph::box_features.
+// NodeExtractor: two Linear + ReLU layers on graph::box_features (no LayerNorm, as GeoRatio).
 template <int D>
 class BoxEmbedding {
 public:
