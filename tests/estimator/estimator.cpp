@@ -184,6 +184,12 @@ TEST_CASE("invalid frames are clear errors") {
         f.width = 0;
         CHECK_THROWS_WITH_AS(est.predict(f), doctest::Contains("image size"), r4d::Error);
     }
+    SUBCASE("a camera the box features cannot use") {
+        f.camera = Camera::pinhole(1e9, 1e9, 160, 48);
+        CHECK_THROWS_WITH_AS(est.predict(f), doctest::Contains("focal length"), r4d::Error);
+        f.camera = Camera::pinhole(300, 300, 160, 1e7);
+        CHECK_THROWS_WITH_AS(est.predict(f), doctest::Contains("principal point"), r4d::Error);
+    }
     SUBCASE("relative-only estimator and a target without references") {
         GeoRelative rel;
         f.references.clear();

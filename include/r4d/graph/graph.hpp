@@ -96,6 +96,11 @@ inline void validate(const Frame& f) {
     check_frame(f.width > 0 && f.height > 0, f, "", 0, "image size must be positive, got ", f.width, " x ", f.height);
     check_frame(f.width <= 100000 && f.height <= 100000, f, "", 0, "image size ", f.width, " x ", f.height,
                 " exceeds 100000 pixels a side");
+    // The camera enters the box features (focal length, principal point): bounded like the boxes.
+    const double span = 10.0 * std::max(f.width, f.height);
+    check_frame(f.camera.fx() <= 1e6 && std::abs(f.camera.cx()) <= span && std::abs(f.camera.cy()) <= span, f, "", 0,
+                "camera focal length ", f.camera.fx(), " or principal point (", f.camera.cx(), ", ", f.camera.cy(),
+                ") is out of range (focal length up to 1e6 pixels, principal point within ten image sizes)");
     if (f.image) {
         check_frame(f.image->dimension() == 3 && static_cast<int>(f.image->shape()[0]) == f.height &&
                         static_cast<int>(f.image->shape()[1]) == f.width,
