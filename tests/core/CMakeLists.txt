@@ -33,6 +33,15 @@ if(R4D_BUILD_EXAMPLES AND EXISTS ${PROJECT_SOURCE_DIR}/examples/r4d_kitti.cpp)
     add_test(NAME r4d_kitti_bad_root_exits_1
         COMMAND ${CMAKE_COMMAND} -DEXPECT=1 -DSTDERR=not\ a\ folder -P ${expect_exit} --
                 $<TARGET_FILE:r4d-kitti> stats --root ${CMAKE_CURRENT_BINARY_DIR}/no_such_root --split train)
+    # Drive-disjoint folds of the sample (20 frames of 20 drives), written and reported.
+    add_test(NAME r4d_kitti_splits_sample
+        COMMAND r4d-kitti splits --root ${PROJECT_SOURCE_DIR}/data/kitti_sample --split sample --folds 2
+                --out ${CMAKE_CURRENT_BINARY_DIR}/sample_folds)
+    set_tests_properties(r4d_kitti_splits_sample PROPERTIES
+        PASS_REGULAR_EXPRESSION "\"frames\": 20,.*\"groups\": 20,.*\"frames\": 10,.*\"frames\": 10,.*\"every_fifth_id_split\"")
+    add_test(NAME r4d_kitti_splits_bad_folds_exits_2
+        COMMAND ${CMAKE_COMMAND} -DEXPECT=2 -DSTDERR=--folds -P ${expect_exit} --
+                $<TARGET_FILE:r4d-kitti> splits ${sample} --out ${CMAKE_CURRENT_BINARY_DIR}/x --folds 1)
     add_test(NAME r4d_kitti_help COMMAND r4d-kitti --help)
     set_tests_properties(r4d_kitti_help PROPERTIES PASS_REGULAR_EXPRESSION "usage: r4d-kitti stats")
 endif()
