@@ -20,6 +20,8 @@
 #include <filesystem>
 #include <iostream>
 #include <map>
+#include <optional>
+#include <set>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -170,37 +172,37 @@ json stats(const Options& o) {
             {"classes", o.rule.target_classes}};
 }
 
-// The pseudo long-range frames of the records whose fold is (or, with `other`, is not) `k`.
-std::vector<r4d::Frame> frames_of_fold(const std::vector<r4d::kitti::FrameRecord>& records,
-                                       const std::vector<int>& fold, int k, bool other,
-                                       const r4d::data::PseudoLongRangeRule& rule) {
-    std::vector<r4d::Frame> frames;
-    for (std::size_t i = 0; i < records.size(); ++i)
-        if ((fold[i] == k) != other)
-            if (auto f = r4d::data::make_pseudo_long_range_frame(records[i].id, records[i].labels,
-                                                                  records[i].calib.p2, rule))
-                frames.push_back(std::move(*f));
-    return frames;
+// The frames of `frames` (per record, absent without a target) whose side is (or, with `other`,
+// is not) `k`.
+std::vector<r4d::Frame> frames_of_side(const std::vector<std::optional<r4d::Frame>>& frames,
+                                       const std::vector<int>& side, int k, bool other) {
+    std::vector<r4d::Frame> out;
+    for (std::size_t i = 0; i < frames.size(); ++i)
+        if (frames[i] && (side[i] == k) != other) out.push_back(*frames[i]);
+    return out;
+}
+
+// The memoriser's "< 10 %" on side k against the rest (0 when a side has no target).
+double memoriser_lt10(const std::vector<std::optional<r4d::Frame>>& frames, const std::vector<int>& side, int k) {
+    const auto held = frames_of_side(frames, side, k, false), rest = frames_of_side(frames, side, k, true);
+    return held.empty() || rest.empty() ? 0.0 : r4d::eval::memoriser_metrics(rest, held).lt10;
 }
 
 json splits(const Options& o) {
     namespace fs = std::filesystem;
     const r4d::kitti::Dataset dataset(o.root, o.split);
-    std::vector<r4d::kitti::FrameRecord> records;
-    for (r4d::kitti::FrameRecord r : dataset) records.push_back(std::move(r));
-    const std::vector<int> group = r4d::data::drive_groups(records, o.min_shared);
-    std::vector<double> targets(records.size(), 0.0);
-    for (std::size_t i = 0; i < records.size(); ++i)
-        for (const r4d::Object3D& obj : records[i].labels) targets[i] += o.rule.is_target(obj) ? 1.0 : 0.0;
-    const std::vector<int> fold = r4d::data::group_folds(group, targets, o.folds);
+    const auto d = r4d::data::drive_folds(dataset, o.rule, o.folds, o.min_shared);
+    std::vector<std::optional<r4d::Frame>> frames;  // the pseudo long-range frame of each record
+    for (const auto& r : d.records)
+        frames.push_back(r4d::data::make_pseudo_long_range_frame(r.id, r.labels, r.calib.p2, o.rule));
 
     const fs::path out(o.out);
     fs::create_directories(out);
     std::string groups_text;
     std::vector<std::string> fold_text(static_cast<std::size_t>(o.folds));
-    for (std::size_t i = 0; i < records.size(); ++i) {
-        groups_text += records[i].id + ' ' + std::to_string(group[i]) + '\n';
-        fold_text[static_cast<std::size_t>(fold[i])] += records[i].id + '\n';
+    for (std::size_t i = 0; i < d.records.size(); ++i) {
+        groups_text += d.records[i].id + ' ' + std::to_string(d.group[i]) + '\n';
+        fold_text[static_cast<std::size_t>(d.fold[i])] += d.records[i].id + '\n';
     }
     r4d::io::write_text_atomically(out / "groups.txt", groups_text);
 
@@ -209,43 +211,38 @@ json splits(const Options& o) {
     for (int k = 0; k < o.folds; ++k) {
         const fs::path file = out / ("fold_" + std::to_string(k) + ".txt");
         r4d::io::write_text_atomically(file, fold_text[static_cast<std::size_t>(k)]);
-        const auto held = frames_of_fold(records, fold, k, false, o.rule);
-        const auto rest = frames_of_fold(records, fold, k, true, o.rule);
         std::size_t n_targets = 0, n_frames = 0;
-        std::vector<int> groups_here;
-        for (std::size_t i = 0; i < records.size(); ++i)
-            if (fold[i] == k) ++n_frames, groups_here.push_back(group[i]);
-        for (const auto& f : held) n_targets += f.targets.size();
-        std::sort(groups_here.begin(), groups_here.end());
-        const double lt10 = held.empty() || rest.empty() ? 0.0 : r4d::eval::memoriser_metrics(rest, held).lt10;
+        std::set<int> groups_here;
+        for (std::size_t i = 0; i < d.records.size(); ++i)
+            if (d.fold[i] == k) {
+                ++n_frames;
+                groups_here.insert(d.group[i]);
+                n_targets += frames[i] ? frames[i]->targets.size() : 0;
+            }
+        const double lt10 = memoriser_lt10(frames, d.fold, k);
         memoriser_sum += lt10;
         folds.push_back({{"file", file.string()},
                          {"frames", n_frames},
-                         {"groups", std::unique(groups_here.begin(), groups_here.end()) - groups_here.begin()},
+                         {"groups", groups_here.size()},
                          {"targets", n_targets},
                          {"memoriser_lt10", lt10}});
     }
     // The same memoriser on an every-5th-id split of the same frames: what a leak looks like.
-    std::vector<int> every_fifth(records.size());
-    for (std::size_t i = 0; i < records.size(); ++i) every_fifth[i] = (i + 1) % 5 == 0 ? 0 : 1;
-    const auto fifth_eval = frames_of_fold(records, every_fifth, 0, false, o.rule);
-    const auto fifth_train = frames_of_fold(records, every_fifth, 0, true, o.rule);
-    const double leak = fifth_eval.empty() || fifth_train.empty()
-                            ? 0.0
-                            : r4d::eval::memoriser_metrics(fifth_train, fifth_eval).lt10;
-    const auto largest = *std::max_element(group.begin(), group.end()) + 1;
-    std::vector<int> group_size(static_cast<std::size_t>(largest), 0);
-    for (int g : group) ++group_size[static_cast<std::size_t>(g)];
+    std::vector<int> every_fifth(d.records.size());
+    for (std::size_t i = 0; i < d.records.size(); ++i) every_fifth[i] = (i + 1) % 5 == 0 ? 0 : 1;
+    const int groups = *std::max_element(d.group.begin(), d.group.end()) + 1;
+    std::vector<int> group_size(static_cast<std::size_t>(groups), 0);
+    for (int g : d.group) ++group_size[static_cast<std::size_t>(g)];
     return {{"split", dataset.split_file().string()},
-            {"frames", records.size()},
-            {"groups", largest},
+            {"frames", d.records.size()},
+            {"groups", groups},
             {"largest_group_frames", *std::max_element(group_size.begin(), group_size.end())},
             {"min_shared", o.min_shared},
             {"folds", folds},
             {"leak_check",
              {{"what", "1-nearest-neighbour memoriser, share of targets with relative error < 10 %"},
               {"group_disjoint_folds_mean", memoriser_sum / o.folds},
-              {"every_fifth_id_split", leak}}}};
+              {"every_fifth_id_split", memoriser_lt10(frames, every_fifth, 0)}}}};
 }
 
 }  // namespace

@@ -29,20 +29,12 @@ TEST_CASE("the committed KITTI folds partition the train split, drive-disjoint, 
     std::sort(train.begin(), train.end());
     CHECK(all == train);  // every id used once
     // Rebuilt from the labels: the same groups and folds as committed.
-    const kitti::Dataset dataset(root, "train");
-    std::vector<kitti::FrameRecord> records;
-    for (kitti::FrameRecord r : dataset) records.push_back(std::move(r));
-    const auto group = data::drive_groups(records);
-    CHECK(*std::max_element(group.begin(), group.end()) + 1 == 781);
-    std::vector<double> targets(records.size(), 0.0);
-    const data::PseudoLongRangeRule rule;
-    for (std::size_t i = 0; i < records.size(); ++i)
-        for (const Object3D& o : records[i].labels) targets[i] += rule.is_target(o);
-    const auto fold = data::group_folds(group, targets, 5);
+    const auto d = data::drive_folds(kitti::Dataset(root, "train"), {}, 5);
+    CHECK(*std::max_element(d.group.begin(), d.group.end()) + 1 == 781);
     for (int k = 0; k < 5; ++k) {
         std::vector<std::string> expected;
-        for (std::size_t i = 0; i < records.size(); ++i)
-            if (fold[i] == k) expected.push_back(records[i].id);
+        for (std::size_t i = 0; i < d.records.size(); ++i)
+            if (d.fold[i] == k) expected.push_back(d.records[i].id);
         CHECK(kitti::read_image_set(test::source_dir() / baselines::default_kitti_folds()[k]) == expected);
     }
 }

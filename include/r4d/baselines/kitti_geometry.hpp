@@ -4,10 +4,11 @@
 // pseudo long-range rule (targets: Car, Van, Truck at z >= 40 m; references: the vehicles nearer).
 //
 // The labels come without images, so the R4D estimators have no backbone: BoxEmbedding nodes
-// (the box's size and class, shared by targets and references), SharedReference + GeoRatio edges,
-// Mean (R4D-NA) or Attention (R4D) fusion, both heads; distance augmentation (off or the paper's
-// KITTI sigma, 50 m, chosen per fold) and reference dropout in training. Frames are 1242 x 375 (KITTI's usual size; the labels carry none)
-// unless the frame's image exists, whose size is then used.
+// (the box's size and class, shared by targets and references), SharedReference + GeoRatio
+// edges, Mean (R4D-NA) or Attention (R4D) fusion, both heads; distance augmentation (off or the
+// paper's KITTI sigma, 50 m, chosen per fold) and reference dropout in training. Frames are
+// 1242 x 375 (KITTI's usual size; the labels carry none) unless the frame's image exists, whose
+// size is then used.
 //
 // Protocol options (KittiGeometryOptions; docs/results.md shows what each moves): detector-like
 // box noise on every box of train and eval (box_noise.hpp), the baselines trained on every
@@ -36,6 +37,7 @@
 #include <limits>
 #include <string>
 #include <string_view>
+#include <unordered_set>
 #include <vector>
 
 #include "r4d/baselines/box_noise.hpp"
@@ -192,7 +194,7 @@ inline std::vector<Candidate> kitti_candidates(const std::string& method, const 
                 });
     } else {
         // Distance augmentation off or at the paper's KITTI sigma; half of the references dropped
-        // from every training batch (without it the reference path memorised drives: -6 points).
+        // from every training batch (without it the reference path memorised drives).
         for (double sigma : {0.0, o.sigma})
             add(r4d::detail::concat("sigma ", sigma, " m, reference dropout 0.5"), [&](Candidate& c) {
                 train::TrainerOptions& t = c.r4d;
@@ -332,9 +334,10 @@ inline MethodSummary summarise(std::string name, const std::vector<eval::Metrics
 // Frames whose id is (or, with `inside` false, is not) in `ids`.
 inline std::vector<Frame> frames_with_ids(std::span<const Frame> frames, const std::vector<std::string>& ids,
                                           bool inside) {
+    const std::unordered_set<std::string> set(ids.begin(), ids.end());
     std::vector<Frame> out;
     for (const Frame& f : frames)
-        if ((std::find(ids.begin(), ids.end(), f.id) != ids.end()) == inside) out.push_back(f);
+        if (set.contains(f.id) == inside) out.push_back(f);
     return out;
 }
 
@@ -381,16 +384,10 @@ inline FoldResult run_fold(std::vector<Frame> train, std::vector<Frame> eval_fra
 // single train -> eval run.
 inline std::vector<std::string> inner_validation_ids(const std::filesystem::path& root, const std::string& split,
                                                      const data::PseudoLongRangeRule& rule) {
-    const kitti::Dataset dataset(root, split);
-    std::vector<kitti::FrameRecord> records;
-    for (kitti::FrameRecord r : dataset) records.push_back(std::move(r));
-    std::vector<double> targets(records.size(), 0.0);
-    for (std::size_t i = 0; i < records.size(); ++i)
-        for (const Object3D& obj : records[i].labels) targets[i] += rule.is_target(obj) ? 1.0 : 0.0;
-    const auto fold = data::group_folds(data::drive_groups(records), targets, 5);
+    const auto d = data::drive_folds(kitti::Dataset(root, split), rule, 5);
     std::vector<std::string> ids;
-    for (std::size_t i = 0; i < records.size(); ++i)
-        if (fold[i] == 0) ids.push_back(records[i].id);
+    for (std::size_t i = 0; i < d.records.size(); ++i)
+        if (d.fold[i] == 0) ids.push_back(d.records[i].id);
     return ids;
 }
 

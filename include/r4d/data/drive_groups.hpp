@@ -11,10 +11,10 @@
 //   class and dimensions (h, w, l) under an identical camera projection P2 (P2 differs between
 //   recording days); the connected components approximate drives.
 //
-// On KITTI's train split this gives ~780 groups, and the linking never joins a frame of the
-// standard train split to one of val (which is drive-disjoint by construction). Groups are then
-// dealt into k folds, balanced by a per-frame weight (the pseudo long-range targets: what is
-// evaluated), largest group first into the lightest fold.
+// On KITTI's train split this gives 781 groups (issue 13 of this project reports that, on the
+// val labels this repository does not hold, the linking never joins a frame of the standard
+// train split to one of val). Groups are then dealt into k folds, balanced by a per-frame weight
+// (the pseudo long-range targets: what is evaluated), largest group first into the lightest fold.
 #include <algorithm>
 #include <array>
 #include <cstdint>
@@ -26,6 +26,7 @@
 #include <vector>
 
 #include "r4d/core/error.hpp"
+#include "r4d/data/pseudo_long_range.hpp"
 #include "r4d/io/kitti.hpp"
 
 namespace r4d::data {
@@ -105,6 +106,25 @@ inline std::vector<int> group_folds(std::span<const int> group, std::span<const 
     std::vector<int> fold(group.size());
     for (std::size_t f = 0; f < group.size(); ++f) fold[f] = fold_of_group[static_cast<std::size_t>(group[f])];
     return fold;
+}
+
+// A split's frames with their drive group and fold, the folds balanced by the rule's targets:
+// what `r4d-kitti splits` writes and what a single train -> eval run validates on.
+struct DriveFolds {
+    std::vector<kitti::FrameRecord> records;  // every frame of the split, in its order
+    std::vector<int> group, fold;             // per record
+};
+
+inline DriveFolds drive_folds(const kitti::Dataset& dataset, const PseudoLongRangeRule& rule, int folds,
+                              int min_shared = 2) {
+    DriveFolds d;
+    for (kitti::FrameRecord r : dataset) d.records.push_back(std::move(r));
+    d.group = drive_groups(d.records, min_shared);
+    std::vector<double> targets(d.records.size(), 0.0);
+    for (std::size_t i = 0; i < d.records.size(); ++i)
+        for (const Object3D& o : d.records[i].labels) targets[i] += rule.is_target(o) ? 1.0 : 0.0;
+    d.fold = group_folds(d.group, targets, folds);
+    return d;
 }
 
 }  // namespace r4d::data

@@ -25,7 +25,6 @@ struct NodeBoxes {
     std::span<const Box2D> boxes;
     std::span<const int> frames;
     std::span<const int> classes;
-    std::size_t size() const { return boxes.size(); }
 };
 
 struct Context {

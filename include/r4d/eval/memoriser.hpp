@@ -13,14 +13,16 @@
 
 #include "r4d/core/frame.hpp"
 #include "r4d/eval/metrics.hpp"
+#include "r4d/graph/graph.hpp"
 
 namespace r4d::eval {
 
 namespace detail {
 inline std::array<double, 8> memoriser_features(const Target& t) {
     const Box2D& b = t.box;
+    const int c = graph::object_class(t.type);
     return {1.0 / b.height(), 1.0 / b.width(), b.center_x(), b.center_y(), b.height(), b.width(),
-            t.type == "Van" ? 1.0 : 0.0, t.type == "Truck" ? 1.0 : 0.0};
+            c == graph::object_class("Van") ? 1.0 : 0.0, c == graph::object_class("Truck") ? 1.0 : 0.0};
 }
 }  // namespace detail
 

@@ -1,9 +1,9 @@
 #pragma once
 // Extractors that read box geometry only: GeoDistance<D> (the paper's geo-distance embedding of a
 // pair), GeoRatio<D> (the same cues in ratios, logs and camera angles: what generalises across
-// KITTI's drives, docs/results.md) and BoxEmbedding<D> (a box's monocular cues and class, the
-// node feature of the geometry-only estimator used on KITTI labels, which come without images).
-// BoxEmbedding and GeoRatio read the frame's camera (focal length, principal point).
+// KITTI's drives, docs/results.md) and BoxEmbedding<D> (a box's size and class, the node feature
+// of the geometry-only estimator used on KITTI labels, which come without images). BoxEmbedding
+// reads the frame's focal length, GeoRatio also its principal point.
 #include <span>
 #include <string>
 #include <vector>
