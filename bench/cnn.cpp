@@ -1,14 +1,16 @@
 // CNN backend benchmarks: the machine's SGEMM peak, the convolutions' GEMM shapes, each ResNet-50
 // stage and whole trunks at KITTI size (1 x 3 x 384 x 1248) and a small training size. Every
 // figure carries GFLOP/s and its share of the peak measured in this binary ("peak_share").
-// Threads: $R4D_THREADS (effective only when built with -fopenmp; see cnn/threads.hpp).
+// Threads: $R4D_THREADS (effective only when built with -fopenmp; see nn/threads.hpp).
 //   bench_cnn --benchmark_filter=Trunk
 #include <benchmark/benchmark.h>
 
 #include <ctime>
 #include <cstdlib>
 
+#include <r4d/backbone/resnet.hpp>
 #include <r4d/cnn.hpp>
+#include <r4d/nn/threads.hpp>
 
 using namespace r4d;
 
@@ -16,7 +18,7 @@ namespace {
 
 int threads_from_env() {
     const char* env = std::getenv("R4D_THREADS");
-    return cnn::set_num_threads(env ? std::atoi(env) : 1);
+    return nn::set_threads(env ? std::atoi(env) : 1);
 }
 const int kThreads = threads_from_env();
 

@@ -11,7 +11,7 @@
 //   TrainStep/targets:T/refs:R            Estimator::train_step of the head (forward + backward)
 // Backbone trunks alone are timed by bench_cnn (Trunk<18>, Trunk<50>); not repeated here.
 // Times are CPU time (the 2-core machine is shared). r4d is single-threaded unless built with
-// -fopenmp (then $R4D_THREADS sets Eigen's threads; see cnn/threads.hpp).
+// -fopenmp (then $R4D_THREADS sets the calling thread's count; see nn/threads.hpp).
 #include <benchmark/benchmark.h>
 
 #include <cstdlib>
@@ -26,7 +26,7 @@ using namespace r4d;
 namespace {
 
 constexpr int kChannels = 1024, kStride = 16, kMapH = 24, kMapW = 78, kImageW = 1248, kImageH = 384;
-const int kThreads = cnn::set_num_threads(std::getenv("R4D_THREADS") ? std::atoi(std::getenv("R4D_THREADS")) : 1);
+const int kThreads = nn::set_threads(std::getenv("R4D_THREADS") ? std::atoi(std::getenv("R4D_THREADS")) : 1);
 
 // The head as a backbone-less estimator: this "backbone" hands out a fixed layer3-sized map.
 struct FixedMap {
@@ -162,12 +162,13 @@ void AfterFc(benchmark::State& state) {
     const int T = int(state.range(0)), R = int(state.range(1)), P = T * R;
     const Eigen::Index width = 1024 + 1024 + 1024 + 256;
     Rng rng(5);
+    const SetupInfo info{.pair_width = width};
     fusion::Attention<2, 256> att;
-    att.setup_pairs(width, rng);
     AbsoluteHead abs_head;
     RelativeHead rel_head;
-    abs_head.setup_input(width, rng);
-    rel_head.setup_input(width, rng);
+    att.setup(info, rng);
+    abs_head.setup(info, rng);
+    rel_head.setup(info, rng);
     const Matrix targets = Matrix::Random(T, 1024).cwiseAbs(), refs = Matrix::Random(R, 1024).cwiseAbs();
     const Matrix unions = Matrix::Random(P, 1024).cwiseAbs(), geo = Matrix::Random(P, 256).cwiseAbs();
     std::vector<int> pair_target, pair_ref;
@@ -183,13 +184,16 @@ void AfterFc(benchmark::State& state) {
     pairs.add_dense(geo);
     const nn::Sets sets(offsets);
     Matrix head_in(T, width);
+    const graph::Graph graph;  // the heads' forward reads the embeddings only
+    const HeadInput in{graph, head_in, &pairs, &att.weights()};
     att.forward(pairs, sets);  // warm-up: buffers sized
     for (auto _ : state) {
         const Matrix& fused = att.forward(pairs, sets);
         head_in.leftCols(1024) = targets;
         head_in.rightCols(width - 1024) = fused.rightCols(width - 1024);
-        benchmark::DoNotOptimize(abs_head.forward(head_in).data());
-        benchmark::DoNotOptimize(rel_head.forward(pairs).data());
+        abs_head.forward(in);
+        rel_head.forward(in);
+        benchmark::ClobberMemory();
     }
 }
 

@@ -3,9 +3,12 @@
 //
 // The reference: a V2V message, in which another vehicle reports the distance its GPS puts it at
 // and the image box the ego camera associated with it. The source: the messages received for
-// one frame, with the GPS error drawn from the frame's generator. Both meet r4d's concepts
-// (ReferenceLike, ReferenceSource), so Combined merges the source with the library's LiDAR and
-// the estimator reads the result like any other reference.
+// one frame, which it reads from the frame's SceneRecord (under extra["v2v"]), with the GPS error
+// drawn from the frame's generator. Both meet r4d's concepts (ReferenceLike, ReferenceSource), so
+// Combined merges the source with the library's LiDAR and the estimator reads the result like any
+// other reference. On a KITTI-format root the loader does the same per frame:
+//     data::load_frames(root, "train", r4d::Combined(r4d::LidarSource(), v2v::Source()),
+//                       {.read_scene = [](const auto& root, r4d::SceneRecord& s) { s.extra["v2v"] = read_inbox(root, s.id); }});
 #include <r4d/estimator.hpp>
 #include <r4d/references/references.hpp>
 
@@ -25,15 +28,17 @@ struct Message {
     std::string sender;
 };
 
-// A ReferenceSource of the user's: the frame's inbox, GPS noise from the frame's generator,
-// messages whose box leaves the image dropped (what graph::validate asks of every reference).
+using Inbox = std::vector<Message>;
+
+// A ReferenceSource of the user's: the frame's inbox (scene.extra["v2v"]), GPS noise from the
+// frame's generator, messages whose box leaves the image dropped (what graph::validate asks of
+// every reference).
 struct Source {
-    std::vector<Message> inbox;
     double gps_sigma = 1.5;  // metres
 
     std::vector<Message> references(const r4d::SceneRecord& scene, r4d::Rng& rng) const {
         std::vector<Message> out;
-        for (Message m : inbox) {
+        for (Message m : scene.extra_as<Inbox>("v2v")) {
             const r4d::Box2D box = m.box.clipped(scene.width, scene.height);
             if (box.empty()) continue;
             m.box = box;
@@ -68,10 +73,10 @@ int main() {
         car.height = 1.5, car.width = 1.8, car.length = 4.2;
         car.location = {-1.5, 1.65, 25};
         scene.detections = {car};
-        const v2v::Source inbox{{{r4d::Box2D(352, 92, 362, 99), 95, r4d::ReferenceKind::other, 1, "truck-17"},
-                                 {r4d::Box2D(700, 90, 760, 120), 30, r4d::ReferenceKind::other, 1, "car-3"}}};
+        scene.extra["v2v"] = v2v::Inbox{{r4d::Box2D(352, 92, 362, 99), 95, r4d::ReferenceKind::other, 1, "truck-17"},
+                                        {r4d::Box2D(700, 90, 760, 120), 30, r4d::ReferenceKind::other, 1, "car-3"}};
 
-        const r4d::Combined sources(r4d::LidarSource(), inbox);
+        const r4d::Combined sources{r4d::LidarSource(), v2v::Source{}};
         r4d::Rng rng(2022);
         r4d::Frame frame;
         frame.id = scene.id;

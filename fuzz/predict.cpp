@@ -21,6 +21,9 @@ namespace {
 using namespace r4d;
 using Geo = Estimator<backbone::None, nodes<BoxEmbedding<8>>, edges<SharedReference, GeoDistance<8>>,
                       fusion::Attention<1, 8>, heads<AbsoluteHead, RelativeHead>>;
+// R4D-Relative: the distance from the references and the relative head.
+using GeoRelative = Estimator<backbone::None, nodes<BoxEmbedding<8>>, edges<SharedReference, GeoDistance<8>>,
+                              fusion::Attention<1, 8>, heads<RelativeHead, AbsoluteHead>>;
 
 // Once the fuzzer's bytes run out, the remaining references come from an Rng seeded by the input.
 class Source {
@@ -92,8 +95,14 @@ bool finite(const std::vector<double>& v) {
 
 }  // namespace
 
+template <class Est>
+int predict_and_check(Est& est, Source& s, std::vector<Frame>& frames, std::vector<const Frame*>& batch,
+                      bool relative_inference);
+
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
-    static Geo est;  // one estimator for all inputs: predict reuses its buffers across calls, as in use
+    // One estimator of each kind for all inputs: predict reuses its buffers across calls, as in use.
+    static Geo est;
+    static GeoRelative relative;
     Source s(data, size);
     std::vector<Frame> frames;
     std::vector<const Frame*> batch;
@@ -103,11 +112,17 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     });
     if (frames.empty()) return 0;  // a box the fuzzer made was refused by Box2D: fine
     for (const Frame& f : frames) batch.push_back(&f);
+    const bool relative_inference = s.flag();
+    return relative_inference ? predict_and_check(relative, s, frames, batch, true)
+                              : predict_and_check(est, s, frames, batch, false);
+}
 
+template <class Est>
+int predict_and_check(Est& est, Source& s, std::vector<Frame>& frames, std::vector<const Frame*>& batch,
+                      bool relative_inference) {
     EstimatorOptions& opt = est.options();
     opt.graph.max_refs = s.integer<int>(-1, 64);
     opt.graph.selection = static_cast<graph::Selection>(s.integer<int>(0, 2));
-    opt.relative_inference = s.flag();
     // The lowest double as the clamp makes a NaN that std::max would hide visible (see below).
     opt.min_distance = s.flag() ? 1.0 : std::numeric_limits<double>::lowest();
 
@@ -119,7 +134,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
         } catch (const Error&) {
             valid = false;
         }
-        if (!f.targets.empty() && (f.references.empty() || opt.graph.max_refs == 0)) may_refuse = opt.relative_inference;
+        if (!f.targets.empty() && (f.references.empty() || opt.graph.max_refs == 0)) may_refuse = relative_inference;
     }
 
     std::vector<std::vector<TargetPrediction>> out;

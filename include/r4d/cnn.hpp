@@ -5,4 +5,3 @@
 #include "r4d/cnn/pooling.hpp"
 #include "r4d/cnn/resnet.hpp"
 #include "r4d/cnn/roi_align.hpp"
-#include "r4d/cnn/threads.hpp"

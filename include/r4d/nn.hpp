@@ -3,7 +3,6 @@
 // optimisers, learning-rate schedules, initialisation and the gradient checker.
 #include "r4d/nn/activation.hpp"
 #include "r4d/nn/check.hpp"
-#include "r4d/nn/concat.hpp"
 #include "r4d/nn/gradcheck.hpp"
 #include "r4d/nn/init.hpp"
 #include "r4d/nn/layer_norm.hpp"
@@ -16,3 +15,4 @@
 #include "r4d/nn/schedule.hpp"
 #include "r4d/nn/set_ops.hpp"
 #include "r4d/nn/sets.hpp"
+#include "r4d/nn/threads.hpp"

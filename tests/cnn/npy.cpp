@@ -60,7 +60,7 @@ TEST_CASE("npy files written by numpy read back") {
 
 TEST_CASE("npy writer matches numpy byte for byte and round-trips") {
     const io::TensorData t{"F32", {3, 4}, arange(12, 0.5f, -1.0f)};
-    CHECK(io::serialize_npy(t) == io::detail::read_file_bytes(fixture("numpy_f4_c.npy")));
+    CHECK(io::serialize_npy(t) == io::read_file(fixture("numpy_f4_c.npy")));
     const auto path = std::filesystem::temp_directory_path() / "r4d_test_roundtrip.npy";
     for (const auto& shape : {std::vector<std::int64_t>{}, {5}, {1, 2, 3}}) {
         const io::TensorData u{"F32", shape, arange(int(io::element_count(shape, "t")), -0.25f, 3.0f)};
@@ -125,12 +125,12 @@ TEST_CASE("npz archives: stored and deflated entries, corruption detected") {
     CHECK(deflated.at("weight").values == arange(12, 0.5f, -1.0f));
     CHECK(deflated.at("fortran").values == arange(24, 1.0f / 8, 0.0f));
 
-    std::string bytes = io::detail::read_file_bytes(fixture("numpy_stored.npz"));
+    std::string bytes = io::read_file(fixture("numpy_stored.npz"));
     const std::size_t at = bytes.find("\x93NUMPY") + 140;  // inside the first array's data
     bytes[at] = char(bytes[at] ^ 0x40);
     CHECK_THROWS_WITH_AS(io::parse_npz(bytes, "c.npz"), doctest::Contains("CRC-32 mismatch"), r4d::Error);
     // A deflated entry whose directory claims 2 GB (found by fuzzing: it was allocated up front).
-    std::string bomb = io::detail::read_file_bytes(fixture("numpy_deflated.npz"));
+    std::string bomb = io::read_file(fixture("numpy_deflated.npz"));
     const std::uint32_t claimed = 0x7fffffff;
     std::memcpy(&bomb[bomb.find("PK\x01\x02") + 24], &claimed, 4);
     CHECK_THROWS_WITH_AS(io::parse_npz(bomb, "b.npz"), doctest::Contains("is impossible for"), r4d::Error);

@@ -6,7 +6,7 @@
 #include <filesystem>
 #include <set>
 
-#include <r4d/cnn/resnet.hpp>
+#include <r4d/backbone/resnet.hpp>
 #include <r4d/io/safetensors.hpp>
 #include <r4d/io/weights.hpp>
 #include <r4d/nn/gradcheck.hpp>

@@ -4,7 +4,8 @@ r4d_add_test(r4d_test_estimator
     allocation_counter.cpp)
 
 # Compile-fail checks: a wrong component must fail with one line that names the concept.
-foreach(case IN ITEMS "not_a_fusion_policy;r4d::FusionPolicy" "not_an_edge_extractor;r4d::EdgeExtractor")
+foreach(case IN ITEMS "not_a_fusion_policy;r4d::FusionPolicy" "not_an_edge_extractor;r4d::EdgeExtractor"
+                      "not_a_distance_head;r4d::DistanceHead")
     list(GET case 0 name)
     list(GET case 1 concept)
     add_executable(compile_fail_${name} EXCLUDE_FROM_ALL compile_fail/${name}.cpp)

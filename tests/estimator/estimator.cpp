@@ -28,6 +28,38 @@ using GeoTargetOnly = Estimator<backbone::None, nodes<BoxEmbedding<16>>, edges<>
 using RatioR4D = Estimator<backbone::None, nodes<BoxEmbedding<16>>, edges<SharedReference, GeoRatio<16>>,
                            fusion::Attention<2, 16>, heads<BasicAbsoluteHead<32>, BasicRelativeHead<32>>>;
 
+// A head kind the library does not have, written against the DistanceHead contract alone: it
+// predicts log(distance / scale) from the head input and takes an L2 loss in log space. Composing
+// it into an Estimator touches no library file.
+class LogDistanceHead {
+public:
+    static constexpr std::string_view name = "log_distance";
+    static std::string signature() { return "LogDistanceHead"; }
+    void setup(const SetupInfo& info, Rng& rng) { mlp_ = nn::MLP<>({info.pair_width, 16, 1}, rng, {.norm = false, .last_activation = false}); }
+    template <class F>
+    void visit_parameters(F&& f, const std::string& prefix = "") {
+        mlp_.visit_parameters(f, nn::join(prefix, "mlp"));
+    }
+    void forward(const HeadInput& in) { out_ = &mlp_.forward(in.targets); }
+    double distance(const HeadInput& in, int t) const { return std::exp((*out_)(t, 0)) * in.distance_scale; }
+    void describe(const HeadInput&, int, TargetPrediction&) const {}
+    HeadLoss loss(const HeadInput&, const Matrix& labels, const LossWeights& w, HeadGrads& d) {
+        const Matrix diff = *out_ - labels.array().log().matrix();
+        const double n = static_cast<double>(diff.rows());
+        d.targets += mlp_.backward(diff * static_cast<float>(2.0 * w.absolute / n));
+        return {diff.squaredNorm() / n, w.absolute};
+    }
+
+private:
+    nn::MLP<> mlp_;
+    const Matrix* out_ = nullptr;
+};
+using GeoLog = Estimator<backbone::None, nodes<BoxEmbedding<16>>, edges<SharedReference, GeoDistance<16>>,
+                         fusion::Mean, heads<LogDistanceHead, RelativeHead>>;
+// R4D-Relative is a type: the relative head first (it predicts), the absolute head auxiliary.
+using GeoR4DRelative = Estimator<backbone::None, nodes<BoxEmbedding<16>>, edges<SharedReference, GeoDistance<16>>,
+                                 fusion::Attention<2, 16>, heads<RelativeHead, AbsoluteHead>>;
+
 std::vector<const Frame*> pointers(const std::vector<Frame>& frames) {
     std::vector<const Frame*> p;
     for (const Frame& f : frames) p.push_back(&f);
@@ -80,10 +112,56 @@ TEST_CASE("every geometry-only composition passes the gradient check end to end"
     }
 }
 
+TEST_CASE("a head kind of the user's own (log-distance) composes, passes the gradient check and learns") {
+    GeoLog est;
+    const auto names = nn::parameter_names(est);
+    CHECK(std::count_if(names.begin(), names.end(), [](const std::string& n) {
+              return n.starts_with("heads.log_distance.mlp.");
+          }) == 4);
+    CHECK(est.signature().find("heads<LogDistanceHead,RelativeHead<256>>") != std::string::npos);
+    Rng rng(9);
+    const std::vector<Frame> frames{test::toy_frame(rng, 0, 3), test::toy_frame(rng, 1, 2)};
+    check_estimator_gradients(est, frames);
+
+    const auto train = test::toy_frames(120, 31), val = test::toy_frames(40, 32);
+    train::TrainerOptions opt{.epochs = 8, .batch_frames = 8, .lr = 3e-3, .warmup_iters = 10};
+    opt.progress = train::TrainerOptions::Progress::never;
+    const auto report = train::Trainer<GeoLog>(opt).fit(est, train, val);
+    CHECK(report.epochs.back().train_loss < 0.5 * report.epochs.front().train_loss);
+    const auto all = pointers(train);
+    const auto step = est.train_step(std::span<const Frame* const>(all).subspan(0, 4));
+    CHECK(step.heads.size() == 2);
+    CHECK(step.of("log_distance") > 0);
+    CHECK(step.total == doctest::Approx(step.of("log_distance") + step.of("relative")));
+    // The distance is the log head's: exp of its output, never the relative head's.
+    const auto p = est.predict(val[0]);
+    REQUIRE(!p.empty());
+    CHECK(std::isfinite(p[0].distance));
+    CHECK(p[0].relative.size() == p[0].references.size());
+}
+
+TEST_CASE("R4D-Relative (heads<RelativeHead, AbsoluteHead>) predicts sum_p w_p (d_ref + relative)") {
+    GeoR4DRelative est;
+    Rng rng(4);
+    const Frame f = test::toy_frame(rng, 0, 4);
+    const auto p = est.predict(f);
+    REQUIRE(p.size() == 2);
+    for (const auto& t : p) {
+        REQUIRE(t.relative.size() == t.references.size());
+        double expected = 0;
+        for (std::size_t k = 0; k < t.references.size(); ++k)
+            expected += t.weights[k] * (f.references[static_cast<std::size_t>(t.references[k])].distance + t.relative[k]);
+        CHECK(t.distance == doctest::Approx(std::max(expected, est.options().min_distance)).epsilon(1e-6));
+    }
+    GeoR4D same_parts;  // the same parts in another role order: the same parameters
+    CHECK(nn::parameter_names(est) != nn::parameter_names(same_parts));
+    CHECK(nn::parameter_count(est) == nn::parameter_count(same_parts));
+}
+
 TEST_CASE("attention fusion alone passes the gradient check") {
     fusion::Attention<2, 8> att;
     Rng rng(3);
-    att.setup_pairs(6, rng);
+    att.setup(SetupInfo{.pair_width = 6}, rng);
     // Pairs [set's own row (gathered) | 4 dense columns], as the estimator builds them. (ReLU
     // kinks make finite differences of this tiny net data-dependent: the data keeps clear of them.)
     Rng data(11);

@@ -132,24 +132,6 @@ TEST_CASE("MeanPool and WeightedSumPool over sets") {
     }
 }
 
-TEST_CASE("Concat joins columns and splits the gradient") {
-    Matrix a = sample(3, 2, 16), b = sample(3, 4, 17), c = sample(3, 1, 18);
-    nn::Concat cat;
-    const Matrix y = cat.forward({a, b, c});
-    CHECK(y.cols() == 7);
-    CHECK(y(1, 2) == b(1, 0));
-    Matrix da, db, dc;
-    auto r = nn::gradcheck([&] { return Matrix(cat.forward({a, b, c})); },
-                           [&](const Matrix& dy) {
-                               const auto& g = cat.backward(dy);
-                               da = g[0];
-                               db = g[1];
-                               dc = g[2];
-                           },
-                           {nn::grad_input("a", a, da), nn::grad_input("b", b, db), nn::grad_input("c", c, dc)});
-    CHECK_MESSAGE(r.passed, r.summary());
-}
-
 TEST_CASE("MLP: names, structure, gradients") {
     r4d::Rng rng(3);
     nn::MLP<> mlp({5, 8, 6, 3}, rng, {.last_activation = false});
@@ -235,9 +217,7 @@ TEST_CASE("bad input raises r4d::Error naming the shapes") {
     CHECK_THROWS_AS(nn::Sets({0, 3, 2}), r4d::Error);
     nn::WeightedSumPool pool;
     CHECK_THROWS_AS(pool.forward(Matrix::Zero(3, 5), Matrix::Zero(3, 2), nn::Sets::from_sizes({3})), r4d::Error);
-    nn::Concat cat;
-    const Matrix a = Matrix::Zero(2, 2), b = Matrix::Zero(3, 2);
-    CHECK_THROWS_WITH_AS(cat.forward({a, b}), doctest::Contains("[3 x 2] vs part 0 [2 x 2]"), r4d::Error);
+    const Matrix b = Matrix::Zero(3, 2);
     nn::SmoothL1Loss loss;
     CHECK_THROWS_WITH_AS(loss.forward(Matrix::Zero(2, 3), Matrix::Zero(3, 2)),
                          doctest::Contains("prediction [2 x 3] vs target [3 x 2]"), r4d::Error);

@@ -87,8 +87,7 @@ TEST_CASE("Linear::forward matches x W^T + b on both sides of stream_rows") {
 
 #ifdef _OPENMP
 TEST_CASE("small_rows_product split over two threads matches the reference") {
-    const int before = Eigen::nbThreads();
-    Eigen::setNbThreads(2);
+    nn::ThreadScope two(2);
     static_assert(nn::detail::parallel_macs <= 240001.0 * 77);
     for (Eigen::Index n : {1, 2, 5}) {
         check_product(n, 240001, 77, std::uint64_t(300 + n));  // 77 outputs: split at 24
@@ -96,7 +95,6 @@ TEST_CASE("small_rows_product split over two threads matches the reference") {
         check_product(n, 360001, 47, std::uint64_t(500 + n));  // too few outputs: one thread
         check_product(n, 1000, 77, std::uint64_t(600 + n));    // below parallel_macs: one thread
     }
-    Eigen::setNbThreads(before);
 }
 #endif
 

@@ -127,7 +127,7 @@ TEST_CASE("a checkpoint that cannot be written leaves the previous one loadable"
 TEST_CASE("training twice with the same seed gives bit-identical weights and predictions") {
     // Assumes ONE thread: the test build does not enable OpenMP, so Eigen's GEMMs run serially.
     // With more threads results are deterministic per thread count, not across counts.
-    REQUIRE(Eigen::nbThreads() == 1);
+    REQUIRE(nn::threads() == 1);
     const auto train = frames(24, 11), val = frames(8, 12);
     train::TrainerOptions opt{.epochs = 3, .batch_frames = 4, .lr = 3e-3, .warmup_iters = 4};
     opt.augmentation = train::Augmentation{.sigma = 20.0};  // the augmentation draws from the seed too

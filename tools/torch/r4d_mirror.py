@@ -70,7 +70,7 @@ class Config:
     distance_scale: float = 100.0
     min_distance: float = 1.0
     max_refs: int = 50
-    relative_inference: bool = False
+    relative_inference: bool = False  # heads<RelativeHead, AbsoluteHead>: the relative head predicts
     depth_scale: float = 80.0       # ResNetConfig::depth_scale (4-channel input)
 
     def signature(self):
@@ -88,6 +88,8 @@ class Config:
             f"Attention<{self.fusion[1]},{self.fusion[2]}>"
         heads = ([f"AbsoluteHead<{self.absolute_hidden}>"] if self.absolute_hidden else []) + \
                 ([f"RelativeHead<{self.relative_hidden}>"] if self.relative_hidden else [])
+        if self.relative_inference:  # the first head of heads<...> predicts the distance
+            heads.reverse()
         # std::to_string(double) prints "%f".
         backbone = f"ResNet<{self.depth}>(in={self.in_channels},width={self.width:f},stage={self.last_stage})"
         return (f"Estimator<{backbone},nodes<{nodes}>,edges<{','.join(edges)}>,{fusion},"

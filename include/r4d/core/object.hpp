@@ -4,6 +4,8 @@
 // coordinates (x, y, z), rotation around the camera's y axis, optional detection score.
 #include <Eigen/Core>
 
+#include <array>
+#include <cmath>
 #include <optional>
 #include <string>
 
@@ -26,5 +28,21 @@ struct Object3D {
     // r4d's distance: depth of the object along the optical axis (the label's z).
     double distance() const { return location.z(); }
 };
+
+// The 8 corners of a KITTI box (camera frame): `location` is the bottom centre, the box rises by
+// h towards -y; length runs along (cos ry, 0, -sin ry), width along (sin ry, 0, cos ry), as in
+// KITTI's devkit. Corners 0-3 are the bottom face, 4-7 the top face, in the same order.
+inline std::array<Eigen::Vector3d, 8> box_corners(const Object3D& o) {
+    const double c = std::cos(o.rotation_y), s = std::sin(o.rotation_y);
+    const Eigen::Vector3d along(c, 0, -s), across(s, 0, c), up(0, -1, 0);
+    const double hl = 0.5 * o.length, hw = 0.5 * o.width;
+    constexpr double signs[4][2] = {{1, 1}, {1, -1}, {-1, -1}, {-1, 1}};
+    std::array<Eigen::Vector3d, 8> corners;
+    for (int i = 0; i < 4; ++i) {
+        corners[i] = o.location + signs[i][0] * hl * along + signs[i][1] * hw * across;
+        corners[i + 4] = corners[i] + o.height * up;
+    }
+    return corners;
+}
 
 }  // namespace r4d

@@ -3,8 +3,11 @@
 // Frames an estimator consumes.
 //
 // Targets follow the pseudo long-range rule (data/pseudo_long_range.hpp): label objects of the
-// target classes at z >= cutoff, with their distance. References come from the sources the
-// options ask for, in this order:
+// target classes at z >= cutoff, with their distance. References come from any ReferenceSource
+// (load_frames(root, split, source, options)) reading each frame's SceneRecord: its detections
+// (the labels, or the synthetic world's lidar/<id>.txt), radar and map sidecars when the options
+// ask for them, and whatever FrameOptions::read_scene adds. Without a source, the library's
+// sources the options ask for, in this order (OptionSources):
 //   LiDAR  LidarSource over the labels (real KITTI: no lidar/ folder) or over the synthetic
 //          world's lidar/<id>.txt detections; on KITTI with the defaults this reproduces
 //          build_pseudo_long_range exactly;
@@ -61,6 +64,9 @@ struct FrameOptions {
     bool keep_frames_without_targets = false;      // the pseudo long-range rule drops them
     std::uint64_t seed = 1;                        // noise and dropout of the sources
     std::function<bool(const FrameInfo&)> select;  // frames to load; empty: all of the split
+    // Adds to each frame's SceneRecord before the source reads it (a custom source's own data,
+    // e.g. scene.extra["v2v"] read from a sidecar of the root); empty: nothing.
+    std::function<void(const fs::path& root, SceneRecord& scene)> read_scene;
 
     // The rule's cutoff for targets and for LiDAR's range together (40 m or 80 m in the paper).
     FrameOptions& cutoff(double metres) {
@@ -79,6 +85,32 @@ inline std::function<bool(const FrameInfo&)> lighting_is(sim::Lighting wanted) {
         return *f.lighting == wanted;
     };
 }
+
+// The library's sources that FrameOptions asks for, as one ReferenceSource: LiDAR, radar and map,
+// in this order, each when set.
+class OptionSources {
+public:
+    explicit OptionSources(const FrameOptions& options) {
+        if (options.lidar) lidar_.emplace(*options.lidar);
+        if (options.radar) radar_.emplace(*options.radar);
+        if (options.map) map_.emplace(*options.map);
+    }
+    std::vector<Reference> references(const SceneRecord& scene, Rng& rng) const {
+        std::vector<Reference> out;
+        const auto add = [&](const auto& source) {
+            for (Reference& r : collect_references(source, scene, rng)) out.push_back(std::move(r));
+        };
+        if (lidar_) add(*lidar_);
+        if (radar_) add(*radar_);
+        if (map_) add(*map_);
+        return out;
+    }
+
+private:
+    std::optional<LidarSource> lidar_;
+    std::optional<RadarSource> radar_;
+    std::optional<MapSource> map_;
+};
 
 namespace detail {
 
@@ -105,7 +137,9 @@ inline Image depth_image(const sim::DepthMap& d) {
 
 }  // namespace detail
 
-inline std::vector<Frame> load_frames(const fs::path& root, std::string_view split, const FrameOptions& options = {}) {
+template <ReferenceSource Source>
+std::vector<Frame> load_frames(const fs::path& root, std::string_view split, const Source& source,
+                               const FrameOptions& options = {}) {
     options.rule.validate();
     if (options.lidar) options.lidar->validate();
     if (options.radar) options.radar->validate();
@@ -122,13 +156,6 @@ inline std::vector<Frame> load_frames(const fs::path& root, std::string_view spl
     const int height = world ? world->settings.height : options.height;
     const bool lidar_from_labels = options.lidar_input == LidarInput::labels ||
                                    (options.lidar_input == LidarInput::automatic && !fs::is_directory(root / "lidar"));
-
-    std::optional<LidarSource> lidar;
-    std::optional<RadarSource> radar;
-    std::optional<MapSource> map;
-    if (options.lidar) lidar.emplace(*options.lidar);
-    if (options.radar) radar.emplace(*options.radar);
-    if (options.map) map.emplace(*options.map);
 
     std::vector<Frame> frames;
     for (std::size_t i = 0; i < dataset.size(); ++i) {
@@ -152,27 +179,30 @@ inline std::vector<Frame> load_frames(const fs::path& root, std::string_view spl
         if (options.load_depth)
             frame.depth = detail::depth_image(sim::read_depth_png(detail::sidecar(root, "depth", id, ".png")));
 
-        SceneRecord scene{id, frame.camera, frame.width, frame.height, {}, {}, {}};
-        if (lidar)
-            scene.detections = lidar_from_labels ? std::move(record.labels)
-                                                 : kitti::read_labels(detail::sidecar(root, "lidar", id, ".txt"));
-        if (radar)
+        SceneRecord scene;
+        scene.id = id;
+        scene.camera = frame.camera;
+        scene.width = frame.width, scene.height = frame.height;
+        scene.detections = lidar_from_labels ? std::move(record.labels)
+                                             : kitti::read_labels(detail::sidecar(root, "lidar", id, ".txt"));
+        if (options.radar)
             for (const sim::RadarReturn& r : sim::read_radar(detail::sidecar(root, "radar", id, ".txt")))
                 scene.radar.push_back({r.range, r.azimuth, r.range_sigma, r.azimuth_sigma, r.rcs, r.box});
-        if (map) scene.landmarks = kitti::read_labels(detail::sidecar(root, "map", id, ".txt"));
+        if (options.map) scene.landmarks = kitti::read_labels(detail::sidecar(root, "map", id, ".txt"));
+        if (options.read_scene) options.read_scene(root, scene);
 
         Rng rng(detail::frame_seed(options.seed, id));
-        const auto add = [&](const auto& source) {
-            for (Reference& r : collect_references(source, scene, rng)) frame.references.push_back(std::move(r));
-        };
-        if (lidar) add(*lidar);
-        if (radar) add(*radar);
-        if (map) add(*map);
+        frame.references = collect_references(source, scene, rng);
 
         graph::validate(frame);
         frames.push_back(std::move(frame));
     }
     return frames;
+}
+
+// The frames with the library's sources the options ask for (OptionSources).
+inline std::vector<Frame> load_frames(const fs::path& root, std::string_view split, const FrameOptions& options = {}) {
+    return load_frames(root, split, OptionSources(options), options);
 }
 
 }  // namespace r4d::data

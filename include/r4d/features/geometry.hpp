@@ -8,7 +8,7 @@
 #include <string>
 #include <vector>
 
-#include "r4d/estimator/context.hpp"
+#include "r4d/model/concepts.hpp"
 #include "r4d/graph/features.hpp"
 #include "r4d/nn/mlp.hpp"
 
@@ -19,6 +19,7 @@ namespace detail {
 template <int D, int Inputs, Matrix (*Features)(const graph::Graph&, double), bool Norm>
 class PairFeatureMlp {
 public:
+    static constexpr EdgeRows rows = EdgeRows::per_pair;
     Eigen::Index dim() const { return D; }
     void setup(const SetupInfo&, Rng& rng) { mlp_ = nn::MLP<>({Inputs, D, D, D}, rng, {.norm = Norm}); }
     template <class F>

@@ -8,7 +8,7 @@
 #include <vector>
 
 #include "r4d/cnn/roi_align.hpp"
-#include "r4d/estimator/context.hpp"
+#include "r4d/model/concepts.hpp"
 #include "r4d/nn/activation.hpp"
 #include "r4d/nn/linear.hpp"
 
@@ -87,6 +87,7 @@ private:
 template <int D, int Pool = 7>
 class UnionEmbedding {
 public:
+    static constexpr EdgeRows rows = EdgeRows::per_pair;
     static std::string signature() { return "UnionEmbedding<" + std::to_string(D) + "," + std::to_string(Pool) + ">"; }
     Eigen::Index dim() const { return D; }
     void setup(const SetupInfo& info, Rng& rng) { net_.setup(info, rng, "UnionEmbedding"); }

@@ -14,7 +14,7 @@
 #include <string>
 #include <vector>
 
-#include "r4d/estimator/context.hpp"
+#include "r4d/model/context.hpp"
 #include "r4d/nn/activation.hpp"
 #include "r4d/nn/layer_norm.hpp"
 #include "r4d/nn/linear.hpp"
@@ -81,12 +81,12 @@ public:
     static std::string signature() {
         return "Attention<" + std::to_string(L) + "," + std::to_string(Hidden) + ">";
     }
-    // The pair width is known only when the estimator has sized its parts: setup_pairs(width).
-    void setup(const SetupInfo&, Rng&) {}
-    void setup_pairs(Eigen::Index pair_width, Rng& rng) {
+    // The first layer reads whole pairs: info.pair_width.
+    void setup(const SetupInfo& info, Rng& rng) {
+        require(info.pair_width > 0, "fusion::Attention", "needs pairs (pair_width is 0): give the estimator edges");
         for (int l = 0; l < L; ++l) {
             auto& layer = layers_[static_cast<std::size_t>(l)];
-            layer.linear = nn::Linear(l == 0 ? pair_width : 2 * Hidden, Hidden, rng);
+            layer.linear = nn::Linear(l == 0 ? info.pair_width : 2 * Hidden, Hidden, rng);
             layer.norm = nn::LayerNorm(Hidden);
         }
         score_ = nn::Linear(2 * Hidden, 1, rng);

@@ -31,6 +31,7 @@
 #include "r4d/core/object.hpp"
 #include "r4d/core/tensor.hpp"
 #include "r4d/io/atomic_file.hpp"
+#include "r4d/io/file.hpp"
 #include "r4d/io/png.hpp"
 
 namespace r4d::kitti {
@@ -38,16 +39,6 @@ namespace r4d::kitti {
 namespace fs = std::filesystem;
 
 namespace detail {
-
-// Whole file as text; a missing or unreadable file is an error naming it and what it should be.
-inline std::string read_text_file(const fs::path& path, std::string_view what) {
-    std::ifstream in(path, std::ios::binary);
-    require(in.good(), path.string(), "cannot open ", what);
-    std::ostringstream os;
-    os << in.rdbuf();
-    require(!in.bad(), path.string(), "read failed (", what, ")");
-    return std::move(os).str();
-}
 
 // Splits text into lines at '\n' (a '\r' before it is dropped). The last line may lack its
 // newline; a final newline does not start another line.
@@ -200,7 +191,7 @@ inline std::vector<Object3D> parse_labels(std::string_view text, std::string_vie
 }
 
 inline std::vector<Object3D> read_labels(const fs::path& path) {
-    return parse_labels(detail::read_text_file(path, "label file"), path.string());
+    return parse_labels(io::read_file(path, "label file"), path.string());
 }
 
 inline std::string format_label_line(const Object3D& o) {
@@ -289,7 +280,7 @@ inline Calibration parse_calib(std::string_view text, std::string_view source) {
 }
 
 inline Calibration read_calib(const fs::path& path) {
-    return parse_calib(detail::read_text_file(path, "calibration file"), path.string());
+    return parse_calib(io::read_file(path, "calibration file"), path.string());
 }
 
 inline std::string format_calib(const Calibration& c) {
@@ -351,7 +342,7 @@ inline std::vector<std::string> parse_image_set(std::string_view text, std::stri
 }
 
 inline std::vector<std::string> read_image_set(const fs::path& path) {
-    return parse_image_set(detail::read_text_file(path, "image set"), path.string());
+    return parse_image_set(io::read_file(path, "image set"), path.string());
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -28,6 +28,7 @@
 
 #include "r4d/core/error.hpp"
 #include "r4d/io/atomic_file.hpp"
+#include "r4d/io/file.hpp"
 #include "r4d/io/safetensors.hpp"
 #include "r4d/io/tensor_data.hpp"
 
@@ -209,7 +210,7 @@ inline TensorData parse_npy(std::string_view bytes, std::string_view source = "n
 }
 
 inline TensorData read_npy(const std::filesystem::path& path, const ReadOptions& options = {}) {
-    return parse_npy(detail::read_file_bytes(path), path.string(), options);
+    return parse_npy(read_file(path, ".npy file"), path.string(), options);
 }
 
 // The bytes of a .npy file holding `t` as '<f4' in C order.
@@ -344,7 +345,7 @@ inline TensorMap parse_npz(std::string_view bytes, std::string_view source = "np
 }
 
 inline TensorMap read_npz(const std::filesystem::path& path, const ReadOptions& options = {}) {
-    return parse_npz(detail::read_file_bytes(path), path.string(), options);
+    return parse_npz(read_file(path, ".npz file"), path.string(), options);
 }
 
 }  // namespace r4d::io

@@ -8,38 +8,69 @@
 #include <cmath>
 #include <cstddef>
 #include <filesystem>
-#include <fstream>
-#include <iterator>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "r4d/core/error.hpp"
 #include "r4d/core/tensor.hpp"
 #include "r4d/io/atomic_file.hpp"
+#include "r4d/io/file.hpp"
 
 namespace r4d::io {
 
-inline Image read_png(const std::filesystem::path& path) {
+namespace detail {
+
+// Decodes a PNG file with libpng's simplified API into pixels of `format` (a PNG_FORMAT_*);
+// `accept(file_format)` first sees the file's own format and returns why it is refused (null:
+// accepted). width and height are set.
+template <class Pixel, class Accept>
+std::vector<Pixel> decode_png(const std::filesystem::path& path, std::string_view what, png_uint_32 format,
+                              Accept&& accept, std::size_t& width, std::size_t& height) {
     const std::string where = path.string();
-    std::vector<unsigned char> file;
-    {
-        std::ifstream in(path, std::ios::binary);
-        require(in.good(), where, "cannot open PNG file");
-        file.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
-    }
+    const std::string file = read_file(path, what);
     png_image png{};
     png.version = PNG_IMAGE_VERSION;
-    require(png_image_begin_read_from_memory(&png, file.data(), file.size()) != 0, where,
-            "not a readable PNG: ", png.message);
-    if (png.format & PNG_FORMAT_FLAG_LINEAR) {
+    require(png_image_begin_read_from_memory(&png, file.data(), file.size()) != 0, where, "not a readable PNG: ",
+            png.message);
+    if (const char* refused = accept(png.format)) {
         png_image_free(&png);
-        throw Error(where, "16-bit PNG is not supported (8 bits per channel expected)");
+        throw Error(where, refused);
     }
-    png.format = PNG_FORMAT_RGBA;
-    const std::size_t height = png.height, width = png.width;
-    std::vector<unsigned char> rgba(PNG_IMAGE_SIZE(png));
-    require(png_image_finish_read(&png, nullptr, rgba.data(), 0, nullptr) != 0, where, "corrupt PNG: ", png.message);
+    png.format = format;
+    width = png.width, height = png.height;
+    std::vector<Pixel> pixels(PNG_IMAGE_SIZE(png) / sizeof(Pixel));
+    require(png_image_finish_read(&png, nullptr, pixels.data(), 0, nullptr) != 0, where, "corrupt PNG: ", png.message);
+    return pixels;
+}
 
+// Encodes width x height pixels of `format` once, into a buffer of libpng's worst-case size
+// (asking for the size first would compress twice), and writes the file atomically.
+inline void encode_png(const std::filesystem::path& path, std::size_t width, std::size_t height, png_uint_32 format,
+                       bool fast, const void* pixels) {
+    png_image png{};
+    png.version = PNG_IMAGE_VERSION;
+    png.width = static_cast<png_uint_32>(width);
+    png.height = static_cast<png_uint_32>(height);
+    png.format = format;
+    if (fast) png.flags |= PNG_IMAGE_FLAG_FAST;
+    png_alloc_size_t size = PNG_IMAGE_PNG_SIZE_MAX(png);
+    std::vector<unsigned char> bytes(size);
+    require(png_image_write_to_memory(&png, bytes.data(), &size, 0, pixels, 0, nullptr) != 0, path.string(),
+            "cannot encode PNG: ", png.message);
+    write_atomically(path, [&](std::ostream& out) {
+        out.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(size));
+    });
+}
+
+}  // namespace detail
+
+inline Image read_png(const std::filesystem::path& path) {
+    std::size_t width = 0, height = 0;
+    const auto rgba = detail::decode_png<unsigned char>(
+        path, "PNG file", PNG_FORMAT_RGBA,
+        [](png_uint_32 f) { return (f & PNG_FORMAT_FLAG_LINEAR) ? "16-bit PNG is not supported (8 bits per channel expected)" : nullptr; },
+        width, height);
     Image image = Image::from_shape({height, width, 3});
     float* out = image.data();
     for (std::size_t p = 0; p < height * width; ++p)
@@ -66,21 +97,7 @@ inline void write_png(const std::filesystem::path& path, const Image& image, Png
                 " is outside [0, 1]");
         rgb[i] = static_cast<unsigned char>(std::lround(v * 255.0f));
     }
-    png_image png{};
-    png.version = PNG_IMAGE_VERSION;
-    png.width = static_cast<png_uint_32>(image.shape()[1]);
-    png.height = static_cast<png_uint_32>(image.shape()[0]);
-    png.format = PNG_FORMAT_RGB;
-    if (options.fast) png.flags |= PNG_IMAGE_FLAG_FAST;
-    // Encode once into a buffer of libpng's worst-case size (asking for the size first would
-    // compress the image twice).
-    png_alloc_size_t size = PNG_IMAGE_PNG_SIZE_MAX(png);
-    std::vector<unsigned char> bytes(size);
-    require(png_image_write_to_memory(&png, bytes.data(), &size, 0, rgb.data(), 0, nullptr) != 0, where,
-            "cannot encode PNG: ", png.message);
-    write_atomically(path, [&](std::ostream& out) {
-        out.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(size));
-    });
+    detail::encode_png(path, image.shape()[1], image.shape()[0], PNG_FORMAT_RGB, options.fast, rgb.data());
 }
 
 }  // namespace r4d::io

@@ -31,6 +31,7 @@
 
 #include "r4d/core/error.hpp"
 #include "r4d/io/atomic_file.hpp"
+#include "r4d/io/file.hpp"
 #include "r4d/io/tensor_data.hpp"
 
 namespace r4d::io {
@@ -43,14 +44,6 @@ struct SafeTensors {
 inline constexpr std::uint64_t safetensors_max_header = 100'000'000;
 
 namespace detail {
-
-inline std::string read_file_bytes(const std::filesystem::path& path) {
-    std::ifstream in(path, std::ios::binary);
-    require(in.good(), path.string(), "cannot open for reading");
-    std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-    require(!in.bad(), path.string(), "read failed");
-    return bytes;
-}
 
 inline std::int64_t json_int(const nlohmann::json& v, const std::string& where, std::string_view what) {
     require(v.is_number_integer(), where, what, " must be a non-negative integer, got ", v.dump());
@@ -165,7 +158,7 @@ inline SafeTensors parse_safetensors(std::string_view bytes, std::string_view so
 }
 
 inline SafeTensors read_safetensors(const std::filesystem::path& path, const ReadOptions& options = {}) {
-    return parse_safetensors(detail::read_file_bytes(path), path.string(), options);
+    return parse_safetensors(read_file(path, "safetensors file"), path.string(), options);
 }
 
 // The bytes of a safetensors file holding `st` (all tensors as F32).

@@ -17,21 +17,6 @@
 // synthetic world's functions of the same purpose.
 namespace r4d::projection {
 
-// The 8 corners of a KITTI box (camera frame): `location` is the bottom centre, the box rises by
-// h towards -y; length runs along (cos ry, 0, -sin ry), width along (sin ry, 0, cos ry), as in
-// KITTI's devkit. Corners 0-3 are the bottom face, 4-7 the top face.
-inline std::array<Eigen::Vector3d, 8> box_corners(const Object3D& o) {
-    const double c = std::cos(o.rotation_y), s = std::sin(o.rotation_y);
-    const Eigen::Vector3d along(c, 0, -s), across(s, 0, c), up(0, -1, 0);
-    const double signs[4][2] = {{1, 1}, {1, -1}, {-1, -1}, {-1, 1}};
-    std::array<Eigen::Vector3d, 8> corners;
-    for (int i = 0; i < 4; ++i) {
-        corners[i] = o.location + signs[i][0] * 0.5 * o.length * along + signs[i][1] * 0.5 * o.width * across;
-        corners[i + 4] = corners[i] + o.height * up;
-    }
-    return corners;
-}
-
 // The unclipped image box around the projections of some points, or nothing when a point lies
 // nearer than `min_depth` (behind or at the camera, where a pinhole projection means nothing).
 inline std::optional<Box2D> project_points(std::span<const Eigen::Vector3d> points, const Camera& camera,

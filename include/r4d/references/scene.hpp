@@ -2,15 +2,19 @@
 // What reference sources read, and the contract they meet.
 //
 // SceneRecord is one frame's raw sensor view: the camera, the image size and whatever the sensors
-// reported (3D detections, radar returns, map landmarks). It is plain data, filled from KITTI
-// labels, the synthetic world's sidecars or a user's own logs; a source reads only its own part.
+// reported (3D detections, radar returns, map landmarks, and under `extra` any data of a user's
+// own sensor, by name). It is plain data, filled from KITTI labels, the synthetic world's
+// sidecars or a user's own logs (data::FrameOptions::read_scene); a source reads only its own part.
 #include <Eigen/Core>
 
+#include <any>
 #include <cmath>
+#include <map>
 #include <concepts>
 #include <optional>
 #include <ranges>
 #include <string>
+#include <string_view>
 #include <type_traits>
 #include <utility>
 #include <vector>
@@ -21,7 +25,7 @@
 #include "r4d/core/frame.hpp"
 #include "r4d/core/object.hpp"
 #include "r4d/core/random.hpp"
-#include "r4d/estimator/concepts.hpp"
+#include "r4d/model/concepts.hpp"
 
 namespace r4d {
 
@@ -43,6 +47,17 @@ struct SceneRecord {
     std::vector<Object3D> detections;      // LiDAR 3D detections (or labels), camera frame
     std::vector<RadarMeasurement> radar;
     std::vector<Object3D> landmarks;       // map landmarks, known 3D boxes (all sizes 0: a point)
+    std::map<std::string, std::any, std::less<>> extra;  // a custom source's per-frame data, by name
+
+    // The extra data named `name`, as a T; a clear error when it is missing or of another type.
+    template <class T>
+    const T& extra_as(std::string_view name) const {
+        const auto it = extra.find(name);
+        require(it != extra.end(), "scene '" + id + "'", "no extra data named '", name, "'");
+        const T* value = std::any_cast<T>(&it->second);
+        require(value != nullptr, "scene '" + id + "'", "extra data '", name, "' is of another type");
+        return *value;
+    }
 };
 
 // ReferenceSource: turns one scene into references.

@@ -16,6 +16,7 @@
 #include "r4d/core/random.hpp"
 #include "r4d/core/tensor.hpp"
 #include "r4d/io/atomic_file.hpp"
+#include "r4d/io/file.hpp"
 #include "r4d/io/kitti.hpp"
 #include "r4d/io/png.hpp"
 #include "r4d/sim/frame.hpp"
@@ -97,7 +98,7 @@ inline WorldInfo read_world_json(const fs::path& root) {
     const fs::path path = root / "world.json";
     nlohmann::json j;
     try {
-        j = nlohmann::json::parse(kitti::detail::read_text_file(path, "world description"));
+        j = nlohmann::json::parse(io::read_file(path, "world description"));
     } catch (const nlohmann::json::exception& e) {
         throw Error(path.string(), std::string("not valid JSON: ") + e.what());
     }

@@ -1,5 +1,5 @@
 #pragma once
-// Geometry of the synthetic world: KITTI box corners, projection of a box to its image
+// Geometry of the synthetic world (box corners: core/object.hpp): projection of a box to its image
 // silhouette, convex polygons (hull, clipping to the image, area). Everything here works in
 // KITTI's camera frame: x right, y down, z forward along the optical axis.
 #include <Eigen/Core>
@@ -23,22 +23,6 @@ inline double wrap_angle(double a) {
     while (a > std::numbers::pi) a -= 2 * std::numbers::pi;
     while (a < -std::numbers::pi) a += 2 * std::numbers::pi;
     return a;
-}
-
-// The 8 corners of a KITTI box: location is the bottom centre, the box extends upwards (-y) by
-// h; length runs along (cos ry, 0, -sin ry), width along (sin ry, 0, cos ry). Corners 0-3 are the
-// bottom face, 4-7 the top face, in the same order.
-inline std::array<Eigen::Vector3d, 8> box_corners(const Object3D& o) {
-    const double c = std::cos(o.rotation_y), s = std::sin(o.rotation_y);
-    const Eigen::Vector3d along(c, 0, -s), across(s, 0, c), up(0, -1, 0);
-    const double hl = 0.5 * o.length, hw = 0.5 * o.width;
-    const std::array<std::array<double, 2>, 4> signs{{{1, 1}, {1, -1}, {-1, -1}, {-1, 1}}};
-    std::array<Eigen::Vector3d, 8> corners;
-    for (int i = 0; i < 4; ++i) {
-        corners[i] = o.location + signs[i][0] * hl * along + signs[i][1] * hw * across;
-        corners[i + 4] = corners[i] + o.height * up;
-    }
-    return corners;
 }
 
 // The smallest depth of a box's corners (the box must be in front of the camera to project).

@@ -10,8 +10,6 @@
 #include <charconv>
 #include <cstdint>
 #include <filesystem>
-#include <fstream>
-#include <iterator>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -20,7 +18,9 @@
 #include "r4d/core/error.hpp"
 #include "r4d/core/object.hpp"
 #include "r4d/io/atomic_file.hpp"
+#include "r4d/io/file.hpp"
 #include "r4d/io/kitti.hpp"
+#include "r4d/io/png.hpp"
 #include "r4d/sim/sensors.hpp"
 
 namespace r4d::sim {
@@ -71,7 +71,7 @@ inline void write_radar(const fs::path& path, std::span<const RadarReturn> retur
     io::write_text_atomically(path, format_radar(returns));
 }
 inline std::vector<RadarReturn> read_radar(const fs::path& path) {
-    return parse_radar(kitti::detail::read_text_file(path, "radar file"), path.string());
+    return parse_radar(io::read_file(path, "radar file"), path.string());
 }
 
 // A sparse depth map in KITTI's depth-benchmark encoding (uint16 = metres * 256, 0 = none).
@@ -84,47 +84,23 @@ struct DepthMap {
 // 16-bit grey PNG; libpng's simplified API writes 16-bit rows unchanged (big-endian samples).
 // Encoded once into a buffer of the worst-case size, with libpng's fast compression.
 inline void write_depth_png(const fs::path& path, const DepthMap& d) {
-    const std::string where = path.string();
-    require(d.width > 0 && d.height > 0 && d.values.size() == std::size_t(d.width) * std::size_t(d.height), where,
-            "depth map of ", d.width, "x", d.height, " holds ", d.values.size(), " values");
-    png_image png{};
-    png.version = PNG_IMAGE_VERSION;
-    png.width = png_uint_32(d.width), png.height = png_uint_32(d.height);
-    png.format = PNG_FORMAT_LINEAR_Y;
-    png.flags = PNG_IMAGE_FLAG_FAST;
-    std::vector<unsigned char> bytes(PNG_IMAGE_PNG_SIZE_MAX(png));
-    png_alloc_size_t size = bytes.size();
-    require(png_image_write_to_memory(&png, bytes.data(), &size, 0, d.values.data(), 0, nullptr) != 0, where,
-            "cannot encode depth PNG: ", png.message);
-    io::write_atomically(path, [&](std::ostream& out) {
-        out.write(reinterpret_cast<const char*>(bytes.data()), std::streamsize(size));
-    });
+    require(d.width > 0 && d.height > 0 && d.values.size() == std::size_t(d.width) * std::size_t(d.height),
+            path.string(), "depth map of ", d.width, "x", d.height, " holds ", d.values.size(), " values");
+    io::detail::encode_png(path, std::size_t(d.width), std::size_t(d.height), PNG_FORMAT_LINEAR_Y, true,
+                           d.values.data());
 }
 
 inline DepthMap read_depth_png(const fs::path& path) {
-    const std::string where = path.string();
-    std::vector<unsigned char> file;
-    {
-        std::ifstream in(path, std::ios::binary);
-        require(in.good(), where, "cannot open depth PNG");
-        file.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
-    }
-    png_image png{};
-    png.version = PNG_IMAGE_VERSION;
-    require(png_image_begin_read_from_memory(&png, file.data(), file.size()) != 0, where, "not a readable PNG: ",
-            png.message);
-    const bool gray16 = (png.format & PNG_FORMAT_FLAG_LINEAR) && !(png.format & PNG_FORMAT_FLAG_COLOR) &&
-                        !(png.format & PNG_FORMAT_FLAG_ALPHA);
-    if (!gray16) {
-        png_image_free(&png);
-        throw Error(where, "depth PNG must be 16-bit grey (metres * 256)");
-    }
+    std::size_t width = 0, height = 0;
     DepthMap d;
-    d.width = int(png.width), d.height = int(png.height);
-    d.values.resize(std::size_t(d.width) * std::size_t(d.height));
-    png.format = PNG_FORMAT_LINEAR_Y;
-    require(png_image_finish_read(&png, nullptr, d.values.data(), 0, nullptr) != 0, where, "corrupt PNG: ",
-            png.message);
+    d.values = io::detail::decode_png<std::uint16_t>(
+        path, "depth PNG", PNG_FORMAT_LINEAR_Y,
+        [](png_uint_32 f) {
+            const bool gray16 = (f & PNG_FORMAT_FLAG_LINEAR) && !(f & PNG_FORMAT_FLAG_COLOR) && !(f & PNG_FORMAT_FLAG_ALPHA);
+            return gray16 ? nullptr : "depth PNG must be 16-bit grey (metres * 256)";
+        },
+        width, height);
+    d.width = int(width), d.height = int(height);
     return d;
 }
 

@@ -12,6 +12,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <concepts>
 #include <cstdio>
 #include <filesystem>
 #include <limits>
@@ -23,8 +24,10 @@
 
 #include "r4d/core/box_noise.hpp"
 #include "r4d/core/random.hpp"
-#include "r4d/estimator/losses.hpp"
+#include "r4d/core/frame.hpp"
 #include "r4d/eval/evaluate.hpp"
+#include "r4d/model/losses.hpp"
+#include "r4d/nn/parameter.hpp"
 #include "r4d/nn/optim.hpp"
 #include "r4d/nn/schedule.hpp"
 
@@ -89,7 +92,20 @@ inline std::vector<double> draw_offsets(std::span<const Frame* const> batch, con
     return offsets;
 }
 
-template <class Estimator>
+// What Trainer needs of a model: a training step over a batch (with the augmentation offsets and
+// the loss weights), its parameters for the optimiser, a training switch, predict for the
+// validation metrics and save for checkpoints. r4d::Estimator meets it; so may a user's own model.
+template <class E>
+concept Trainable = requires(E e, std::span<const Frame* const> batch, std::span<const double> offsets,
+                             const LossWeights& w, const std::filesystem::path& path) {
+    { e.train_step(batch, offsets, w) } -> std::convertible_to<StepLosses>;
+    e.visit_parameters([](const std::string&, nn::Parameter&) {});
+    e.train(true);
+    e.predict(batch);
+    e.save(path);
+};
+
+template <Trainable Estimator>
 class Trainer {
 public:
     explicit Trainer(TrainerOptions options = {}) : opt_(std::move(options)) {

@@ -3,16 +3,20 @@
 // compiler enforces the shape, and Estimator names the concept a wrong part breaks in one line.
 //
 // All components: visit_parameters(f, prefix) (see nn/parameter.hpp), setup(SetupInfo, Rng&)
-// (sizes weights from what feeds them; called once, in order, by the estimator's constructor),
-// and signature() naming the component in weight files ("GeoDistance<256>").
+// (the one setup call: sizes the weights from the widths in SetupInfo; called once, in
+// composition order, by the estimator's constructor), and signature() naming the component in
+// weight files ("GeoDistance<256>").
 #include <concepts>
 #include <span>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "r4d/core/frame.hpp"
 #include "r4d/core/random.hpp"
-#include "r4d/estimator/context.hpp"
+#include "r4d/model/context.hpp"
+#include "r4d/model/heads.hpp"
+#include "r4d/model/losses.hpp"
 #include "r4d/nn/pair_rows.hpp"
 #include "r4d/nn/parameter.hpp"
 #include "r4d/nn/sets.hpp"
@@ -56,22 +60,26 @@ concept NodeExtractor = Component<N> && requires(N n, const Context& ctx, const 
     n.backward(ctx, g);
 };
 
-// EdgeExtractor: one embedding row per target-reference pair of ctx.graph, in pair order; or, for
-// a part that depends on the reference alone, `static constexpr bool per_reference = true` and one
-// row per reference of ctx.graph (the estimator gathers it for every pair, and its first-layer
-// terms are computed once per reference). backward takes the gradient of those same rows.
+// What the rows of an edge extractor's output are (its `static constexpr EdgeRows rows`).
+enum class EdgeRows {
+    per_pair,       // one row per target-reference pair of ctx.graph, in pair order
+    per_reference,  // one row per reference of ctx.graph: the estimator gathers it for every pair,
+                    // and the first layers' reference terms are computed once per reference
+    per_reference_from_nodes,  // per reference, and read from ctx.reference_nodes: the estimator
+                               // then embeds the references with its node extractors, in the
+                               // targets' batched call, and collects ctx.reference_node_grad
+};
+
+// EdgeExtractor: forward(ctx) -> [rows x dim] as `rows` says; backward(ctx, grad of those rows)
+// accumulates parameter gradients (and ctx.feature_grad / ctx.reference_node_grad where set).
+// dim() is valid after setup.
 template <class E>
 concept EdgeExtractor = Component<E> && requires(E e, const Context& ctx, const Matrix& g) {
+    { E::rows } -> std::convertible_to<EdgeRows>;
     { e.dim() } -> std::convertible_to<Eigen::Index>;
     { e.forward(ctx) } -> std::convertible_to<const Matrix&>;
     e.backward(ctx, g);
 };
-
-template <class E>
-constexpr bool per_reference() {
-    if constexpr (requires { E::per_reference; }) return E::per_reference;
-    return false;
-}
 
 // FusionPolicy: combines the pair embeddings of each target (sets of consecutive pairs) into one
 // row: fused = sum_p w_p pair_p with weights summing to 1 over a non-empty set; an empty set
@@ -86,20 +94,23 @@ concept FusionPolicy = Component<F> && requires(F f, const nn::PairRows& pairs, 
     f.backward(g, d_pairs);
 };
 
-// DistanceHead: an MLP from an embedding to one number in units of ctx.distance_scale.
-// `on_pairs` false: reads the fused target embedding (a Matrix), predicts the distance (absolute
-// head); true: reads every pair embedding (nn::PairRows), predicts d_target - d_reference
-// (relative head), and its backward adds the pairs' gradient into an nn::PairGrads.
+// DistanceHead: a head owns its role. forward(in) computes its outputs for the batch (in
+// units of in.distance_scale); distance(in, t) is target t's distance in metres as this head
+// predicts it (the estimator asks the first head of heads<...>; the others supervise only);
+// describe(in, t, p) adds this head's per-target outputs to a prediction (the relative head: d_t -
+// d_ref per reference); loss(in, labels, w, d) is the head's loss against the targets' distances
+// (labels [targets x 1], network units, distance augmentation included) and adds its gradient into
+// d. `name` names its parameters (heads.<name>.*) and must differ between the heads of one
+// estimator.
 template <class H>
-concept DistanceHead = Component<H> && requires { { H::on_pairs } -> std::convertible_to<bool>; } &&
-                       ((H::on_pairs && requires(H h, const nn::PairRows& pairs, const Matrix& g, nn::PairGrads& d) {
-                            { h.forward(pairs) } -> std::convertible_to<const Matrix&>;
-                            h.backward(g, d);
-                        }) ||
-                        (!H::on_pairs && requires(H h, const Matrix& x) {
-                            { h.forward(x) } -> std::convertible_to<const Matrix&>;
-                            { h.backward(x) } -> std::convertible_to<const Matrix&>;
-                        }));
+concept DistanceHead = Component<H> && requires(H h, const H& ch, const HeadInput& in, const Matrix& labels,
+                                               const LossWeights& w, HeadGrads& d, int t, TargetPrediction& p) {
+    { H::name } -> std::convertible_to<std::string_view>;
+    h.forward(in);
+    { ch.distance(in, t) } -> std::convertible_to<double>;
+    ch.describe(in, t, p);
+    { h.loss(in, labels, w, d) } -> std::convertible_to<HeadLoss>;
+};
 
 // ReferenceLike: anything that can serve as a reference (a user's own type plugs in here).
 template <class R>

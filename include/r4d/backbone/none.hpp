@@ -1,11 +1,11 @@
 #pragma once
-// Backbones an estimator can be built on: backbone::ResNet<Depth> (cnn/resnet.hpp) and
-// backbone::None, the geometry-only estimator that reads no image (node features come from the
-// box geometry, e.g. BoxEmbedding, as on KITTI labels that come without images).
+// backbone::None: the geometry-only estimator, which reads no image (node features come from the
+// box geometry, e.g. BoxEmbedding, as on KITTI labels that come without images). The other
+// backbone: backbone::ResNet<Depth> (backbone/resnet.hpp).
 #include <string>
 
-#include "r4d/cnn/resnet.hpp"
-#include "r4d/estimator/context.hpp"
+#include "r4d/core/random.hpp"
+#include "r4d/model/context.hpp"
 
 namespace r4d::backbone {
 

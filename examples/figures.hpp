@@ -1,0 +1,142 @@
+#pragma once
+// The pictures of r4d-reproduce: the attention picture (the paper's Figure 8, PNG through Cairo)
+// and the per-range chart (Figure 5, SVG). Kept apart from the tool's tables and command line.
+#include <cairo.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <filesystem>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <r4d/core/frame.hpp>
+#include <r4d/eval/metrics.hpp>
+#include <r4d/io/atomic_file.hpp>
+#include <r4d/model/heads.hpp>
+
+namespace figures {
+
+namespace fs = std::filesystem;
+using r4d::Box2D;
+using r4d::Frame;
+using r4d::Target;
+using r4d::TargetPrediction;
+using r4d::require;
+namespace io = r4d::io;
+
+// The paper's Figure 8: the target in yellow, its highest-weighted reference in red, the others
+// in blue, each reference's weight beside it.
+inline void attention_picture(const Frame& f, const std::vector<TargetPrediction>& pred, const fs::path& path) {
+    const int scale = 3;
+    cairo_surface_t* surface = cairo_image_surface_create(CAIRO_FORMAT_RGB24, f.width * scale, f.height * scale);
+    cairo_t* cr = cairo_create(surface);
+    {
+        const int stride = cairo_image_surface_get_stride(surface);
+        unsigned char* px = cairo_image_surface_get_data(surface);
+        cairo_surface_flush(surface);
+        for (int y = 0; y < f.height * scale; ++y)
+            for (int x = 0; x < f.width * scale; ++x) {
+                const auto& img = *f.image;
+                auto* p = reinterpret_cast<std::uint32_t*>(px + y * stride) + x;
+                const auto c = [&](int k) { return std::uint32_t(std::clamp(img(y / scale, x / scale, k), 0.0f, 1.0f) * 255); };
+                *p = (c(0) << 16) | (c(1) << 8) | c(2);
+            }
+        cairo_surface_mark_dirty(surface);
+    }
+    const auto rect = [&](const Box2D& b, double r, double g, double bl, double width) {
+        cairo_set_source_rgb(cr, r, g, bl);
+        cairo_set_line_width(cr, width);
+        cairo_rectangle(cr, b.x1() * scale, b.y1() * scale, b.width() * scale, b.height() * scale);
+        cairo_stroke(cr);
+    };
+    cairo_select_font_face(cr, "sans", CAIRO_FONT_SLANT_NORMAL, CAIRO_FONT_WEIGHT_BOLD);
+    cairo_set_font_size(cr, 11);
+    // The target with the most references, to show the weights clearly.
+    std::size_t t = 0;
+    for (std::size_t i = 0; i < pred.size(); ++i)
+        if (pred[i].references.size() > pred[t].references.size()) t = i;
+    if (!pred.empty()) {
+        const auto& p = pred[t];
+        std::size_t best = 0;
+        for (std::size_t k = 0; k < p.weights.size(); ++k)
+            if (p.weights[k] > p.weights[best]) best = k;
+        for (std::size_t k = 0; k < p.references.size(); ++k) {
+            const Box2D& b = f.references[static_cast<std::size_t>(p.references[k])].box;
+            const bool top = k == best;
+            rect(b, top ? 1 : 0.2, top ? 0.1 : 0.5, top ? 0.1 : 1, 2);
+            char text[32];
+            std::snprintf(text, sizeof text, "%.2f", p.weights[k]);
+            cairo_move_to(cr, b.x1() * scale, b.y1() * scale - 3);
+            cairo_show_text(cr, text);
+        }
+        const Target& target = f.targets[t];
+        rect(target.box, 1, 0.9, 0, 2.5);
+        char text[64];
+        std::snprintf(text, sizeof text, "%.1f m (true %.1f m)", p.distance, target.distance.value_or(0));
+        cairo_move_to(cr, target.box.x1() * scale, target.box.y2() * scale + 13);
+        cairo_set_source_rgb(cr, 1, 0.9, 0);
+        cairo_show_text(cr, text);
+    }
+    cairo_destroy(cr);
+    fs::create_directories(path.parent_path());
+    const auto status = cairo_surface_write_to_png(surface, path.string().c_str());
+    cairo_surface_destroy(surface);
+    require(status == CAIRO_STATUS_SUCCESS, path.string(), "cannot write the attention picture");
+}
+
+// One line of the per-range chart: a method's name and its metrics per distance bin.
+struct RangeSeries {
+    std::string name;
+    const std::vector<r4d::eval::DistanceBin>& bins;
+};
+
+// Figure 5: Abs Rel per ground-truth distance bin, one line per method, as SVG.
+inline void per_range_chart(const std::vector<RangeSeries>& rows, const fs::path& path) {
+    const double W = 560, H = 320, left = 60, bottom = 40, top = 20, right = 150;
+    double ymax = 0.05;
+    std::size_t bins = 0;
+    for (const RangeSeries& r : rows) {
+        bins = std::max(bins, r.bins.size());
+        for (const auto& b : r.bins)
+            if (b.metrics) ymax = std::max(ymax, b.metrics->abs_rel);
+    }
+    std::ostringstream svg;
+    svg << "<svg xmlns='http://www.w3.org/2000/svg' width='" << W << "' height='" << H << "' font-family='sans-serif' font-size='11'>\n"
+        << "<rect width='100%' height='100%' fill='white'/>\n";
+    const auto X = [&](std::size_t i) { return left + (W - left - right) * (double(i) + 0.5) / double(std::max<std::size_t>(bins, 1)); };
+    const auto Y = [&](double v) { return H - bottom - (H - bottom - top) * v / ymax; };
+    svg << "<line x1='" << left << "' y1='" << Y(0) << "' x2='" << W - right << "' y2='" << Y(0) << "' stroke='black'/>\n"
+        << "<line x1='" << left << "' y1='" << Y(0) << "' x2='" << left << "' y2='" << top << "' stroke='black'/>\n";
+    for (int k = 0; k <= 4; ++k) {
+        const double v = ymax * k / 4;
+        svg << "<text x='" << left - 6 << "' y='" << Y(v) + 4 << "' text-anchor='end'>" << std::lround(v * 1000) / 10.0
+            << "%</text>\n";
+    }
+    if (!rows.empty())
+        for (std::size_t i = 0; i < rows.front().bins.size(); ++i) {
+            const auto& b = rows.front().bins[i];
+            std::ostringstream label;
+            label << b.lo << (std::isinf(b.hi) ? "+" : "-" + std::to_string(int(b.hi)));
+            svg << "<text x='" << X(i) << "' y='" << H - bottom + 16 << "' text-anchor='middle'>" << label.str()
+                << "</text>\n";
+        }
+    svg << "<text x='" << (left + W - right) / 2 << "' y='" << H - 6 << "' text-anchor='middle'>ground-truth distance (m)</text>\n"
+        << "<text x='14' y='" << (H - bottom + top) / 2 << "' transform='rotate(-90 14 " << (H - bottom + top) / 2
+        << ")' text-anchor='middle'>Abs Rel</text>\n";
+    const char* colours[] = {"#1f77b4", "#ff7f0e", "#d62728", "#2ca02c", "#9467bd"};
+    for (std::size_t m = 0; m < rows.size(); ++m) {
+        const char* c = colours[m % 5];
+        svg << "<polyline fill='none' stroke='" << c << "' stroke-width='2' points='";
+        for (std::size_t i = 0; i < rows[m].bins.size(); ++i)
+            if (const auto& b = rows[m].bins[i]; b.metrics) svg << X(i) << "," << Y(b.metrics->abs_rel) << " ";
+        svg << "'/>\n<text x='" << W - right + 10 << "' y='" << top + 16 * (m + 1) << "' fill='" << c << "'>"
+            << rows[m].name << "</text>\n";
+    }
+    svg << "</svg>\n";
+    io::write_text_atomically(path, svg.str());
+}
+
+}  // namespace figures

@@ -1,0 +1,46 @@
+#pragma once
+// What a distance head reads and gives (the DistanceHead contract, model/concepts.hpp): a head owns
+// its role, so the estimator loops over heads<...> without knowing their kinds.
+#include <span>
+#include <vector>
+
+#include "r4d/core/tensor.hpp"
+#include "r4d/graph/features.hpp"
+#include "r4d/graph/graph.hpp"
+#include "r4d/nn/pair_rows.hpp"
+
+namespace r4d {
+
+// One target's result: the distance and what the heads and the fusion add to it.
+struct TargetPrediction {
+    double distance = 0;               // metres
+    std::vector<int> references;       // indices into the frame's references, in pair order
+    std::vector<double> weights;       // fusion weight of each of those references
+    std::vector<double> relative;      // d_target - d_ref per reference (with a relative head)
+};
+
+// A batch as the heads see it. `targets` is the head input of every target, [targets x
+// pair_width] = [target embedding | fused reference parts] (zeros in the reference part for a
+// target without references); `pairs` the pair embeddings and `weights` the fusion weights
+// [pairs x 1], both null when the batch has no pair.
+struct HeadInput {
+    const graph::Graph& graph;
+    const Matrix& targets;
+    const nn::PairRows* pairs = nullptr;
+    const Matrix* weights = nullptr;
+    double distance_scale = graph::default_distance_scale;
+};
+
+// Where a head's loss adds the gradient of its input (both zeroed by the estimator first).
+struct HeadGrads {
+    Matrix& targets;                  // like HeadInput::targets
+    nn::PairGrads* pairs = nullptr;   // like HeadInput::pairs; null when the batch has no pair
+};
+
+// One head's loss on a batch: the value and the weight it enters the total with.
+struct HeadLoss {
+    double value = 0;
+    double weight = 0;
+};
+
+}  // namespace r4d
