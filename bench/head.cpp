@@ -42,6 +42,8 @@ struct FixedMap {
     const Tensor4& forward(const Tensor4&) { return map; }
     void backward(const Tensor4&) {}
     void train(bool) {}
+    struct Scratch {};
+    const Tensor4& infer(const Tensor4&, Scratch&) const { return map; }
 };
 
 template <class B>

@@ -41,8 +41,15 @@ public:
         mlp_.visit_parameters(f, nn::join(prefix, "mlp"));
     }
     void forward(const HeadInput& in) { out_ = &mlp_.forward(in.targets); }
-    double distance(const HeadInput& in, int t) const { return std::exp((*out_)(t, 0)) * in.distance_scale; }
-    void describe(const HeadInput&, int, TargetPrediction&) const {}
+    struct Scratch {
+        nn::MLP<>::Scratch mlp;
+        const Matrix* out = nullptr;
+    };
+    void infer(const HeadInput& in, Scratch& s) const { s.out = &mlp_.infer(in.targets, s.mlp); }
+    double distance(const HeadInput& in, int t, const Scratch& s) const {
+        return std::exp((*s.out)(t, 0)) * in.distance_scale;
+    }
+    void describe(const HeadInput&, int, TargetPrediction&, const Scratch&) const {}
     HeadLoss loss(const HeadInput&, const Matrix& labels, const LossWeights& w, HeadGrads& d) {
         const Matrix diff = *out_ - labels.array().log().matrix();
         const double n = static_cast<double>(diff.rows());

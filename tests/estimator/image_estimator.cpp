@@ -2,6 +2,10 @@
 
 #include <r4d/estimator.hpp>
 
+#include <atomic>
+#include <functional>
+#include <thread>
+
 #include "allocation_counter.hpp"
 #include "toy.hpp"
 
@@ -74,4 +78,49 @@ TEST_CASE("image estimator: predict allocates only its results after a warm-up c
     ImageR4D est({}, tiny_backbone());
     const Frame f = with_image(test::toy_frame(rng, 0, 5, 2), rng);
     CHECK(test::predict_allocations(est, f) == test::result_allocations(f, 3));
+}
+
+TEST_CASE("one estimator serves two cameras on two threads with the single-thread results") {
+    Rng rng(23);
+    ImageR4D est({}, tiny_backbone());
+    // A few training steps, so that BatchNorm's running statistics are not the initial ones.
+    std::vector<Frame> train{with_image(test::toy_frame(rng, 0, 3), rng), with_image(test::toy_frame(rng, 1, 2), rng)};
+    std::vector<const Frame*> batch{&train[0], &train[1]};
+    nn::AdamW adam({.lr = 1e-3});
+    for (int step = 0; step < 3; ++step) {
+        nn::zero_grad(est);
+        est.train_step(batch);
+        adam.step(est);
+    }
+    CHECK(est.predict(train[0])[0].distance == est.predict(train[0])[0].distance);  // train mode: predict still evaluates
+    est.train(false);
+
+    Frame left = with_image(test::toy_frame(rng, 2, 4), rng), right = with_image(test::toy_frame(rng, 3, 6, 3), rng);
+    right.camera = Camera::pinhole(420, 420, 150, 50);  // another camera
+    const auto expected_left = est.predict(left), expected_right = est.predict(right);
+    const auto same = [](const std::vector<TargetPrediction>& a, const std::vector<TargetPrediction>& b) {
+        if (a.size() != b.size()) return false;
+        for (std::size_t t = 0; t < a.size(); ++t)
+            if (a[t].distance != b[t].distance || a[t].weights != b[t].weights || a[t].relative != b[t].relative ||
+                a[t].references != b[t].references)
+                return false;
+        return true;
+    };
+    std::atomic<int> mismatches{0};
+    const auto serve = [&](const Frame& f, const std::vector<TargetPrediction>& expected) {
+        for (int i = 0; i < 25; ++i)
+            if (!same(est.predict(f), expected)) ++mismatches;
+    };
+    std::thread a(serve, std::cref(left), std::cref(expected_left));
+    std::thread b(serve, std::cref(right), std::cref(expected_right));
+    a.join();
+    b.join();
+    CHECK(mismatches == 0);
+    CHECK_FALSE(same(expected_left, expected_right));
+
+    // A workspace of the caller's: the same results, and the graph of its last call.
+    ImageR4D::Workspace ws;
+    const Frame* one = &right;
+    CHECK(same(est.predict(std::span<const Frame* const>(&one, 1), ws)[0], expected_right));
+    CHECK(ws.graph().targets() == static_cast<int>(right.targets.size()));
 }

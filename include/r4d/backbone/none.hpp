@@ -19,6 +19,8 @@ struct None {
     int stride() const { return 1; }
     int in_channels() const { return 0; }
     const Tensor4& forward(const Tensor4& x) { return x; }
+    struct Scratch {};
+    const Tensor4& infer(const Tensor4& x, Scratch&) const { return x; }
     void backward(const Tensor4&) {}
     void train(bool) {}
 };

@@ -68,6 +68,12 @@ public:
                 " output channels, BatchNorm has ", c_);
         conv.fold(eval_scale(), eval_shift());
     }
+    // The same into a scratch of that convolution (its infer reads it): const.
+    void fold_into(const Conv2d& conv, Conv2d::Scratch& s) const {
+        require(conv.out_channels() == c_, "BatchNorm2d::fold_into", "convolution has ", conv.out_channels(),
+                " output channels, BatchNorm has ", c_);
+        conv.fold(eval_scale(), eval_shift(), s);
+    }
 
     const Tensor4& forward(const Tensor4& x, bool relu = false) {
         require(x.shape(3) == static_cast<std::size_t>(c_), "BatchNorm2d::forward", "input ", shape_string(x),

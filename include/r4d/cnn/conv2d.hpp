@@ -80,7 +80,19 @@ public:
     int kernel() const { return k_; }
     const Options& options() const { return opt_; }
     bool has_bias() const { return opt_.bias; }
-    bool folded() const { return folded_; }
+    bool folded() const { return run_.folded; }
+
+    // What one call computes with: the GEMM copy of the weight (and the fold baked into it), the
+    // input geometry, the im2col block and the output. The layer keeps its own for forward and
+    // backward; infer takes the caller's, one per thread.
+    struct Scratch {
+        bool folded = false;
+        std::int64_t n = 0, h = 0, w = 0, oh = 0, ow = 0;
+        Matrix gemm_weight;  // [(k*k*Cin) x Cout]
+        RowVector gemm_bias;
+        Matrix col;          // im2col block, reused
+        Tensor4 out;
+    };
 
     template <class F>
     void visit_parameters(F&& f, const std::string& prefix = "") {
@@ -99,75 +111,82 @@ public:
         if (opt_.bias) bias.value.setZero();
     }
 
-    // Bakes y = conv(x) * scale + shift (per output channel) into the GEMM copy.
-    void fold(const Vector& scale, const Vector& shift) {
+    // Bakes y = conv(x) * scale + shift (per output channel) into the GEMM copy (the layer's own,
+    // or a scratch's for infer).
+    void fold(const Vector& scale, const Vector& shift) { fold(scale, shift, run_); }
+    void fold(const Vector& scale, const Vector& shift, Scratch& s) const {
         require(scale.size() == cout_ && shift.size() == cout_, "Conv2d::fold", "scale/shift of size ", scale.size(),
                 "/", shift.size(), " for ", cout_, " output channels");
-        permute_weight();
-        gemm_weight_ = gemm_weight_ * scale.asDiagonal();
-        gemm_bias_ = opt_.bias ? RowVector(bias.value.row(0).cwiseProduct(scale.transpose()) + shift.transpose())
-                               : RowVector(shift.transpose());
-        folded_ = true;
+        permute_weight(s.gemm_weight);
+        s.gemm_weight = s.gemm_weight * scale.asDiagonal();
+        s.gemm_bias = opt_.bias ? RowVector(bias.value.row(0).cwiseProduct(scale.transpose()) + shift.transpose())
+                                : RowVector(shift.transpose());
+        s.folded = true;
     }
-    void unfold() { folded_ = false; }
+    void unfold() { run_.folded = false; }
 
     const Tensor4& forward(const Tensor4& x, const Epilogue& epilogue = {}) {
+        if (training_) input_ = x;
+        return infer(x, epilogue, run_);
+    }
+    // forward with the caller's scratch (folded or not, as its last fold left it), caching nothing:
+    // const, thread-safe with one Scratch per thread. Returns s.out.
+    const Tensor4& infer(const Tensor4& x, const Epilogue& epilogue, Scratch& s) const {
         require(x.shape(3) == static_cast<std::size_t>(cin_), "Conv2d::forward", "input ", shape_string(x), " has ",
                 x.shape(3), " channels, the layer expects ", cin_);
-        n_ = static_cast<std::int64_t>(x.shape(0));
-        h_ = static_cast<std::int64_t>(x.shape(1));
-        w_ = static_cast<std::int64_t>(x.shape(2));
-        oh_ = window_output_size(h_, k_, opt_.stride, opt_.padding, opt_.dilation);
-        ow_ = window_output_size(w_, k_, opt_.stride, opt_.padding, opt_.dilation);
-        require(oh_ > 0 && ow_ > 0, "Conv2d::forward", "input ", shape_string(x), " is smaller than the ", k_, "x",
+        s.n = static_cast<std::int64_t>(x.shape(0));
+        s.h = static_cast<std::int64_t>(x.shape(1));
+        s.w = static_cast<std::int64_t>(x.shape(2));
+        s.oh = window_output_size(s.h, k_, opt_.stride, opt_.padding, opt_.dilation);
+        s.ow = window_output_size(s.w, k_, opt_.stride, opt_.padding, opt_.dilation);
+        require(s.oh > 0 && s.ow > 0, "Conv2d::forward", "input ", shape_string(x), " is smaller than the ", k_, "x",
                 k_, " window (dilation ", opt_.dilation, ", padding ", opt_.padding, ")");
-        out_.resize({std::size_t(n_), std::size_t(oh_), std::size_t(ow_), std::size_t(cout_)});
+        s.out.resize({std::size_t(s.n), std::size_t(s.oh), std::size_t(s.ow), std::size_t(cout_)});
         if (epilogue.residual)
-            require(epilogue.residual->shape() == out_.shape(), "Conv2d::forward", "residual ",
-                    shape_string(*epilogue.residual), " differs from the output ", shape_string(out_));
-        if (!folded_) {
-            permute_weight();
-            if (opt_.bias) gemm_bias_ = bias.value.row(0);
+            require(epilogue.residual->shape() == s.out.shape(), "Conv2d::forward", "residual ",
+                    shape_string(*epilogue.residual), " differs from the output ", shape_string(s.out));
+        if (!s.folded) {
+            permute_weight(s.gemm_weight);
+            if (opt_.bias) s.gemm_bias = bias.value.row(0);
         }
-        const bool add_bias = folded_ || opt_.bias;
-        if (training_) input_ = x;
+        const bool add_bias = s.folded || opt_.bias;
 
-        for_each_block([&](Eigen::Index r0, Eigen::Index rows) {
-            MatrixMap y(out_.data() + r0 * cout_, rows, cout_);
-            with_block_input(x, r0, rows, [&](const auto& a) { y.noalias() = a * gemm_weight_; });
-            if (add_bias) y.rowwise() += gemm_bias_;
+        for_each_block(s, [&](Eigen::Index r0, Eigen::Index rows) {
+            MatrixMap y(s.out.data() + r0 * cout_, rows, cout_);
+            with_block_input(x, r0, rows, s, [&](const auto& a) { y.noalias() = a * s.gemm_weight; });
+            if (add_bias) y.rowwise() += s.gemm_bias;
             if (epilogue.residual) y += ConstMatrixMap(epilogue.residual->data() + r0 * cout_, rows, cout_);
             if (epilogue.relu) y = y.cwiseMax(0.0f);
         });
-        return out_;
+        return s.out;
     }
 
     // Accumulates weight.grad (unless frozen) and bias.grad; returns dL/dx when input_grad is set
     // (the stem of a network skips it), else an empty tensor.
     const Tensor4& backward(const Tensor4& grad_out, bool input_grad = true) {
-        require(training_ && input_.size() > 0 && !folded_, "Conv2d::backward",
+        require(training_ && input_.size() > 0 && !run_.folded, "Conv2d::backward",
                 "needs a forward in training mode (unfolded) first");
-        require(grad_out.shape() == out_.shape(), "Conv2d::backward", "gradient ", shape_string(grad_out),
-                " differs from the output ", shape_string(out_));
+        require(grad_out.shape() == run_.out.shape(), "Conv2d::backward", "gradient ", shape_string(grad_out),
+                " differs from the output ", shape_string(run_.out));
         const bool weight_grad = !weight.frozen;
-        if (weight_grad) grad_gemm_.setZero(gemm_weight_.rows(), cout_);
+        if (weight_grad) grad_gemm_.setZero(run_.gemm_weight.rows(), cout_);
         if (input_grad) {
             dx_.resize(input_.shape());
             if (!pointwise()) dx_.fill(0.0f);
         } else {
             dx_.resize({0, 0, 0, 0});
         }
-        for_each_block([&](Eigen::Index r0, Eigen::Index rows) {
+        for_each_block(run_, [&](Eigen::Index r0, Eigen::Index rows) {
             ConstMatrixMap dy(grad_out.data() + r0 * cout_, rows, cout_);
             if (weight_grad)
-                with_block_input(input_, r0, rows,
+                with_block_input(input_, r0, rows, run_,
                                  [&](const auto& a) { grad_gemm_.noalias() += a.transpose() * dy; });
             if (!input_grad) return;
             if (pointwise()) {
-                MatrixMap(dx_.data() + r0 * cin_, rows, cin_).noalias() = dy * gemm_weight_.transpose();
+                MatrixMap(dx_.data() + r0 * cin_, rows, cin_).noalias() = dy * run_.gemm_weight.transpose();
             } else {
-                auto dcol = col_.topRows(rows);
-                dcol.noalias() = dy * gemm_weight_.transpose();
+                auto dcol = run_.col.topRows(rows);
+                dcol.noalias() = dy * run_.gemm_weight.transpose();
                 col2im_add(r0, rows);
             }
         });
@@ -180,9 +199,9 @@ public:
         return dx_;
     }
 
-    const Tensor4& output() const { return out_; }
+    const Tensor4& output() const { return run_.out; }
     // Multiply-adds x 2 of the last forward's GEMMs.
-    double last_forward_flops() const { return 2.0 * double(n_ * oh_ * ow_) * double(depth()) * cout_; }
+    double last_forward_flops() const { return 2.0 * double(run_.n * run_.oh * run_.ow) * double(depth()) * cout_; }
 
 private:
     // About 4 MB of im2col per block (at least 256 rows, so the GEMM stays efficient).
@@ -192,46 +211,47 @@ private:
     Eigen::Index depth() const { return static_cast<Eigen::Index>(k_) * k_ * cin_; }
 
     template <class F>
-    void for_each_block(F&& f) {
-        const Eigen::Index total = n_ * oh_ * ow_;
+    void for_each_block(Scratch& sc, F&& f) const {
+        const Eigen::Index total = sc.n * sc.oh * sc.ow;
         const Eigen::Index block = std::min(total, std::max<Eigen::Index>(256, kBlockFloats / depth()));
-        if (!pointwise() && (col_.rows() < block || col_.cols() != depth())) col_.resize(block, depth());
+        if (!pointwise() && (sc.col.rows() < block || sc.col.cols() != depth())) sc.col.resize(block, depth());
         for (Eigen::Index r0 = 0; r0 < total; r0 += block) f(r0, std::min(block, total - r0));
     }
 
     // Calls f with the GEMM's left operand for output rows [r0, r0 + rows): the input itself
     // (pointwise) or the im2col block.
     template <class F>
-    void with_block_input(const Tensor4& x, Eigen::Index r0, Eigen::Index rows, F&& f) {
+    void with_block_input(const Tensor4& x, Eigen::Index r0, Eigen::Index rows, Scratch& sc, F&& f) const {
         if (pointwise()) {
             f(ConstMatrixMap(x.data() + r0 * cin_, rows, cin_));
         } else {
-            im2col(x, r0, rows);
-            f(col_.topRows(rows));
+            im2col(x, r0, rows, sc);
+            f(sc.col.topRows(rows));
         }
     }
 
-    void im2col(const Tensor4& x, Eigen::Index r0, Eigen::Index rows) {
+    void im2col(const Tensor4& x, Eigen::Index r0, Eigen::Index rows, Scratch& sc) const {
         const std::int64_t s = opt_.stride, p = opt_.padding, d = opt_.dilation, c = cin_, k = k_;
+        const std::int64_t ih = sc.h, iw = sc.w, oh = sc.oh, ow = sc.ow;
         for (Eigen::Index r = 0; r < rows; ++r) {
-            const std::int64_t pix = r0 + r, n = pix / (oh_ * ow_), oy = (pix / ow_) % oh_, ox = pix % ow_;
-            float* dst = col_.data() + r * depth();
-            const float* img = x.data() + n * h_ * w_ * c;
+            const std::int64_t pix = r0 + r, n = pix / (oh * ow), oy = (pix / ow) % oh, ox = pix % ow;
+            float* dst = sc.col.data() + r * depth();
+            const float* img = x.data() + n * ih * iw * c;
             const std::int64_t ix0 = ox * s - p;
             for (std::int64_t ky = 0; ky < k; ++ky, dst += k * c) {
                 const std::int64_t iy = oy * s - p + ky * d;
-                if (iy < 0 || iy >= h_) {
+                if (iy < 0 || iy >= ih) {
                     std::fill(dst, dst + k * c, 0.0f);
                     continue;
                 }
-                const float* row = img + iy * w_ * c;
-                if (d == 1 && ix0 >= 0 && ix0 + k <= w_) {  // the window's row is contiguous in NHWC
+                const float* row = img + iy * iw * c;
+                if (d == 1 && ix0 >= 0 && ix0 + k <= iw) {  // the window's row is contiguous in NHWC
                     std::memcpy(dst, row + ix0 * c, sizeof(float) * std::size_t(k * c));
                     continue;
                 }
                 for (std::int64_t kx = 0; kx < k; ++kx) {
                     const std::int64_t ix = ix0 + kx * d;
-                    if (ix < 0 || ix >= w_)
+                    if (ix < 0 || ix >= iw)
                         std::fill(dst + kx * c, dst + (kx + 1) * c, 0.0f);
                     else
                         std::memcpy(dst + kx * c, row + ix * c, sizeof(float) * std::size_t(c));
@@ -243,32 +263,33 @@ private:
     // dx += col2im(col_ rows [0, rows)): the transpose of im2col.
     void col2im_add(Eigen::Index r0, Eigen::Index rows) {
         const std::int64_t s = opt_.stride, p = opt_.padding, d = opt_.dilation, c = cin_, k = k_;
+        const std::int64_t ih = run_.h, iw = run_.w, oh = run_.oh, ow = run_.ow;
         for (Eigen::Index r = 0; r < rows; ++r) {
-            const std::int64_t pix = r0 + r, n = pix / (oh_ * ow_), oy = (pix / ow_) % oh_, ox = pix % ow_;
-            const float* src = col_.data() + r * depth();
-            float* img = dx_.data() + n * h_ * w_ * c;
+            const std::int64_t pix = r0 + r, n = pix / (oh * ow), oy = (pix / ow) % oh, ox = pix % ow;
+            const float* src = run_.col.data() + r * depth();
+            float* img = dx_.data() + n * ih * iw * c;
             for (std::int64_t ky = 0; ky < k; ++ky) {
                 const std::int64_t iy = oy * s - p + ky * d;
                 for (std::int64_t kx = 0; kx < k; ++kx, src += c) {
                     const std::int64_t ix = ox * s - p + kx * d;
-                    if (iy < 0 || iy >= h_ || ix < 0 || ix >= w_) continue;
-                    float* dst = img + (iy * w_ + ix) * c;
+                    if (iy < 0 || iy >= ih || ix < 0 || ix >= iw) continue;
+                    float* dst = img + (iy * iw + ix) * c;
                     for (std::int64_t ci = 0; ci < c; ++ci) dst[ci] += src[ci];
                 }
             }
         }
     }
 
-    // gemm_weight_[(ky*k + kx)*Cin + ci, co] = weight[co, ci, ky, kx]
-    void permute_weight() {
+    // gemm[(ky*k + kx)*Cin + ci, co] = weight[co, ci, ky, kx]
+    void permute_weight(Matrix& gemm) const {
         require(weight.value.rows() == cout_ && weight.value.cols() == depth(), "Conv2d", "weight value ",
                 shape_of(weight.value), " should be [", cout_, " x ", depth(), "]");
-        gemm_weight_.resize(depth(), cout_);
+        gemm.resize(depth(), cout_);
         for (int co = 0; co < cout_; ++co) {
             const float* src = weight.value.data() + co * depth();
             for (int ci = 0; ci < cin_; ++ci)
                 for (int ky = 0; ky < k_; ++ky)
-                    for (int kx = 0; kx < k_; ++kx) gemm_weight_((ky * k_ + kx) * cin_ + ci, co) = *src++;
+                    for (int kx = 0; kx < k_; ++kx) gemm((ky * k_ + kx) * cin_ + ci, co) = *src++;
         }
     }
 
@@ -284,13 +305,9 @@ private:
     int cin_ = 0, cout_ = 0, k_ = 1;
     Options opt_;
     bool training_ = false;
-    bool folded_ = false;
-    std::int64_t n_ = 0, h_ = 0, w_ = 0, oh_ = 0, ow_ = 0;
-    Matrix gemm_weight_;  // [(k*k*Cin) x Cout]
-    RowVector gemm_bias_;
+    Scratch run_;  // forward's, read by backward
     Matrix grad_gemm_;
-    Matrix col_;   // im2col block, reused
-    Tensor4 input_, out_, dx_;
+    Tensor4 input_, dx_;
 };
 
 }  // namespace r4d::cnn

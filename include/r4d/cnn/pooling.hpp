@@ -43,33 +43,54 @@ public:
         require(x.size() < std::size_t(std::numeric_limits<std::uint32_t>::max()), "MaxPool2d::forward",
                 "input too large for 32-bit argmax indices");
         in_shape_ = x.shape();
+        if (!training_) {
+            argmax_.clear();
+            return infer(x, out_);
+        }
         out_.resize({std::size_t(n), std::size_t(oh), std::size_t(ow), std::size_t(c)});
-        argmax_.resize(training_ ? out_.size() : 0);
+        argmax_.resize(out_.size());
         float* y = out_.data();
         std::uint32_t* arg = argmax_.data();
         for (std::int64_t b = 0; b < n; ++b)
             for (std::int64_t oy = 0; oy < oh; ++oy)
                 for (std::int64_t ox = 0; ox < ow; ++ox, y += c) {
                     std::fill(y, y + c, -std::numeric_limits<float>::infinity());
-                    if (training_) std::fill(arg, arg + c, 0u);
+                    std::fill(arg, arg + c, 0u);
                     for (std::int64_t iy = std::max<std::int64_t>(0, oy * s_ - p_); iy < std::min(h, oy * s_ - p_ + k_); ++iy)
                         for (std::int64_t ix = std::max<std::int64_t>(0, ox * s_ - p_); ix < std::min(w, ox * s_ - p_ + k_);
                              ++ix) {
                             const std::int64_t offset = ((b * h + iy) * w + ix) * c;
                             const float* v = x.data() + offset;
-                            if (training_) {
-                                for (std::int64_t ci = 0; ci < c; ++ci)
-                                    if (v[ci] > y[ci] || (std::isnan(v[ci]) && !std::isnan(y[ci]))) {
-                                        y[ci] = v[ci];
-                                        arg[ci] = std::uint32_t(offset + ci);
-                                    }
-                            } else {
-                                for (std::int64_t ci = 0; ci < c; ++ci) y[ci] = std::max(y[ci], v[ci]);
-                            }
+                            for (std::int64_t ci = 0; ci < c; ++ci)
+                                if (v[ci] > y[ci] || (std::isnan(v[ci]) && !std::isnan(y[ci]))) {
+                                    y[ci] = v[ci];
+                                    arg[ci] = std::uint32_t(offset + ci);
+                                }
                         }
-                    if (training_) arg += c;
+                    arg += c;
                 }
         return out_;
+    }
+
+    // The evaluation forward into the caller's buffer: const, nothing cached.
+    const Tensor4& infer(const Tensor4& x, Tensor4& out) const {
+        const std::int64_t n = x.shape(0), h = x.shape(1), w = x.shape(2), c = x.shape(3);
+        const std::int64_t oh = window_output_size(h, k_, s_, p_, 1), ow = window_output_size(w, k_, s_, p_, 1);
+        require(oh > 0 && ow > 0, "MaxPool2d::forward", "input ", shape_string(x), " smaller than the window");
+        out.resize({std::size_t(n), std::size_t(oh), std::size_t(ow), std::size_t(c)});
+        float* y = out.data();
+        for (std::int64_t b = 0; b < n; ++b)
+            for (std::int64_t oy = 0; oy < oh; ++oy)
+                for (std::int64_t ox = 0; ox < ow; ++ox, y += c) {
+                    std::fill(y, y + c, -std::numeric_limits<float>::infinity());
+                    for (std::int64_t iy = std::max<std::int64_t>(0, oy * s_ - p_); iy < std::min(h, oy * s_ - p_ + k_); ++iy)
+                        for (std::int64_t ix = std::max<std::int64_t>(0, ox * s_ - p_); ix < std::min(w, ox * s_ - p_ + k_);
+                             ++ix) {
+                            const float* v = x.data() + ((b * h + iy) * w + ix) * c;
+                            for (std::int64_t ci = 0; ci < c; ++ci) y[ci] = std::max(y[ci], v[ci]);
+                        }
+                }
+        return out;
     }
 
     const Tensor4& backward(const Tensor4& grad_out) {

@@ -152,6 +152,21 @@ public:
         return dx_;
     }
 
+    // The evaluation forward with every fold and buffer in the caller's scratch: const.
+    struct Scratch {
+        std::vector<Conv2d::Scratch> path;
+        Conv2d::Scratch downsample;
+    };
+    const Tensor4& infer(const Tensor4& x, Scratch& s) const {
+        s.path.resize(path_.size());
+        for (std::size_t i = 0; i < path_.size(); ++i) path_[i].bn.fold_into(path_[i].conv, s.path[i]);
+        if (downsample_) downsample_->bn.fold_into(downsample_->conv, s.downsample);
+        const Tensor4* t = &x;
+        for (std::size_t i = 0; i + 1 < path_.size(); ++i) t = &path_[i].conv.infer(*t, {.relu = true}, s.path[i]);
+        const Tensor4& shortcut = downsample_ ? downsample_->conv.infer(x, {}, s.downsample) : x;
+        return path_.back().conv.infer(*t, {.residual = &shortcut, .relu = true}, s.path.back());
+    }
+
 private:
     // BatchNorm folded into each convolution; ReLU and the residual add fused into the GEMM pass.
     const Tensor4& forward_folded(const Tensor4& x) {
@@ -253,7 +268,7 @@ public:
                 cfg_.last_stage, ")");
         const Tensor4* t = &x;
         if (s == 0) {
-            normalize(x);
+            normalize(x, normalized_, offset_, scale_);
             if (training_) {
                 t = &stem_.bn.forward(stem_.conv.forward(normalized_), true);
             } else {
@@ -265,6 +280,29 @@ public:
             for (auto& block : layers_[std::size_t(s) - 1]) t = &block.forward(*t);
         }
         return *(stages_[std::size_t(s)] = t);
+    }
+
+    // The per-call buffers of infer: one per thread that runs the trunk.
+    struct Scratch {
+        std::vector<float> offset, scale;
+        Tensor4 normalized, pooled;
+        Conv2d::Scratch stem;
+        std::vector<std::vector<ResidualBlock::Scratch>> layers;
+    };
+    // The evaluation forward (BatchNorm folded, as train(false) runs it) whatever the trunk's mode,
+    // caching nothing: const, thread-safe with one Scratch per thread. Returns the final map.
+    const Tensor4& infer(const Tensor4& x, Scratch& s) const {
+        require(x.shape(3) == std::size_t(cfg_.in_channels), "ResNet::forward", "input ", shape_string(x), " has ",
+                x.shape(3), " channels, the trunk expects ", cfg_.in_channels);
+        normalize(x, s.normalized, s.offset, s.scale);
+        stem_.bn.fold_into(stem_.conv, s.stem);
+        const Tensor4* t = &maxpool_.infer(stem_.conv.infer(s.normalized, {.relu = true}, s.stem), s.pooled);
+        s.layers.resize(layers_.size());
+        for (std::size_t l = 0; l < layers_.size(); ++l) {
+            s.layers[l].resize(layers_[l].size());
+            for (std::size_t b = 0; b < layers_[l].size(); ++b) t = &layers_[l][b].infer(*t, s.layers[l][b]);
+        }
+        return *t;
     }
 
     // Floating-point operations (2 per multiply-add) of the convolutions of stage s in the last
@@ -306,22 +344,22 @@ private:
     }
 
     // normalized = (x - offset) * scale per channel; checks that every value is finite.
-    void normalize(const Tensor4& x) {
+    void normalize(const Tensor4& x, Tensor4& normalized, std::vector<float>& offset, std::vector<float>& scale) const {
         const std::size_t c = x.shape(3);
-        offset_.assign(c, 0.0f);
-        scale_.assign(c, 1.0f);
+        offset.assign(c, 0.0f);
+        scale.assign(c, 1.0f);
         if (cfg_.normalize_input)
             for (std::size_t i = 0; i < c; ++i) {
-                offset_[i] = i < 3 ? imagenet_mean[i] : 0.0f;
-                scale_[i] = 1.0f / (i < 3 ? imagenet_std[i] : cfg_.depth_scale);
+                offset[i] = i < 3 ? imagenet_mean[i] : 0.0f;
+                scale[i] = 1.0f / (i < 3 ? imagenet_std[i] : cfg_.depth_scale);
             }
-        normalized_.resize(x.shape());
+        normalized.resize(x.shape());
         for (std::size_t i = 0; i < x.size(); ++i) {
             const float v = x.data()[i];
             if (!std::isfinite(v))
                 throw Error("ResNet::forward", r4d::detail::concat("non-finite input value at flat index ", i, " of ",
                                                               shape_string(x)));
-            normalized_.data()[i] = (v - offset_[i % c]) * scale_[i % c];
+            normalized.data()[i] = (v - offset[i % c]) * scale[i % c];
         }
     }
 

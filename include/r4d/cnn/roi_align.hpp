@@ -107,19 +107,45 @@ public:
     Eigen::Index bins() const { return Eigen::Index(opt_.output_height) * opt_.output_width; }
     Eigen::Index output_columns(Eigen::Index channels) const { return bins() * channels; }
 
+private:
+    // One (row or column) coordinate's merged samples: feature index and summed weight.
+    using Taps = std::vector<std::pair<int, double>>;
+
+    struct Plan {
+        std::array<std::size_t, 4> shape{};
+        Eigen::Index channels = 0;
+        std::size_t boxes = 0;
+        std::vector<std::size_t> bin_begin;  // taps of bin b: [bin_begin[b], bin_begin[b + 1])
+        std::vector<std::int64_t> offset;    // float offset of the pixel's first channel
+        std::vector<float> weight;           // bilinear weight / sample count
+    };
+
+public:
+    // The sampling plan of a call and its buffers (kept, so that planning again allocates
+    // nothing): the layer's own for forward/backward, one per thread for infer.
+    struct Scratch {
+        Plan plan;
+        std::vector<Taps> row_taps, col_taps;  // one per output row / column
+    };
+
     // [K, PH * PW * C] crops of `features` ({N, H, W, C}) into `out` (resized only when its
     // shape changes: a frame's buffer lives across calls); keeps the sampling plan for backward.
     void forward(const Tensor4& features, std::span<const RoiBox> boxes, Matrix& out) {
-        plan(features, boxes);
-        const Eigen::Index c = plan_.channels;
+        infer(features, boxes, out, scratch_);
+    }
+    // The same, with the plan in the caller's scratch: const, thread-safe with one per thread.
+    void infer(const Tensor4& features, std::span<const RoiBox> boxes, Matrix& out, Scratch& s) const {
+        make_plan(features, boxes, s);
+        const Plan& plan = s.plan;
+        const Eigen::Index c = plan.channels;
         out.resize(static_cast<Eigen::Index>(boxes.size()), output_columns(c));
         out.setZero();
         const float* in = features.data();
         float* o = out.data();
-        for (std::size_t bin = 0; bin + 1 < plan_.bin_begin.size(); ++bin, o += c) {
-            for (std::size_t t = plan_.bin_begin[bin]; t < plan_.bin_begin[bin + 1]; ++t) {
-                const float* f = in + plan_.offset[t];
-                const float w = plan_.weight[t];
+        for (std::size_t bin = 0; bin + 1 < plan.bin_begin.size(); ++bin, o += c) {
+            for (std::size_t t = plan.bin_begin[bin]; t < plan.bin_begin[bin + 1]; ++t) {
+                const float* f = in + plan.offset[t];
+                const float w = plan.weight[t];
                 for (Eigen::Index k = 0; k < c; ++k) o[k] += w * f[k];
             }
         }
@@ -136,43 +162,32 @@ public:
     // Adds dL/dfeatures of the last forward into grad_features (the forward's feature shape;
     // several crops of one map accumulate into one gradient).
     void backward(const Matrix& grad_output, Tensor4& grad_features) const {
-        const Eigen::Index c = plan_.channels;
-        const Eigen::Index k = static_cast<Eigen::Index>(plan_.boxes);
+        const Plan& plan = scratch_.plan;
+        const Eigen::Index c = plan.channels;
+        const Eigen::Index k = static_cast<Eigen::Index>(plan.boxes);
         require(grad_output.rows() == k && grad_output.cols() == output_columns(c), "RoiAlign::backward",
                 "gradient ", shape_of(grad_output), " does not match the forward's output ",
                 r4d::shape_string(k, output_columns(c)));
-        require(grad_features.shape() == plan_.shape, "RoiAlign::backward",
+        require(grad_features.shape() == plan.shape, "RoiAlign::backward",
                 "feature gradient shape does not match the forward's feature map");
         float* g = grad_features.data();
         const float* d = grad_output.data();
-        for (std::size_t bin = 0; bin + 1 < plan_.bin_begin.size(); ++bin, d += c) {
-            for (std::size_t t = plan_.bin_begin[bin]; t < plan_.bin_begin[bin + 1]; ++t) {
-                float* f = g + plan_.offset[t];
-                const float w = plan_.weight[t];
+        for (std::size_t bin = 0; bin + 1 < plan.bin_begin.size(); ++bin, d += c) {
+            for (std::size_t t = plan.bin_begin[bin]; t < plan.bin_begin[bin + 1]; ++t) {
+                float* f = g + plan.offset[t];
+                const float w = plan.weight[t];
                 for (Eigen::Index j = 0; j < c; ++j) f[j] += w * d[j];
             }
         }
     }
     Tensor4 backward(const Matrix& grad_output) const {
-        Tensor4 grad = Tensor4::from_shape(plan_.shape);
+        Tensor4 grad = Tensor4::from_shape(scratch_.plan.shape);
         grad.fill(0.0f);
         backward(grad_output, grad);
         return grad;
     }
 
 private:
-    // One (row or column) coordinate's merged samples: feature index and summed weight.
-    using Taps = std::vector<std::pair<int, double>>;
-
-    struct Plan {
-        std::array<std::size_t, 4> shape{};
-        Eigen::Index channels = 0;
-        std::size_t boxes = 0;
-        std::vector<std::size_t> bin_begin;  // taps of bin b: [bin_begin[b], bin_begin[b + 1])
-        std::vector<std::int64_t> offset;    // float offset of the pixel's first channel
-        std::vector<float> weight;           // bilinear weight / sample count
-    };
-
     // torchvision's bilinear rule along one axis for `grid` samples starting at `start` with bin
     // size `bin`, in float as torchvision computes them; returns the merged (index, weight) taps.
     static void axis_taps(float start, float bin, int index, int grid, int size, Taps& taps) {
@@ -205,7 +220,7 @@ private:
         }
     }
 
-    void plan(const Tensor4& features, std::span<const RoiBox> boxes) {
+    void make_plan(const Tensor4& features, std::span<const RoiBox> boxes, Scratch& scratch) const {
         constexpr const char* where = "RoiAlign::forward";
         const auto& s = features.shape();
         const std::int64_t n = static_cast<std::int64_t>(s[0]);
@@ -214,14 +229,15 @@ private:
         require(h > 0 && w > 0 && c > 0, where, "empty feature map {", s[0], ", ", s[1], ", ", s[2], ", ", s[3], "}");
         const int ph_n = opt_.output_height, pw_n = opt_.output_width;
 
-        plan_.shape = {s[0], s[1], s[2], s[3]};
-        plan_.channels = c;
-        plan_.boxes = boxes.size();
-        plan_.bin_begin.assign(1, 0);
-        plan_.offset.clear();
-        plan_.weight.clear();
-        auto& rows = row_taps_;  // members, so that planning again allocates nothing
-        auto& cols = col_taps_;
+        Plan& plan = scratch.plan;
+        plan.shape = {s[0], s[1], s[2], s[3]};
+        plan.channels = c;
+        plan.boxes = boxes.size();
+        plan.bin_begin.assign(1, 0);
+        plan.offset.clear();
+        plan.weight.clear();
+        auto& rows = scratch.row_taps;
+        auto& cols = scratch.col_taps;
         rows.resize(static_cast<std::size_t>(ph_n));
         cols.resize(static_cast<std::size_t>(pw_n));
 
@@ -254,18 +270,17 @@ private:
                 for (const Taps& col : cols) {
                     for (const auto& [y, wy] : row)
                         for (const auto& [x, wx] : col) {
-                            plan_.offset.push_back(((image + y) * w + x) * c);
-                            plan_.weight.push_back(static_cast<float>(wy * wx / count));
+                            plan.offset.push_back(((image + y) * w + x) * c);
+                            plan.weight.push_back(static_cast<float>(wy * wx / count));
                         }
-                    plan_.bin_begin.push_back(plan_.offset.size());
+                    plan.bin_begin.push_back(plan.offset.size());
                 }
             }
         }
     }
 
     RoiAlignOptions opt_;
-    Plan plan_;
-    std::vector<Taps> row_taps_, col_taps_;  // plan()'s scratch, one per output row / column
+    Scratch scratch_;  // forward's plan, read by backward
 };
 
 }  // namespace r4d::cnn

@@ -23,6 +23,9 @@
 #include <cmath>
 #include <string_view>
 #include <filesystem>
+#include <memory>
+#include <mutex>
+#include <optional>
 #include <span>
 #include <string>
 #include <tuple>
@@ -33,8 +36,58 @@
 #include "r4d/graph/graph.hpp"
 #include "r4d/io/weights.hpp"
 #include "r4d/model/concepts.hpp"
+#include "r4d/nn/threads.hpp"
 
 namespace r4d {
+
+namespace detail {
+// Objects kept for reuse by concurrent callers: lease() hands out one (a new one when none is
+// free) and takes it back when the lease ends. A copy of the owner starts with an empty pool.
+template <class T>
+class Pool {
+public:
+    Pool() = default;
+    Pool(const Pool&) {}
+    Pool& operator=(const Pool&) { return *this; }
+
+    class Lease {
+    public:
+        Lease(Pool& pool, std::unique_ptr<T> item) : pool_(pool), item_(std::move(item)) {}
+        Lease(const Lease&) = delete;
+        Lease& operator=(const Lease&) = delete;
+        ~Lease() { pool_.give_back(std::move(item_)); }
+        T& operator*() const { return *item_; }
+
+    private:
+        Pool& pool_;
+        std::unique_ptr<T> item_;
+    };
+
+    Lease lease() {
+        std::unique_ptr<T> item;
+        {
+            const std::lock_guard lock(mutex_);
+            if (!free_.empty()) {
+                item = std::move(free_.back());
+                free_.pop_back();
+            }
+        }
+        return Lease(*this, item ? std::move(item) : std::make_unique<T>());
+    }
+
+private:
+    void give_back(std::unique_ptr<T> item) noexcept {
+        try {
+            const std::lock_guard lock(mutex_);
+            free_.push_back(std::move(item));
+        } catch (...) {  // no room to keep it: the next lease makes a new one
+        }
+    }
+
+    std::mutex mutex_;
+    std::vector<std::unique_ptr<T>> free_;
+};
+}  // namespace detail
 
 template <class... N>
 struct nodes {};
@@ -47,6 +100,7 @@ struct EstimatorOptions {
     graph::GraphOptions graph{};                    // max_refs (50) and the reference selection rule
     double distance_scale = graph::default_distance_scale;  // metres per network unit
     double min_distance = 1.0;                      // predictions are clamped to at least this (metres)
+    int threads = 0;                                // of each predict / train_step call; 0: the caller's (nn/threads.hpp)
     std::uint64_t seed = 1;                         // initialisation
 };
 
@@ -151,30 +205,59 @@ public:
     }
 
     // ---- inference -------------------------------------------------------------------------
-    std::vector<TargetPrediction> predict(const Frame& frame) {
+    // The buffers of one predict call: the graph, the image batch, every part's scratch and the
+    // embeddings. predict(frames) takes one from the estimator's pool (one per concurrent call,
+    // kept for the next), or the caller gives one (one per thread; after a first call on a batch
+    // of the same size, predict then allocates only its results).
+    class Workspace {
+    public:
+        const graph::Graph& graph() const { return graph_; }  // of the last call (attention pictures, tests)
+
+    private:
+        friend class Estimator;
+        graph::Graph graph_;
+        Tensor4 input_;
+        typename B::Scratch backbone_;
+        std::vector<Box2D> boxes_;
+        std::vector<int> box_frames_, box_classes_;
+        std::tuple<typename N::Scratch...> nodes_;
+        std::tuple<typename E::Scratch...> edges_;
+        typename F::Scratch fusion_;
+        std::tuple<typename H::Scratch...> heads_;
+        nn::Sets sets_;
+        nn::PairRows pair_rows_;
+        Matrix node_emb_, ref_nodes_, head_in_, weights_;
+    };
+
+    std::vector<TargetPrediction> predict(const Frame& frame) const {
         const Frame* p = &frame;
         return std::move(predict(std::span<const Frame* const>(&p, 1)).front());
     }
 
     // One result per frame, one TargetPrediction per target of that frame, in order. Frames run
     // as one batch (with a backbone they must share one image size). The distance is the first
-    // head's; every head adds its per-target outputs.
-    std::vector<std::vector<TargetPrediction>> predict(std::span<const Frame* const> frames) {
-        const bool was_training = training_;
-        if (was_training) train(false);
-        forward(frames, {}, false);
-        // Only the results allocate (each vector once, at its final size): the forward pass
-        // reuses its buffers from the last call of the same size.
+    // head's; every head adds its per-target outputs. Const and thread-safe: any number of threads
+    // may predict with one estimator at once (while none trains it or changes its weights).
+    std::vector<std::vector<TargetPrediction>> predict(std::span<const Frame* const> frames) const {
+        const auto lease = pool_.lease();
+        return predict(frames, *lease);
+    }
+
+    std::vector<std::vector<TargetPrediction>> predict(std::span<const Frame* const> frames, Workspace& ws) const {
+        std::optional<nn::ThreadScope> threads;
+        if (opt_.threads > 0) threads.emplace(opt_.threads);
+        run(*this, frames, {}, ws);
+        // Only the results allocate (each vector once, at its final size).
         std::vector<std::vector<TargetPrediction>> out(frames.size());
         for (std::size_t f = 0; f < frames.size(); ++f) out[f].reserve(frames[f]->targets.size());
-        const auto& g = graph_;
-        const HeadInput in = head_input();
+        const auto& g = ws.graph_;
+        const HeadInput in = head_input(*this, ws);
         int ref_base = 0, frames_before = 0;  // the graph numbers references across the batch, results per frame
         for (int t = 0; t < g.targets(); ++t) {
             TargetPrediction p;
             const int fi = g.target_frame[t];  // non-decreasing: targets are in frame order
             for (; frames_before < fi; ++frames_before) ref_base += static_cast<int>(frames[frames_before]->references.size());
-            const double raw = std::get<0>(heads_).distance(in, t);
+            const double raw = std::get<0>(heads_).distance(in, t, std::get<0>(ws.heads_));
             require(std::isfinite(raw), "Estimator::predict", "non-finite prediction for target ", t, " of frame '",
                     frames[fi]->id, "'");
             p.distance = std::max(opt_.min_distance, raw);
@@ -183,12 +266,11 @@ public:
             p.weights.reserve(n);
             for (int q = g.pair_offsets[t]; q < g.pair_offsets[t + 1]; ++q) {
                 p.references.push_back(g.pair_ref[q] - ref_base);
-                p.weights.push_back(pair_weight(q));
+                p.weights.push_back(ws.weights_(q, 0));
             }
-            std::apply([&](const auto&... h) { (h.describe(in, t, p), ...); }, heads_);
+            zip(heads_, ws.heads_, [&](const auto& h, const auto& s) { h.describe(in, t, p, s); });
             out[static_cast<std::size_t>(fi)].push_back(std::move(p));
         }
-        if (was_training) train(true);
         return out;
     }
 
@@ -199,9 +281,11 @@ public:
     // distance that target sees. Every target needs a ground-truth distance.
     StepLosses train_step(std::span<const Frame* const> frames, std::span<const double> offsets = {},
                           const LossWeights& w = {}) {
+        std::optional<nn::ThreadScope> threads;
+        if (opt_.threads > 0) threads.emplace(opt_.threads);
         if (!training_) train(true);
-        forward(frames, offsets, true);
-        const auto& g = graph_;
+        run(*this, frames, offsets, train_);
+        const auto& g = train_.graph_;
         const int T = g.targets(), P = g.pairs();
         StepLosses losses;
         losses.targets = T;
@@ -221,8 +305,8 @@ public:
                 }
         }
         d_head_in_.setZero(T, width_);
-        if (P > 0) d_pairs_.reset(pair_rows_);
-        const HeadInput in = head_input();
+        if (P > 0) d_pairs_.reset(train_.pair_rows_);
+        const HeadInput in = head_input(*this, train_);
         HeadGrads d{d_head_in_, P > 0 ? &d_pairs_ : nullptr};
         std::apply([&](auto&... h) {
             ([&] {
@@ -248,39 +332,130 @@ public:
         io::load_weights(*this, file, {}, path.string());
     }
 
-    // The graph of the last forward (for inspection: attention pictures, tests).
-    const graph::Graph& last_graph() const { return graph_; }
-
 private:
-    // Calls f(edge, its block in pair_rows_) for every edge part, in order (block 0: the target).
-    template <class Fn>
-    void for_each_edge_part(Fn&& f) {
-        std::size_t block = 1;
-        std::apply([&](auto&... e) { (f(e, block++), ...); }, edges_);
-    }
     template <class Tuple, class Fn>
     static void visit_indexed(Tuple& t, Fn& f, const std::string& prefix) {
         int i = 0;
         std::apply([&](auto&... c) { ((c.visit_parameters(f, nn::join(prefix, std::to_string(i++)))), ...); }, t);
     }
 
-    double pair_weight(int q) const {
-        if constexpr (has_pairs) return fusion_.weights()(q, 0);
-        return 0.0;
+    // f(part, its scratch) for every part of a tuple, in order.
+    template <class Parts, class Scratches, class Fn>
+    static void zip(Parts& parts, Scratches& scratches, Fn&& f) {
+        [&]<std::size_t... I>(std::index_sequence<I...>) {
+            (f(std::get<I>(parts), std::get<I>(scratches)), ...);
+        }(std::make_index_sequence<std::tuple_size_v<std::remove_const_t<Parts>>>{});
     }
-    HeadInput head_input() const {
-        const bool pairs = has_pairs && graph_.pairs() > 0;
-        const Matrix* weights = nullptr;
-        if constexpr (has_pairs) weights = pairs ? &fusion_.weights() : nullptr;
-        return HeadInput{graph_, head_in_, pairs ? &pair_rows_ : nullptr, weights, opt_.distance_scale};
+
+    // The heads' view of a batch run into ws (the fusion weights: ws's for inference, the
+    // policy's own for training).
+    template <class Self>
+    static HeadInput head_input(Self& self, const Workspace& ws) {
+        const bool pairs = has_pairs && ws.graph_.pairs() > 0;
+        const Matrix* weights = &ws.weights_;
+        if constexpr (has_pairs && !std::is_const_v<Self>) weights = &self.fusion_.weights();
+        return HeadInput{ws.graph_, ws.head_in_, pairs ? &ws.pair_rows_ : nullptr, pairs ? weights : nullptr,
+                         self.opt_.distance_scale};
+    }
+
+    // One forward over a batch into ws. For a const estimator the inference path: every part's
+    // infer, with its scratch in ws. Otherwise the training path: every part's forward, which
+    // caches what backward reads (ws is then the estimator's own train_).
+    template <class Self>
+    static void run(Self& self, std::span<const Frame* const> frames, std::span<const double> offsets, Workspace& ws) {
+        constexpr bool training = !std::is_const_v<Self>;
+        // A part's output: forward(args...) in training, infer(args..., scratch) otherwise.
+        const auto output = [](auto& part, auto& scratch, const auto&... args) -> decltype(auto) {
+            if constexpr (training) return part.forward(args...);
+            else return part.infer(args..., scratch);
+        };
+        graph::GraphOptions gopt = self.opt_.graph;
+        if constexpr (!has_pairs) gopt.max_refs = 0;
+        graph::build(frames, gopt, offsets, ws.graph_);
+        const auto& g = ws.graph_;
+        const int T = g.targets();
+        if constexpr (training) self.features_ = nullptr;
+        if (T == 0) return;  // nothing to estimate (and no blocks of empty matrices)
+        Context ctx{g};
+        ctx.spatial_scale = B::has_features ? 1.0f / static_cast<float>(self.backbone_.stride()) : 1.0f;
+        ctx.distance_scale = self.opt_.distance_scale;
+        ctx.training = training;
+        if constexpr (B::has_features) {
+            self.stack_images(frames, ws.input_);
+            ctx.features = &output(self.backbone_, ws.backbone_, ws.input_);
+            if constexpr (training) {
+                self.features_ = ctx.features;
+                self.feature_grad_ = xt::zeros<float>(ctx.features->shape());
+                ctx.feature_grad = &self.feature_grad_;
+            }
+        }
+
+        // Node embeddings of targets, and of references when an edge reads them: one batched call.
+        node_boxes(g, ws.boxes_, ws.box_frames_, ws.box_classes_);
+        const NodeBoxes boxes{ws.boxes_, ws.box_frames_, ws.box_classes_};
+        ws.node_emb_.resize(static_cast<Eigen::Index>(ws.boxes_.size()), self.node_width_);
+        Eigen::Index col = 0;
+        zip(self.nodes_, ws.nodes_, [&](auto& n, auto& s) {
+            ws.node_emb_.middleCols(col, n.dim()) = output(n, s, ctx, boxes);
+            col += n.dim();
+        });
+        if constexpr (embeds_references) {
+            ws.ref_nodes_ = ws.node_emb_.bottomRows(g.references());
+            ctx.reference_nodes = &ws.ref_nodes_;
+            if constexpr (training) ctx.reference_node_grad = &self.d_ref_nodes_;
+        }
+        const auto target_emb = ws.node_emb_.topRows(T);
+
+        // Pair embeddings [target | edge parts], fusion and heads (a batch without pairs gives
+        // every target zeros in the reference part).
+        const int P = g.pairs();
+        ws.head_in_.setZero(T, self.width_);
+        ws.head_in_.leftCols(self.node_width_) = target_emb;
+        if constexpr (has_pairs) {
+            if (P > 0) {
+                ws.pair_rows_.reset(P);
+                ws.pair_rows_.add_gathered(target_emb, g.pair_target);
+                zip(self.edges_, ws.edges_, [&](auto& e, auto& s) {
+                    if constexpr (std::remove_cvref_t<decltype(e)>::rows == EdgeRows::per_pair)
+                        ws.pair_rows_.add_dense(output(e, s, ctx));
+                    else
+                        ws.pair_rows_.add_gathered(output(e, s, ctx), g.pair_ref);
+                });
+                ws.sets_.assign(g.pair_offsets.begin(), g.pair_offsets.end());
+                const Eigen::Index ref_width = self.width_ - self.node_width_;
+                if constexpr (training)
+                    ws.head_in_.rightCols(ref_width) = self.fusion_.forward(ws.pair_rows_, ws.sets_).rightCols(ref_width);
+                else
+                    ws.head_in_.rightCols(ref_width) =
+                        self.fusion_.infer(ws.pair_rows_, ws.sets_, ws.weights_, ws.fusion_).rightCols(ref_width);
+            }
+        }
+        const HeadInput in = head_input(self, ws);
+        zip(self.heads_, ws.heads_, [&](auto& h, auto& s) {
+            if constexpr (training) h.forward(in);
+            else h.infer(in, s);
+        });
+    }
+
+    // The boxes the node extractors embed: the targets, then the references when an edge reads them.
+    static void node_boxes(const graph::Graph& g, std::vector<Box2D>& boxes, std::vector<int>& frames,
+                           std::vector<int>& classes) {
+        boxes.assign(g.target_box.begin(), g.target_box.end());
+        frames.assign(g.target_frame.begin(), g.target_frame.end());
+        classes.assign(g.target_class.begin(), g.target_class.end());
+        if constexpr (embeds_references) {
+            boxes.insert(boxes.end(), g.ref_box.begin(), g.ref_box.end());
+            frames.insert(frames.end(), g.ref_frame.begin(), g.ref_frame.end());
+            classes.insert(classes.end(), g.ref_class.begin(), g.ref_class.end());
+        }
     }
 
     // Image batch {N, H, W, Cin}: RGB, plus the sparse depth (metres / distance scale) as a 4th channel.
-    void stack_images(std::span<const Frame* const> frames) {
+    void stack_images(std::span<const Frame* const> frames, Tensor4& input) const {
         const int cin = backbone_.in_channels();
         const Frame& f0 = *frames.front();
         require(f0.image.has_value(), "Estimator", "frame '", f0.id, "' has no image but the backbone needs one");
-        input_.resize({frames.size(), static_cast<std::size_t>(f0.height), static_cast<std::size_t>(f0.width),
+        input.resize({frames.size(), static_cast<std::size_t>(f0.height), static_cast<std::size_t>(f0.width),
                        static_cast<std::size_t>(cin)});
         for (std::size_t n = 0; n < frames.size(); ++n) {
             const Frame& f = *frames[n];
@@ -292,99 +467,35 @@ private:
             const Image& img = *f.image;
             require(img.shape()[2] >= 3, "Estimator", "frame '", f.id, "': image needs 3 channels");
             if (cin == 3 && img.shape()[2] == 3) {  // same layout: one contiguous copy, not per-element indexing
-                std::copy(img.data(), img.data() + img.size(), input_.data() + n * img.size());
+                std::copy(img.data(), img.data() + img.size(), input.data() + n * img.size());
                 continue;
             }
             for (int y = 0; y < f.height; ++y)
                 for (int x = 0; x < f.width; ++x) {
-                    for (int c = 0; c < 3; ++c) input_(n, y, x, c) = img(y, x, c);
-                    if (cin == 4) input_(n, y, x, 3) = (*f.depth)(y, x, 0) / static_cast<float>(opt_.distance_scale);
+                    for (int c = 0; c < 3; ++c) input(n, y, x, c) = img(y, x, c);
+                    if (cin == 4) input(n, y, x, 3) = (*f.depth)(y, x, 0) / static_cast<float>(opt_.distance_scale);
                 }
         }
     }
 
-    void forward(std::span<const Frame* const> frames, std::span<const double> offsets, bool training) {
-        graph::GraphOptions gopt = opt_.graph;
-        if constexpr (!has_pairs) gopt.max_refs = 0;
-        graph::build(frames, gopt, offsets, graph_);
-        const auto& g = graph_;
-        const int T = g.targets();
-        features_ = nullptr;
-        if (T == 0) return;  // nothing to estimate (and no blocks of empty matrices)
-        if constexpr (B::has_features) {
-            stack_images(frames);
-            features_ = &backbone_.forward(input_);
-            if (training) feature_grad_ = xt::zeros<float>(features_->shape());
-        }
-
-        // Node embeddings of targets, and of references when an edge reads them: one batched call each.
-        boxes_.assign(g.target_box.begin(), g.target_box.end());
-        box_frames_.assign(g.target_frame.begin(), g.target_frame.end());
-        box_classes_.assign(g.target_class.begin(), g.target_class.end());
-        if constexpr (embeds_references) {
-            boxes_.insert(boxes_.end(), g.ref_box.begin(), g.ref_box.end());
-            box_frames_.insert(box_frames_.end(), g.ref_frame.begin(), g.ref_frame.end());
-            box_classes_.insert(box_classes_.end(), g.ref_class.begin(), g.ref_class.end());
-        }
-        const NodeBoxes node_boxes{boxes_, box_frames_, box_classes_};
-        {
-            const Context ctx = context(training);
-            node_emb_.resize(static_cast<Eigen::Index>(boxes_.size()), node_width_);
-            Eigen::Index col = 0;
-            std::apply([&](auto&... n) {
-                ((node_emb_.middleCols(col, n.dim()) = n.forward(ctx, node_boxes), col += n.dim()), ...);
-            }, nodes_);
-        }
-        if constexpr (embeds_references) ref_nodes_ = node_emb_.bottomRows(g.references());
-        const auto target_emb = node_emb_.topRows(T);
-
-        // Pair embeddings [target | edge parts], fusion and heads (a batch without pairs gives
-        // every target zeros in the reference part).
-        const int P = g.pairs();
-        head_in_.setZero(T, width_);
-        head_in_.leftCols(node_width_) = target_emb;
-        if constexpr (has_pairs) {
-            if (P > 0) {
-                const Context ctx = context(training);
-                pair_rows_.reset(P);
-                pair_rows_.add_gathered(target_emb, g.pair_target);
-                for_each_edge_part([&](auto& e, std::size_t) {
-                    if constexpr (std::remove_cvref_t<decltype(e)>::rows == EdgeRows::per_pair)
-                        pair_rows_.add_dense(e.forward(ctx));
-                    else
-                        pair_rows_.add_gathered(e.forward(ctx), g.pair_ref);
-                });
-                sets_.assign(g.pair_offsets.begin(), g.pair_offsets.end());
-                const Eigen::Index ref_width = width_ - node_width_;
-                head_in_.rightCols(ref_width) = fusion_.forward(pair_rows_, sets_).rightCols(ref_width);
-            }
-        }
-        const HeadInput in = head_input();
-        std::apply([&](auto&... h) { (h.forward(in), ...); }, heads_);
-    }
-
-    Context context(bool training) {
-        Context ctx{graph_};
+    // Backward from what the heads' losses left in d_head_in_ and d_pairs_, through the batch
+    // run() left in train_.
+    void backward() {
+        const auto& g = train_.graph_;
+        const int T = g.targets(), P = g.pairs();
+        Context ctx{g};
         ctx.features = features_;
-        ctx.feature_grad = (training && features_) ? &feature_grad_ : nullptr;
+        ctx.feature_grad = features_ ? &feature_grad_ : nullptr;
         ctx.spatial_scale = B::has_features ? 1.0f / static_cast<float>(backbone_.stride()) : 1.0f;
         ctx.distance_scale = opt_.distance_scale;
-        ctx.training = training;
+        ctx.training = true;
         if constexpr (embeds_references) {
-            ctx.reference_nodes = &ref_nodes_;
-            ctx.reference_node_grad = training ? &d_ref_nodes_ : nullptr;
+            ctx.reference_nodes = &train_.ref_nodes_;
+            ctx.reference_node_grad = &d_ref_nodes_;
+            d_ref_nodes_.setZero(g.references(), node_width_);
         }
-        return ctx;
-    }
-
-    // Backward from what the heads' losses left in d_head_in_ and d_pairs_.
-    void backward() {
-        const auto& g = graph_;
-        const int T = g.targets(), P = g.pairs();
-        const Context ctx = context(true);
-        d_node_emb_.setZero(node_emb_.rows(), node_width_);
+        d_node_emb_.setZero(train_.node_emb_.rows(), node_width_);
         d_node_emb_.topRows(T) = d_head_in_.leftCols(node_width_);
-        if constexpr (embeds_references) d_ref_nodes_.setZero(g.references(), node_width_);
         if constexpr (has_pairs) {
             if (P > 0) {
                 const Eigen::Index ref_width = width_ - node_width_;
@@ -392,16 +503,15 @@ private:
                 d_fused_.rightCols(ref_width) = d_head_in_.rightCols(ref_width);
                 fusion_.backward(d_fused_, d_pairs_);
                 d_node_emb_.topRows(T) += d_pairs_[0];
-                for_each_edge_part([&](auto& e, std::size_t block) { e.backward(ctx, d_pairs_[block]); });
+                std::size_t block = 1;  // block 0: the target
+                std::apply([&](auto&... e) { (e.backward(ctx, d_pairs_[block++]), ...); }, edges_);
             }
         }
         if constexpr (embeds_references) d_node_emb_.bottomRows(g.references()) += d_ref_nodes_;
-        {
-            Eigen::Index col = 0;
-            std::apply([&](auto&... n) {
-                ((n.backward(ctx, Matrix(d_node_emb_.middleCols(col, n.dim()))), col += n.dim()), ...);
-            }, nodes_);
-        }
+        Eigen::Index col = 0;
+        std::apply([&](auto&... n) {
+            ((n.backward(ctx, Matrix(d_node_emb_.middleCols(col, n.dim()))), col += n.dim()), ...);
+        }, nodes_);
         if constexpr (B::has_features)
             if (features_) backbone_.backward(feature_grad_);
     }
@@ -414,17 +524,15 @@ private:
     std::tuple<H...> heads_;
     Eigen::Index node_width_ = 0, width_ = 0;  // node embeddings; pairs and head inputs
     bool training_ = false;
+    mutable detail::Pool<Workspace> pool_;  // predict's workspaces
 
-    // Per-batch state, kept across calls (allocated once, reused).
-    graph::Graph graph_;
-    Tensor4 input_, feature_grad_;
-    const Tensor4* features_ = nullptr;
-    std::vector<Box2D> boxes_;
-    std::vector<int> box_frames_, box_classes_;
-    nn::Sets sets_;
-    nn::PairRows pair_rows_;
+    // The training path's batch (its scratches stay unused: the parts cache in themselves) and
+    // gradients, kept across calls (allocated once, reused).
+    Workspace train_;
+    const Tensor4* features_ = nullptr;  // the backbone's map of the last training batch
+    Tensor4 feature_grad_;
     nn::PairGrads d_pairs_;
-    Matrix node_emb_, ref_nodes_, head_in_, label_, d_head_in_, d_fused_, d_node_emb_, d_ref_nodes_;
+    Matrix label_, d_head_in_, d_fused_, d_node_emb_, d_ref_nodes_;
 };
 
 }  // namespace r4d

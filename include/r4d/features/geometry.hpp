@@ -6,6 +6,7 @@
 // reads the frame's focal length, GeoRatio also its principal point.
 #include <span>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "r4d/model/concepts.hpp"
@@ -15,26 +16,51 @@
 namespace r4d {
 
 namespace detail {
-// An EdgeExtractor that embeds per-pair features with three Linear (+ LayerNorm) + ReLU layers.
-template <int D, int Inputs, Matrix (*Features)(const graph::Graph&, double), bool Norm>
-class PairFeatureMlp {
+// A feature matrix (one row per item) through an MLP of Linear (+ LayerNorm) + ReLU layers: the
+// body of the geometry extractors.
+template <int D>
+class FeatureMlp {
 public:
-    static constexpr EdgeRows rows = EdgeRows::per_pair;
     Eigen::Index dim() const { return D; }
-    void setup(const SetupInfo&, Rng& rng) { mlp_ = nn::MLP<>({Inputs, D, D, D}, rng, {.norm = Norm}); }
     template <class F>
     void visit_parameters(F&& f, const std::string& prefix = "") {
         mlp_.visit_parameters(f, nn::join(prefix, "mlp"));
     }
-    const Matrix& forward(const Context& ctx) {
-        x_ = Features(ctx.graph, ctx.distance_scale);
+    void backward(const Context&, const Matrix& grad) { mlp_.backward(grad); }
+    struct Scratch {
+        Matrix x;
+        nn::MLP<>::Scratch mlp;
+    };
+
+protected:
+    void build(const std::vector<Eigen::Index>& widths, Rng& rng, bool norm) {
+        mlp_ = nn::MLP<>(widths, rng, {.norm = norm});
+    }
+    const Matrix& embed(Matrix features) {
+        x_ = std::move(features);
         return mlp_.forward(x_);
     }
-    void backward(const Context&, const Matrix& grad) { mlp_.backward(grad); }
+    const Matrix& embed(Matrix features, Scratch& s) const {
+        s.x = std::move(features);
+        return mlp_.infer(s.x, s.mlp);
+    }
 
 private:
     nn::MLP<> mlp_;
     Matrix x_;
+};
+
+// An EdgeExtractor that embeds per-pair features Features(graph, scale) with three layers.
+template <int D, int Inputs, Matrix (*Features)(const graph::Graph&, double), bool Norm>
+class PairFeatureMlp : public FeatureMlp<D> {
+public:
+    static constexpr EdgeRows rows = EdgeRows::per_pair;
+    using Scratch = typename FeatureMlp<D>::Scratch;
+    void setup(const SetupInfo&, Rng& rng) { this->build({Inputs, D, D, D}, rng, Norm); }
+    const Matrix& forward(const Context& ctx) { return this->embed(Features(ctx.graph, ctx.distance_scale)); }
+    const Matrix& infer(const Context& ctx, Scratch& s) const {
+        return this->embed(Features(ctx.graph, ctx.distance_scale), s);
+    }
 };
 }  // namespace detail
 
@@ -56,24 +82,17 @@ public:
 
 // NodeExtractor: two Linear + ReLU layers on graph::box_features (no LayerNorm, as GeoRatio).
 template <int D>
-class BoxEmbedding {
+class BoxEmbedding : public detail::FeatureMlp<D> {
 public:
+    using Scratch = typename detail::FeatureMlp<D>::Scratch;
     static std::string signature() { return "BoxEmbedding<" + std::to_string(D) + ">"; }
-    Eigen::Index dim() const { return D; }
-    void setup(const SetupInfo&, Rng& rng) { mlp_ = nn::MLP<>({graph::box_feature_count, D, D}, rng, {.norm = false}); }
-    template <class F>
-    void visit_parameters(F&& f, const std::string& prefix = "") {
-        mlp_.visit_parameters(f, nn::join(prefix, "mlp"));
-    }
+    void setup(const SetupInfo&, Rng& rng) { this->build({graph::box_feature_count, D, D}, rng, false); }
     const Matrix& forward(const Context& ctx, const NodeBoxes& nodes) {
-        x_ = graph::box_features(nodes.boxes, nodes.frames, nodes.classes, ctx.graph);
-        return mlp_.forward(x_);
+        return this->embed(graph::box_features(nodes.boxes, nodes.frames, nodes.classes, ctx.graph));
     }
-    void backward(const Context&, const Matrix& grad) { mlp_.backward(grad); }
-
-private:
-    nn::MLP<> mlp_;
-    Matrix x_;
+    const Matrix& infer(const Context& ctx, const NodeBoxes& nodes, Scratch& s) const {
+        return this->embed(graph::box_features(nodes.boxes, nodes.frames, nodes.classes, ctx.graph), s);
+    }
 };
 
 }  // namespace r4d

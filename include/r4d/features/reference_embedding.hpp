@@ -31,6 +31,8 @@ public:
     void backward(const Context& ctx, const Matrix& grad) const {
         if (ctx.reference_node_grad) *ctx.reference_node_grad += grad;
     }
+    struct Scratch {};
+    const Matrix& infer(const Context& ctx, Scratch&) const { return forward(ctx); }
 
 private:
     Eigen::Index width_ = 0;
@@ -53,6 +55,11 @@ public:
         return node_.forward(ctx, NodeBoxes{g.ref_box, g.ref_frame, g.ref_class});
     }
     void backward(const Context& ctx, const Matrix& grad) { node_.backward(ctx, grad); }
+    using Scratch = typename Node::Scratch;
+    const Matrix& infer(const Context& ctx, Scratch& s) const {
+        const auto& g = ctx.graph;
+        return node_.infer(ctx, NodeBoxes{g.ref_box, g.ref_frame, g.ref_class}, s);
+    }
 
 private:
     Node node_;

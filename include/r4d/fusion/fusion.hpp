@@ -24,54 +24,60 @@
 namespace r4d::fusion {
 
 namespace detail {
-// Fixed weights (no parameters): fused = sum_p w_p pair_p.
+// Fixed weights (no parameters): fused = sum_p w_p pair_p, with the weights Rule::fill gives.
+template <class Rule>
 class FixedWeights {
 public:
+    static std::string signature() { return Rule::name; }
     void setup(const SetupInfo&, Rng&) {}
     template <class F>
     void visit_parameters(F&&, const std::string& = "") {}
+
+    const Matrix& forward(const nn::PairRows& pairs, const nn::Sets& sets) {
+        pairs_ = pairs;
+        sets_ = sets;
+        return infer(pairs, sets, w_, fused_);
+    }
     const Matrix& weights() const { return w_; }
     void backward(const Matrix& d_fused, nn::PairGrads& d_pairs) {
         nn::weighted_sum_backward(pairs_, w_, sets_, d_fused, d_pairs, d_w_);
     }
 
-protected:
-    const Matrix& pool(const nn::PairRows& pairs, const nn::Sets& sets) {
-        pairs_ = pairs;
-        sets_ = sets;
-        nn::weighted_sum(pairs, w_, sets, fused_);
-        return fused_;
+    using Scratch = Matrix;  // the fused rows
+    const Matrix& infer(const nn::PairRows& pairs, const nn::Sets& sets, Matrix& weights, Matrix& fused) const {
+        Rule::fill(sets, pairs.rows(), weights);
+        nn::weighted_sum(pairs, weights, sets, fused);
+        return fused;
     }
-    Matrix w_;
 
 private:
     nn::PairRows pairs_;
     nn::Sets sets_;
-    Matrix fused_, d_w_;
+    Matrix w_, fused_, d_w_;
+};
+
+struct MeanRule {
+    static constexpr const char* name = "Mean";
+    static void fill(const nn::Sets& sets, Eigen::Index pairs, Matrix& w) {
+        w.resize(pairs, 1);
+        for (Eigen::Index s = 0; s < sets.count(); ++s)
+            w.middleRows(sets.begin(s), sets.size(s)).setConstant(1.0f / static_cast<float>(sets.size(s)));
+    }
+};
+struct NearestRule {
+    static constexpr const char* name = "Nearest";
+    static void fill(const nn::Sets& sets, Eigen::Index pairs, Matrix& w) {
+        w.setZero(pairs, 1);
+        for (Eigen::Index s = 0; s < sets.count(); ++s)
+            if (sets.size(s) > 0) w(sets.begin(s), 0) = 1.0f;
+    }
 };
 }  // namespace detail
 
-class Mean : public detail::FixedWeights {
-public:
-    static std::string signature() { return "Mean"; }
-    const Matrix& forward(const nn::PairRows& pairs, const nn::Sets& sets) {
-        w_.resize(pairs.rows(), 1);
-        for (Eigen::Index s = 0; s < sets.count(); ++s)
-            w_.middleRows(sets.begin(s), sets.size(s)).setConstant(1.0f / static_cast<float>(sets.size(s)));
-        return pool(pairs, sets);
-    }
-};
-
-class Nearest : public detail::FixedWeights {
-public:
-    static std::string signature() { return "Nearest"; }
-    const Matrix& forward(const nn::PairRows& pairs, const nn::Sets& sets) {
-        w_.setZero(pairs.rows(), 1);
-        for (Eigen::Index s = 0; s < sets.count(); ++s)
-            if (sets.size(s) > 0) w_(sets.begin(s), 0) = 1.0f;
-        return pool(pairs, sets);
-    }
-};
+// Every pair of a target weighs 1/n (R4D-NA).
+using Mean = detail::FixedWeights<detail::MeanRule>;
+// The first pair of each target, its nearest reference (R4D-One-Ref).
+using Nearest = detail::FixedWeights<detail::NearestRule>;
 
 template <int L = 2, int Hidden = 64>
 class Attention {
@@ -106,24 +112,49 @@ public:
     const Matrix& forward(const nn::PairRows& pairs, const nn::Sets& sets) {
         pairs_ = pairs;
         sets_ = sets;
-        pair_set_.resize(static_cast<std::size_t>(pairs.rows()));
-        for (Eigen::Index s = 0; s < sets.count(); ++s)
-            for (Eigen::Index i = sets.begin(s); i < sets.begin(s + 1); ++i) pair_set_[static_cast<std::size_t>(i)] = s;
+        set_of_pairs(sets, pairs.rows(), pair_set_);
         const Matrix* x = nullptr;
         for (std::size_t l = 0; l < layers_.size(); ++l) {
             auto& layer = layers_[l];
             const Matrix& z = l == 0 ? first_input_.forward(layer.linear, pairs) : layer.linear.forward(*x);
             const Matrix& h = layer.relu.forward(layer.norm.forward(z));
-            const Matrix& pooled = layer.pool.forward(h, sets);
-            layer.out.resize(h.rows(), 2 * Hidden);
-            layer.out.leftCols(Hidden) = h;
-            for (Eigen::Index i = 0; i < h.rows(); ++i)
-                layer.out.row(i).rightCols(Hidden) = pooled.row(pair_set_[static_cast<std::size_t>(i)]);
+            concat_pooled(h, layer.pool.forward(h, sets), pair_set_, layer.out);
             x = &layer.out;
         }
         softmax_out_ = softmax_.forward(score_.forward(*x), sets);
         nn::weighted_sum(pairs, softmax_out_, sets, fused_);
         return fused_;
+    }
+
+    // The per-call buffers of infer: one per thread that runs the policy.
+    struct Scratch {
+        struct Layer {
+            nn::PairProduct::Scratch first;
+            nn::Linear::Scratch linear;
+            nn::LayerNorm::Scratch norm;
+            Matrix h, pooled, out;
+        };
+        std::array<Layer, L> layers;
+        nn::Linear::Scratch score;
+        std::vector<Eigen::Index> pair_set;
+        Matrix fused;
+    };
+    // forward without caching, const (thread-safe with one Scratch per thread): the weights into
+    // `weights`, the fused rows returned (s.fused).
+    const Matrix& infer(const nn::PairRows& pairs, const nn::Sets& sets, Matrix& weights, Scratch& s) const {
+        set_of_pairs(sets, pairs.rows(), s.pair_set);
+        const Matrix* x = nullptr;
+        for (std::size_t l = 0; l < layers_.size(); ++l) {
+            const auto& layer = layers_[l];
+            auto& ls = s.layers[l];
+            const Matrix& z = l == 0 ? nn::PairProduct::infer(layer.linear, pairs, ls.first) : layer.linear.infer(*x, ls.linear);
+            const Matrix& h = layer.relu.infer(layer.norm.infer(z, ls.norm), ls.h);
+            concat_pooled(h, layer.pool.infer(h, sets, ls.pooled), s.pair_set, ls.out);
+            x = &ls.out;
+        }
+        softmax_.infer(score_.infer(*x, s.score), sets, weights);
+        nn::weighted_sum(pairs, weights, sets, s.fused);
+        return s.fused;
     }
 
     void backward(const Matrix& d_fused, nn::PairGrads& d_pairs) {
@@ -144,6 +175,18 @@ public:
     }
 
 private:
+    static void set_of_pairs(const nn::Sets& sets, Eigen::Index pairs, std::vector<Eigen::Index>& set_of) {
+        set_of.resize(static_cast<std::size_t>(pairs));
+        for (Eigen::Index s = 0; s < sets.count(); ++s)
+            for (Eigen::Index i = sets.begin(s); i < sets.begin(s + 1); ++i) set_of[static_cast<std::size_t>(i)] = s;
+    }
+    // out = [h | the pooled row of each row's set] (VectorNet's global-local embedding).
+    static void concat_pooled(const Matrix& h, const Matrix& pooled, const std::vector<Eigen::Index>& set_of, Matrix& out) {
+        out.resize(h.rows(), 2 * Hidden);
+        out.leftCols(Hidden) = h;
+        for (Eigen::Index i = 0; i < h.rows(); ++i) out.row(i).rightCols(Hidden) = pooled.row(set_of[static_cast<std::size_t>(i)]);
+    }
+
     struct Layer {
         nn::Linear linear;
         nn::LayerNorm norm;

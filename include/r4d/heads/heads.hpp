@@ -23,6 +23,12 @@ namespace detail {
 template <int Hidden>
 class HeadMlp {
 public:
+    // The per-call buffers of infer, and the output it leaves there.
+    struct Scratch {
+        nn::MLP<>::Scratch mlp;
+        const Matrix* out = nullptr;
+    };
+
     void setup(const SetupInfo& info, Rng& rng) {
         require(info.pair_width > 0, "distance head", "needs an input width (pair_width is 0)");
         mlp_ = nn::MLP<>({info.pair_width, Hidden, Hidden, 1}, rng, {.last_activation = false});
@@ -40,12 +46,18 @@ protected:
 template <int Hidden = 256>
 class BasicAbsoluteHead : public detail::HeadMlp<Hidden> {
 public:
+    using Scratch = typename detail::HeadMlp<Hidden>::Scratch;
     static constexpr std::string_view name = "absolute";
     static std::string signature() { return "AbsoluteHead<" + std::to_string(Hidden) + ">"; }
 
     void forward(const HeadInput& in) { out_ = &this->mlp_.forward(in.targets); }
-    double distance(const HeadInput& in, int t) const { return (*out_)(t, 0) * in.distance_scale; }
-    void describe(const HeadInput&, int, TargetPrediction&) const {}
+    void infer(const HeadInput& in, Scratch& s) const {
+        s.out = &this->mlp_.infer(in.targets, s.mlp);
+    }
+    double distance(const HeadInput& in, int t, const Scratch& s) const {
+        return (*s.out)(t, 0) * in.distance_scale;
+    }
+    void describe(const HeadInput&, int, TargetPrediction&, const Scratch&) const {}
     HeadLoss loss(const HeadInput&, const Matrix& labels, const LossWeights& w, HeadGrads& d) {
         nn::SmoothL1Loss loss(static_cast<float>(w.beta));
         const double value = loss.forward(*out_, labels);
@@ -60,26 +72,30 @@ private:
 template <int Hidden = 256>
 class BasicRelativeHead : public detail::HeadMlp<Hidden> {
 public:
+    using Scratch = typename detail::HeadMlp<Hidden>::Scratch;
     static constexpr std::string_view name = "relative";
     static std::string signature() { return "RelativeHead<" + std::to_string(Hidden) + ">"; }
 
     // On pairs: the first layer shares its target and reference terms (nn::PairProduct).
     void forward(const HeadInput& in) { out_ = in.pairs ? &this->mlp_.forward(*in.pairs) : nullptr; }
-    double distance(const HeadInput& in, int t) const {
+    void infer(const HeadInput& in, Scratch& s) const {
+        s.out = in.pairs ? &this->mlp_.infer(*in.pairs, s.mlp) : nullptr;
+    }
+    double distance(const HeadInput& in, int t, const Scratch& s) const {
         const auto& g = in.graph;
         require(g.pairs_of(t) > 0, "RelativeHead",
                 "predicting the distance from references needs at least one reference per target; target ", t,
                 " has none");
         double d = 0;
         for (int q = g.pair_offsets[t]; q < g.pair_offsets[t + 1]; ++q)
-            d += (*in.weights)(q, 0) * (g.pair_ref_distance[q] + (*out_)(q, 0) * in.distance_scale);
+            d += (*in.weights)(q, 0) * (g.pair_ref_distance[q] + (*s.out)(q, 0) * in.distance_scale);
         return d;
     }
-    void describe(const HeadInput& in, int t, TargetPrediction& p) const {
+    void describe(const HeadInput& in, int t, TargetPrediction& p, const Scratch& s) const {
         const auto& g = in.graph;
         p.relative.reserve(static_cast<std::size_t>(g.pairs_of(t)));
         for (int q = g.pair_offsets[t]; q < g.pair_offsets[t + 1]; ++q)
-            p.relative.push_back((*out_)(q, 0) * in.distance_scale);
+            p.relative.push_back((*s.out)(q, 0) * in.distance_scale);
     }
     // Label of pair q: the target's label minus the reference's distance as the pair sees it.
     HeadLoss loss(const HeadInput& in, const Matrix& labels, const LossWeights& w, HeadGrads& d) {

@@ -1,6 +1,7 @@
 #pragma once
 // Elementwise activations with PyTorch's definitions: ReLU, SELU, Softplus(beta, threshold).
-// No parameters; forward caches what backward needs, backward returns dL/dx.
+// No parameters; forward caches what backward needs, backward returns dL/dx; infer(x, y) is the
+// same map into the caller's buffer, const (thread-safe with one buffer per thread).
 #include <cmath>
 #include <string>
 
@@ -21,11 +22,13 @@ public:
     template <class F>
     void visit_parameters(F&&, const std::string& = "") {}
 
-    const Matrix& forward(const Matrix& x) {
+    using Scratch = Matrix;
+    const Matrix& forward(const Matrix& x) { return infer(x, y_); }
+    const Matrix& infer(const Matrix& x, Matrix& y) const {
         require_finite(x, "nn::ReLU::forward");
-        y_.resize(x.rows(), x.cols());
-        y_ = (x.array() > 0.0f).select(x, 0.0f);
-        return y_;
+        y.resize(x.rows(), x.cols());
+        y = (x.array() > 0.0f).select(x, 0.0f);
+        return y;
     }
     // The derivative at 0 is taken as 0, as PyTorch does.
     const Matrix& backward(const Matrix& dy) {
@@ -48,12 +51,17 @@ public:
     template <class F>
     void visit_parameters(F&&, const std::string& = "") {}
 
+    using Scratch = Matrix;
     const Matrix& forward(const Matrix& x) {
-        require_finite(x, "nn::SELU::forward");
+        infer(x, y_);
         x_ = x;
-        y_.resize(x.rows(), x.cols());
-        y_ = scale * (x.array() > 0.0f).select(x.array(), alpha * (x.array().exp() - 1.0f));
         return y_;
+    }
+    const Matrix& infer(const Matrix& x, Matrix& y) const {
+        require_finite(x, "nn::SELU::forward");
+        y.resize(x.rows(), x.cols());
+        y = scale * (x.array() > 0.0f).select(x.array(), alpha * (x.array().exp() - 1.0f));
+        return y;
     }
     const Matrix& backward(const Matrix& dy) {
         detail::check_upstream(dy, x_, "nn::SELU::backward");
@@ -79,15 +87,20 @@ public:
     template <class F>
     void visit_parameters(F&&, const std::string& = "") {}
 
+    using Scratch = Matrix;
     const Matrix& forward(const Matrix& x) {
-        require_finite(x, "nn::Softplus::forward");
+        infer(x, y_);
         x_ = x;
-        y_.resize(x.rows(), x.cols());
+        return y_;
+    }
+    const Matrix& infer(const Matrix& x, Matrix& y) const {
+        require_finite(x, "nn::Softplus::forward");
+        y.resize(x.rows(), x.cols());
         for (Eigen::Index i = 0; i < x.size(); ++i) {
             const float bx = beta_ * x.data()[i];
-            y_.data()[i] = bx > threshold_ ? x.data()[i] : std::log1p(std::exp(bx)) / beta_;
+            y.data()[i] = bx > threshold_ ? x.data()[i] : std::log1p(std::exp(bx)) / beta_;
         }
-        return y_;
+        return y;
     }
     // d/dx = sigmoid(beta x), and 1 above the threshold.
     const Matrix& backward(const Matrix& dy) {

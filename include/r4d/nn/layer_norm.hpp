@@ -39,24 +39,20 @@ public:
 
     const Matrix& forward(const Matrix& x) {
         detail::check_input(x, width_, "nn::LayerNorm::forward");
-        const Eigen::Index n = x.rows();
-        xhat_.resize(n, width_);
-        rstd_.resize(n);
-        y_.resize(n, width_);
-        for (Eigen::Index r = 0; r < n; ++r) {
-            const float mean = x.row(r).mean();
-            xhat_.row(r) = x.row(r).array() - mean;  // two passes: stable for large means
-            const float var = xhat_.row(r).squaredNorm() / static_cast<float>(width_);
-            rstd_[r] = 1.0f / std::sqrt(var + eps_);
-            xhat_.row(r) *= rstd_[r];
-        }
-        if (affine_) {
-            for (Eigen::Index r = 0; r < n; ++r)
-                y_.row(r) = (xhat_.row(r).array() * weight.value.row(0).array() + bias.value.row(0).array()).matrix();
-        } else {
-            y_ = xhat_;
-        }
+        normalize(x, xhat_, rstd_, y_);
         return y_;
+    }
+
+    // The per-call buffers of infer: one per thread that runs the layer.
+    struct Scratch {
+        Matrix xhat, y;
+        Vector rstd;
+    };
+    // forward without caching, const (thread-safe with one Scratch per thread). Returns s.y.
+    const Matrix& infer(const Matrix& x, Scratch& s) const {
+        detail::check_input(x, width_, "nn::LayerNorm::infer");
+        normalize(x, s.xhat, s.rstd, s.y);
+        return s.y;
     }
 
     // dx = rstd * (g - mean(g) - xhat * mean(g * xhat)) with g = dy * weight.
@@ -80,6 +76,26 @@ public:
     }
 
 private:
+    void normalize(const Matrix& x, Matrix& xhat, Vector& rstd, Matrix& y) const {
+        const Eigen::Index n = x.rows();
+        xhat.resize(n, width_);
+        rstd.resize(n);
+        y.resize(n, width_);
+        for (Eigen::Index r = 0; r < n; ++r) {
+            const float mean = x.row(r).mean();
+            xhat.row(r) = x.row(r).array() - mean;  // two passes: stable for large means
+            const float var = xhat.row(r).squaredNorm() / static_cast<float>(width_);
+            rstd[r] = 1.0f / std::sqrt(var + eps_);
+            xhat.row(r) *= rstd[r];
+        }
+        if (affine_) {
+            for (Eigen::Index r = 0; r < n; ++r)
+                y.row(r) = (xhat.row(r).array() * weight.value.row(0).array() + bias.value.row(0).array()).matrix();
+        } else {
+            y = xhat;
+        }
+    }
+
     float eps_ = 1e-5f;
     Eigen::Index width_ = 0;
     bool affine_ = true;

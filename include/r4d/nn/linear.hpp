@@ -69,24 +69,24 @@ public:
     const Matrix& forward(const Matrix& x, bool cache_input = true) {
         detail::check_input(x, in_features(), "nn::Linear::forward");
         if (cache_input) x_ = x;
-        if (weight_bf16_.size()) {
-            require(!cache_input, "nn::Linear::forward",
-                    "bf16 weights are for inference; a training forward (cache_input) needs fp32: call "
-                    "set_weight_precision(Precision::fp32) first");
-            require(weight_bf16_.rows() == out_features() && weight_bf16_.cols() >= in_features(),
-                    "nn::Linear::forward", "bf16 weight copy of another shape than weight ", shape_of(weight.value),
-                    ": call set_weight_precision again after replacing the weights");
-#if defined(__AVX512BF16__)
-            detail::bf16_product(x, weight_bf16_, y_, x_bf16_);
-#endif
-        } else if (x.rows() <= detail::stream_rows) {
-            detail::small_rows_product(x, weight.value, y_);
-        } else {
-            y_.resize(x.rows(), out_features());
-            detail::eigen_product(macs(x.rows()), [&] { y_.noalias() = x * weight.value.transpose(); });
-        }
-        if (bias_) y_.rowwise() += bias.value.row(0);
+        require(!(cache_input && weight_bf16_.size()), "nn::Linear::forward",
+                "bf16 weights are for inference; a training forward (cache_input) needs fp32: call "
+                "set_weight_precision(Precision::fp32) first");
+        product(x, y_, x_bf16_);
         return y_;
+    }
+
+    // The per-call buffers of infer: one per thread that runs the layer.
+    struct Scratch {
+        Matrix y;
+        detail::Bf16Matrix x_bf16;
+    };
+    // forward without caching, const: any number of threads may infer at once, each with its own
+    // Scratch. Returns s.y.
+    const Matrix& infer(const Matrix& x, Scratch& s) const {
+        detail::check_input(x, in_features(), "nn::Linear::infer");
+        product(x, s.y, s.x_bf16);
+        return s.y;
     }
 
     // Accumulates dL/dW += dy^T x and dL/db += sum_rows(dy); returns dL/dx = dy W.
@@ -104,6 +104,25 @@ public:
 
 private:
     double macs(Eigen::Index rows) const { return double(rows) * double(in_features()) * double(out_features()); }
+
+    // y = x W^T + b (y resized); xb: the bf16 product's copy of x.
+    void product(const Matrix& x, Matrix& y, detail::Bf16Matrix& xb) const {
+        if (weight_bf16_.size()) {
+            require(weight_bf16_.rows() == out_features() && weight_bf16_.cols() >= in_features(), "nn::Linear",
+                    "bf16 weight copy of another shape than weight ", shape_of(weight.value),
+                    ": call set_weight_precision again after replacing the weights");
+#if defined(__AVX512BF16__)
+            detail::bf16_product(x, weight_bf16_, y, xb);
+#endif
+        } else if (x.rows() <= detail::stream_rows) {
+            detail::small_rows_product(x, weight.value, y);
+        } else {
+            y.resize(x.rows(), out_features());
+            detail::eigen_product(macs(x.rows()), [&] { y.noalias() = x * weight.value.transpose(); });
+        }
+        (void)xb;
+        if (bias_) y.rowwise() += bias.value.row(0);
+    }
 
     bool bias_ = true;
     Matrix x_, y_, dx_;

@@ -90,47 +90,63 @@ inline void dot_tile(const float* x, Eigen::Index ldx, const float* w, Eigen::In
         for (int o = 0; o < O; ++o) y[r * ldy + o] += sum[r][o];
 }
 
-// All n rows of x against O rows of w: tiles of R rows, the last n % R rows in one smaller tile.
+#if defined(__AVX512BF16__)
+// The same on bf16 rows (padded to 32 values): 32 products per register and instruction
+// (vdpbf16ps), sums in fp32.
 template <int R, int O>
-inline void dot_rows(const float* x, Eigen::Index ldx, Eigen::Index n, const float* w, Eigen::Index ldw,
+inline void dot_tile(const std::uint16_t* x, Eigen::Index ldx, const std::uint16_t* w, Eigen::Index ldw,
                      Eigen::Index len, float* y, Eigen::Index ldy) {
+    __m512 acc[R][O];
+    for (int r = 0; r < R; ++r)
+        for (int o = 0; o < O; ++o) acc[r][o] = _mm512_setzero_ps();
+    for (Eigen::Index k = 0; k < len; k += 32) {
+        for (int o = 0; o < O; ++o) _mm_prefetch(reinterpret_cast<const char*>(w + o * ldw + k) + prefetch_bytes, _MM_HINT_T0);
+        __m512bh xv[R];
+        for (int r = 0; r < R; ++r) xv[r] = __m512bh(_mm512_loadu_si512(x + r * ldx + k));
+        for (int o = 0; o < O; ++o) {
+            const __m512bh wv = __m512bh(_mm512_loadu_si512(w + o * ldw + k));
+            for (int r = 0; r < R; ++r) acc[r][o] = _mm512_dpbf16_ps(acc[r][o], xv[r], wv);
+        }
+    }
+    for (int r = 0; r < R; ++r)
+        for (int o = 0; o < O; ++o) y[r * ldy + o] += _mm512_reduce_add_ps(acc[r][o]);
+}
+#endif
+
+// All n rows of x against O rows of w (float or bf16): tiles of R rows, the last n % R rows in
+// one smaller tile.
+template <int R, int O, class T>
+inline void dot_rows(const T* x, Eigen::Index ldx, Eigen::Index n, const T* w, Eigen::Index ldw, Eigen::Index len,
+                     float* y, Eigen::Index ldy) {
     Eigen::Index i = 0;
     for (; i + R <= n; i += R) dot_tile<R, O>(x + i * ldx, ldx, w, ldw, len, y + i * ldy, ldy);
     if constexpr (R > 1)
         if (i < n) dot_rows<R - 1, O>(x + i * ldx, ldx, n - i, w, ldw, len, y + i * ldy, ldy);
 }
 
-// Outputs [o0, o1) of y += x w^T over the columns [k0, k1): tiles of O outputs, then single ones.
-template <int R, int O>
-inline void dot_outputs(const Matrix& x, const Matrix& w, Eigen::Index o0, Eigen::Index o1, Eigen::Index k0,
-                        Eigen::Index k1, Matrix& y) {
-    const Eigen::Index n = x.rows(), in = x.cols(), out = w.rows();
-    const float* xk = x.data() + k0;
-    const auto wk = [&](Eigen::Index o) { return w.data() + o * in + k0; };
-    Eigen::Index o = o0;
-    for (; o + O <= o1; o += O) dot_rows<R, O>(xk, in, n, wk(o), in, k1 - k0, y.data() + o, out);
-    for (; o < o1; ++o) dot_rows<R, 1>(xk, in, n, wk(o), in, k1 - k0, y.data() + o, out);
+// Outputs [o0, o1) of y += x w^T for n rows of x, x and w rows of `in` values (their leading
+// dimension), in column blocks of `block`: tiles of 8 outputs x 3 rows for few rows (memory-bound:
+// eight weight rows in flight), else 6 x 4 (compute-bound: 24 accumulators); single outputs last.
+template <class T>
+inline void dot_outputs(const T* x, const T* w, Eigen::Index n, Eigen::Index in, Eigen::Index o0, Eigen::Index o1,
+                        Eigen::Index block, float* y, Eigen::Index ldy) {
+    const auto outputs = [&]<int R, int O>(Eigen::Index k0, Eigen::Index len) {
+        Eigen::Index o = o0;
+        for (; o + O <= o1; o += O) dot_rows<R, O>(x + k0, in, n, w + o * in + k0, in, len, y + o, ldy);
+        for (; o < o1; ++o) dot_rows<R, 1>(x + k0, in, n, w + o * in + k0, in, len, y + o, ldy);
+    };
+    for (Eigen::Index k0 = 0; k0 < in; k0 += block) {
+        const Eigen::Index len = std::min(in, k0 + block) - k0;
+        if (n <= 3)
+            outputs.template operator()<3, 8>(k0, len);
+        else
+            outputs.template operator()<4, 6>(k0, len);
+    }
 }
 
 // Products with up to this many rows take small_rows_product (see the top of the file). Measured
 // here (bench_head RoiFc), one thread, in=50176, out=1024: 101 rows 130 vs Eigen's 120 GFLOP/s, 128 rows equal.
 inline constexpr Eigen::Index stream_rows = 112;
-
-// Outputs [o0, o1) of y += x w^T.
-inline void small_rows_outputs(const Matrix& x, const Matrix& w, Eigen::Index o0, Eigen::Index o1, Matrix& y) {
-    const Eigen::Index n = x.rows(), in = x.cols();
-    // Column blocks keep n x block floats of x (256 KB) in L2 while the weights stream past; the
-    // fewer the rows, the longer the blocks (a single row takes all columns: one reduction per
-    // output).
-    const Eigen::Index block = std::min(in, std::max<Eigen::Index>(1024, 65536 / n / 16 * 16));
-    for (Eigen::Index k0 = 0; k0 < in; k0 += block) {
-        const Eigen::Index k1 = std::min(in, k0 + block);
-        if (n <= 3)
-            dot_outputs<3, 8>(x, w, o0, o1, k0, k1, y);  // memory-bound: eight weight rows in flight
-        else
-            dot_outputs<4, 6>(x, w, o0, o1, k0, k1, y);  // compute-bound: 24 accumulators
-    }
-}
 
 // Products below parallel_macs multiply-adds (~0.15 ms on one core) stay on one thread: the
 // fork and join of a parallel region cost more than they save there (measured: the attention's
@@ -172,8 +188,14 @@ inline void split_outputs(Eigen::Index out, double macs, F&& f) {
 inline void small_rows_product(const Matrix& x, const Matrix& w, Matrix& y) {
     y.setZero(x.rows(), w.rows());
     if (x.rows() == 0) return;
-    split_outputs(w.rows(), double(x.rows()) * double(x.cols()) * double(w.rows()),
-                  [&](Eigen::Index o0, Eigen::Index o1) { small_rows_outputs(x, w, o0, o1, y); });
+    const Eigen::Index n = x.rows(), in = x.cols();
+    // Column blocks keep n x block floats of x (256 KB) in L2 while the weights stream past; the
+    // fewer the rows, the longer the blocks (a single row takes all columns: one reduction per
+    // output).
+    const Eigen::Index block = std::min(in, std::max<Eigen::Index>(1024, 65536 / n / 16 * 16));
+    split_outputs(w.rows(), double(n) * double(in) * double(w.rows()), [&](Eigen::Index o0, Eigen::Index o1) {
+        dot_outputs(x.data(), w.data(), n, in, o0, o1, block, y.data(), y.cols());
+    });
 }
 
 // bfloat16 weights: the top 16 bits of a float, rows zero-padded to a multiple of 32 values (one
@@ -208,38 +230,9 @@ inline void to_bf16(const Matrix& a, Bf16Matrix& out) {
     }
 }
 
-// The bf16 dot_tile: 32 products per register and instruction (vdpbf16ps), sums in fp32.
-template <int R, int O>
-inline void dot_tile_bf16(const std::uint16_t* x, Eigen::Index ldx, const std::uint16_t* w, Eigen::Index ldw,
-                          Eigen::Index len, float* y, Eigen::Index ldy) {
-    __m512 acc[R][O];
-    for (int r = 0; r < R; ++r)
-        for (int o = 0; o < O; ++o) acc[r][o] = _mm512_setzero_ps();
-    for (Eigen::Index k = 0; k < len; k += 32) {
-        for (int o = 0; o < O; ++o) _mm_prefetch(reinterpret_cast<const char*>(w + o * ldw + k) + prefetch_bytes, _MM_HINT_T0);
-        __m512bh xv[R];
-        for (int r = 0; r < R; ++r) xv[r] = __m512bh(_mm512_loadu_si512(x + r * ldx + k));
-        for (int o = 0; o < O; ++o) {
-            const __m512bh wv = __m512bh(_mm512_loadu_si512(w + o * ldw + k));
-            for (int r = 0; r < R; ++r) acc[r][o] = _mm512_dpbf16_ps(acc[r][o], xv[r], wv);
-        }
-    }
-    for (int r = 0; r < R; ++r)
-        for (int o = 0; o < O; ++o) y[r * ldy + o] += _mm512_reduce_add_ps(acc[r][o]);
-}
-
-template <int R, int O>
-inline void dot_rows_bf16(const std::uint16_t* x, Eigen::Index ldx, Eigen::Index n, const std::uint16_t* w,
-                          Eigen::Index ldw, Eigen::Index len, float* y, Eigen::Index ldy) {
-    Eigen::Index i = 0;
-    for (; i + R <= n; i += R) dot_tile_bf16<R, O>(x + i * ldx, ldx, w, ldw, len, y + i * ldy, ldy);
-    if constexpr (R > 1)
-        if (i < n) dot_rows_bf16<R - 1, O>(x + i * ldx, ldx, n - i, w, ldw, len, y + i * ldy, ldy);
-}
-
 // y = x w^T with w in bf16 (as to_bf16 makes it) and x rounded to bf16 on the way in; any n, in
 // chunks of up to stream_rows rows (each chunk streams w once: the cost of a pass over w is small
-// next to the chunk's products). Same loop order and blocking as small_rows_product, x blocks of
+// next to the chunk's products). The loops of small_rows_product (dot_outputs), x blocks of
 // 256 KB of bf16.
 // xb: the caller's buffer for x in bf16 (kept across calls).
 inline void bf16_product(const Matrix& x, const Bf16Matrix& w, Matrix& y, Bf16Matrix& xb) {
@@ -252,16 +245,7 @@ inline void bf16_product(const Matrix& x, const Bf16Matrix& w, Matrix& y, Bf16Ma
         float* yi = y.data() + i0 * out;
         const Eigen::Index block = std::min(in, std::max<Eigen::Index>(1024, 131072 / rows / 32 * 32));
         split_outputs(out, double(rows) * double(in) * double(out), [&](Eigen::Index o0, Eigen::Index o1) {
-            for (Eigen::Index k0 = 0; k0 < in; k0 += block) {
-                const Eigen::Index len = std::min(in, k0 + block) - k0;
-                const auto wk = [&](Eigen::Index o) { return w.data() + o * in + k0; };
-                Eigen::Index o = o0;
-                if (rows <= 3)
-                    for (; o + 8 <= o1; o += 8) dot_rows_bf16<3, 8>(xi + k0, in, rows, wk(o), in, len, yi + o, out);
-                else
-                    for (; o + 6 <= o1; o += 6) dot_rows_bf16<4, 6>(xi + k0, in, rows, wk(o), in, len, yi + o, out);
-                for (; o < o1; ++o) dot_rows_bf16<4, 1>(xi + k0, in, rows, wk(o), in, len, yi + o, out);
-            }
+            dot_outputs(xi, w.data(), rows, in, o0, o1, block, yi, out);
         });
     }
 }

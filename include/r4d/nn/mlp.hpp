@@ -85,7 +85,41 @@ public:
         pair_input_.backward(blocks_.front().linear, backward_to_first_linear(dy), dx);
     }
 
+    // The per-call buffers of infer: one per thread that runs the network.
+    struct Scratch {
+        std::vector<Linear::Scratch> linear;
+        std::vector<LayerNorm::Scratch> norm;
+        std::vector<typename Activation::Scratch> activation;
+        PairProduct::Scratch pairs;
+    };
+    // forward without caching, const (thread-safe with one Scratch per thread).
+    const Matrix& infer(const Matrix& x, Scratch& s) const {
+        require(!blocks_.empty(), "nn::MLP::forward", "empty MLP");
+        size(s);
+        return infer_after_first_linear(blocks_.front().linear.infer(x, s.linear.front()), s);
+    }
+    const Matrix& infer(const PairRows& x, Scratch& s) const {
+        require(!blocks_.empty(), "nn::MLP::forward", "empty MLP");
+        size(s);
+        return infer_after_first_linear(PairProduct::infer(blocks_.front().linear, x, s.pairs), s);
+    }
+
 private:
+    void size(Scratch& s) const {
+        s.linear.resize(blocks_.size());
+        s.norm.resize(blocks_.size());
+        s.activation.resize(blocks_.size());
+    }
+    const Matrix& infer_after_first_linear(const Matrix& first, Scratch& s) const {
+        const Matrix* h = &first;
+        for (std::size_t i = 0; i < blocks_.size(); ++i) {
+            const auto& b = blocks_[i];
+            if (i > 0) h = &b.linear.infer(*h, s.linear[i]);
+            if (b.norm) h = &b.norm->infer(*h, s.norm[i]);
+            if (b.activation) h = &b.activation->infer(*h, s.activation[i]);
+        }
+        return *h;
+    }
     // Everything after the first block's Linear, from that Linear's output.
     const Matrix& forward_after_first_linear(const Matrix& first) {
         const Matrix* h = &first;

@@ -131,25 +131,16 @@ private:
 class PairProduct {
 public:
     const Matrix& forward(const Linear& layer, const PairRows& x) {
-        require(x.cols() == layer.in_features(), "nn::PairProduct::forward", "pairs ", shape_string(x.rows(), x.cols()),
-                " vs expected in=", layer.in_features());
         x_ = x;
-        const Matrix& w = layer.weight.value;
-        y_.resize(x.rows(), layer.out_features());
-        if (layer.has_bias()) y_.rowwise() = layer.bias.value.row(0);
-        else y_.setZero();
-        for (const auto& b : x.blocks()) {
-            const auto wb = w.middleCols(b.col, b.width);
-            const double macs = double(b.source_rows) * double(b.width) * double(w.rows());
-            if (!b.gathered) {
-                detail::eigen_product(macs, [&] { y_.noalias() += b.source() * wb.transpose(); });
-                continue;
-            }
-            detail::eigen_product(macs, [&] { z_.noalias() = b.source() * wb.transpose(); });
-            for (Eigen::Index p = 0; p < x.rows(); ++p) y_.row(p) += z_.row(b.row_of(p));
-        }
-        return y_;
+        return product(layer, x, y_, z_);
     }
+
+    // The per-call buffers of infer: one per thread.
+    struct Scratch {
+        Matrix y, z;
+    };
+    // forward without caching (thread-safe with one Scratch per thread). Returns s.y.
+    static const Matrix& infer(const Linear& layer, const PairRows& x, Scratch& s) { return product(layer, x, s.y, s.z); }
 
     // Accumulates dL/dW, dL/db into the layer and each block's gradient into dx (reset on the same x).
     void backward(Linear& layer, const Matrix& dy, PairGrads& dx) {
@@ -179,6 +170,27 @@ public:
     }
 
 private:
+    // y = x W^T + b block by block; z holds a gathered block's per-source product.
+    static const Matrix& product(const Linear& layer, const PairRows& x, Matrix& y, Matrix& z) {
+        require(x.cols() == layer.in_features(), "nn::PairProduct::forward", "pairs ", shape_string(x.rows(), x.cols()),
+                " vs expected in=", layer.in_features());
+        const Matrix& w = layer.weight.value;
+        y.resize(x.rows(), layer.out_features());
+        if (layer.has_bias()) y.rowwise() = layer.bias.value.row(0);
+        else y.setZero();
+        for (const auto& b : x.blocks()) {
+            const auto wb = w.middleCols(b.col, b.width);
+            const double macs = double(b.source_rows) * double(b.width) * double(w.rows());
+            if (!b.gathered) {
+                detail::eigen_product(macs, [&] { y.noalias() += b.source() * wb.transpose(); });
+                continue;
+            }
+            detail::eigen_product(macs, [&] { z.noalias() = b.source() * wb.transpose(); });
+            for (Eigen::Index p = 0; p < x.rows(); ++p) y.row(p) += z.row(b.row_of(p));
+        }
+        return y;
+    }
+
     PairRows x_;
     Matrix y_, z_, dz_;
 };

@@ -20,19 +20,24 @@ public:
     void visit_parameters(F&&, const std::string& = "") {}
 
     const Matrix& forward(const Matrix& x, const Sets& sets) {
+        infer(x, sets, y_);
+        sets_ = sets;
+        return y_;
+    }
+    // forward into the caller's buffer, const (nothing cached).
+    const Matrix& infer(const Matrix& x, const Sets& sets, Matrix& y) const {
         constexpr const char* where = "nn::SetSoftmax::forward";
         sets.check_covers(x, where, "scores");
         require_finite(x, where);
-        sets_ = sets;
-        y_.resize(x.rows(), x.cols());
+        y.resize(x.rows(), x.cols());
         for (Eigen::Index s = 0; s < sets.count(); ++s) {
             if (sets.size(s) == 0) continue;
             auto xs = x.middleRows(sets.begin(s), sets.size(s));
-            auto ys = y_.middleRows(sets.begin(s), sets.size(s));
+            auto ys = y.middleRows(sets.begin(s), sets.size(s));
             ys = (xs.rowwise() - xs.colwise().maxCoeff()).array().exp().matrix();
             ys.array().rowwise() /= ys.colwise().sum().array();
         }
-        return y_;
+        return y;
     }
 
     // dx = y * (dy - sum_set(dy * y)) per column.
@@ -61,19 +66,24 @@ public:
     void visit_parameters(F&&, const std::string& = "") {}
 
     const Matrix& forward(const Matrix& x, const Sets& sets) {
+        infer(x, sets, y_);
+        sets_ = sets;
+        width_ = x.cols();
+        return y_;
+    }
+    // forward into the caller's buffer, const (nothing cached).
+    const Matrix& infer(const Matrix& x, const Sets& sets, Matrix& y) const {
         constexpr const char* where = "nn::MeanPool::forward";
         sets.check_covers(x, where, "input");
         require_finite(x, where);
-        sets_ = sets;
-        width_ = x.cols();
-        y_.resize(sets.count(), x.cols());
+        y.resize(sets.count(), x.cols());
         for (Eigen::Index s = 0; s < sets.count(); ++s) {
             if (sets.size(s) == 0)
-                y_.row(s).setZero();
+                y.row(s).setZero();
             else
-                y_.row(s) = x.middleRows(sets.begin(s), sets.size(s)).colwise().mean();
+                y.row(s) = x.middleRows(sets.begin(s), sets.size(s)).colwise().mean();
         }
-        return y_;
+        return y;
     }
 
     const Matrix& backward(const Matrix& dy) {
