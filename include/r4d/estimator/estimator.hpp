@@ -153,6 +153,7 @@ public:
     explicit Estimator(EstimatorOptions options = {}, B backbone = B{}) : opt_(options), backbone_(std::move(backbone)) {
         require(opt_.distance_scale > 0 && std::isfinite(opt_.distance_scale), "Estimator",
                 "distance_scale must be positive");
+        require(opt_.threads >= 0, "Estimator", "threads must be >= 0 (0: the caller's), got ", opt_.threads);
         Rng rng(opt_.seed);
         SetupInfo info{.distance_scale = opt_.distance_scale};
         backbone_.setup(info, rng);
