@@ -92,8 +92,12 @@ TEST_CASE("one estimator serves two cameras on two threads with the single-threa
         est.train_step(batch);
         adam.step(est);
     }
-    CHECK(est.predict(train[0])[0].distance == est.predict(train[0])[0].distance);  // train mode: predict still evaluates
+    // predict evaluates whatever the mode: the same results in training mode and after train(false).
+    const auto in_training_mode = est.predict(train[0]);
     est.train(false);
+    const auto in_eval_mode = est.predict(train[0]);
+    REQUIRE(in_training_mode.size() == in_eval_mode.size());
+    for (std::size_t t = 0; t < in_eval_mode.size(); ++t) CHECK(in_training_mode[t].distance == in_eval_mode[t].distance);
 
     Frame left = with_image(test::toy_frame(rng, 2, 4), rng), right = with_image(test::toy_frame(rng, 3, 6, 3), rng);
     right.camera = Camera::pinhole(420, 420, 150, 50);  // another camera

@@ -154,8 +154,10 @@ std::vector<Frame> load_frames(const fs::path& root, std::string_view split, con
     if (world && world->settings.lighting != sim::Lighting::mixed) lighting = world->settings.lighting;
     const int width = world ? world->settings.width : options.width;
     const int height = world ? world->settings.height : options.height;
-    const bool lidar_from_labels = options.lidar_input == LidarInput::labels ||
-                                   (options.lidar_input == LidarInput::automatic && !fs::is_directory(root / "lidar"));
+    // Without a LiDAR source, automatic takes the labels already read rather than a sidecar no one uses.
+    const bool lidar_from_labels =
+        options.lidar_input == LidarInput::labels ||
+        (options.lidar_input == LidarInput::automatic && (!options.lidar || !fs::is_directory(root / "lidar")));
 
     std::vector<Frame> frames;
     for (std::size_t i = 0; i < dataset.size(); ++i) {
