@@ -27,39 +27,50 @@ using r4d::TargetPrediction;
 using r4d::require;
 namespace io = r4d::io;
 
-// The paper's Figure 8: the target in yellow, its highest-weighted reference in red, the others
-// in blue, each reference's weight beside it.
-inline void attention_picture(const Frame& f, const std::vector<TargetPrediction>& pred, const fs::path& path) {
+// One target of the attention picture: its frame, the estimator's prediction for it and a caption.
+struct AttentionPanel {
+    const Frame* frame = nullptr;
+    TargetPrediction prediction;
+    std::size_t target = 0;  // index into frame->targets
+    std::string caption;
+};
+
+// The paper's Figure 8, one panel per target, stacked: the target in yellow with its predicted
+// and true distance, its highest-weighted reference in red, the others in blue, each reference's
+// weight beside it, the caption in the corner.
+inline void attention_picture(const std::vector<AttentionPanel>& panels, const fs::path& path) {
+    require(!panels.empty(), path.string(), "no target to draw");
     const int scale = 3;
-    cairo_surface_t* surface = cairo_image_surface_create(CAIRO_FORMAT_RGB24, f.width * scale, f.height * scale);
+    const int width = panels.front().frame->width * scale, height = panels.front().frame->height * scale;
+    cairo_surface_t* surface =
+        cairo_image_surface_create(CAIRO_FORMAT_RGB24, width, height * static_cast<int>(panels.size()));
     cairo_t* cr = cairo_create(surface);
-    {
+    for (std::size_t i = 0; i < panels.size(); ++i) {
+        const AttentionPanel& panel = panels[i];
+        const Frame& f = *panel.frame;
+        require(f.width * scale == width && f.height * scale == height && f.image, path.string(),
+                "the panels need images of one size");
+        const int y0 = static_cast<int>(i) * height;
         const int stride = cairo_image_surface_get_stride(surface);
         unsigned char* px = cairo_image_surface_get_data(surface);
         cairo_surface_flush(surface);
-        for (int y = 0; y < f.height * scale; ++y)
-            for (int x = 0; x < f.width * scale; ++x) {
+        for (int y = 0; y < height; ++y)
+            for (int x = 0; x < width; ++x) {
                 const auto& img = *f.image;
-                auto* p = reinterpret_cast<std::uint32_t*>(px + y * stride) + x;
+                auto* p = reinterpret_cast<std::uint32_t*>(px + (y0 + y) * stride) + x;
                 const auto c = [&](int k) { return std::uint32_t(std::clamp(img(y / scale, x / scale, k), 0.0f, 1.0f) * 255); };
                 *p = (c(0) << 16) | (c(1) << 8) | c(2);
             }
         cairo_surface_mark_dirty(surface);
-    }
-    const auto rect = [&](const Box2D& b, double r, double g, double bl, double width) {
-        cairo_set_source_rgb(cr, r, g, bl);
-        cairo_set_line_width(cr, width);
-        cairo_rectangle(cr, b.x1() * scale, b.y1() * scale, b.width() * scale, b.height() * scale);
-        cairo_stroke(cr);
-    };
-    cairo_select_font_face(cr, "sans", CAIRO_FONT_SLANT_NORMAL, CAIRO_FONT_WEIGHT_BOLD);
-    cairo_set_font_size(cr, 11);
-    // The target with the most references, to show the weights clearly.
-    std::size_t t = 0;
-    for (std::size_t i = 0; i < pred.size(); ++i)
-        if (pred[i].references.size() > pred[t].references.size()) t = i;
-    if (!pred.empty()) {
-        const auto& p = pred[t];
+        const auto rect = [&](const Box2D& b, double r, double g, double bl, double line) {
+            cairo_set_source_rgb(cr, r, g, bl);
+            cairo_set_line_width(cr, line);
+            cairo_rectangle(cr, b.x1() * scale, y0 + b.y1() * scale, b.width() * scale, b.height() * scale);
+            cairo_stroke(cr);
+        };
+        cairo_select_font_face(cr, "sans", CAIRO_FONT_SLANT_NORMAL, CAIRO_FONT_WEIGHT_BOLD);
+        cairo_set_font_size(cr, 11);
+        const TargetPrediction& p = panel.prediction;
         std::size_t best = 0;
         for (std::size_t k = 0; k < p.weights.size(); ++k)
             if (p.weights[k] > p.weights[best]) best = k;
@@ -68,23 +79,43 @@ inline void attention_picture(const Frame& f, const std::vector<TargetPrediction
             const bool top = k == best;
             rect(b, top ? 1 : 0.2, top ? 0.1 : 0.5, top ? 0.1 : 1, 2);
             char text[32];
-            std::snprintf(text, sizeof text, "%.2f", p.weights[k]);
-            cairo_move_to(cr, b.x1() * scale, b.y1() * scale - 3);
+            std::snprintf(text, sizeof text, "%.2f", k < p.weights.size() ? p.weights[k] : 0.0);
+            cairo_move_to(cr, b.x1() * scale, y0 + b.y1() * scale - 3);
             cairo_show_text(cr, text);
         }
-        const Target& target = f.targets[t];
+        const Target& target = f.targets[panel.target];
         rect(target.box, 1, 0.9, 0, 2.5);
         char text[64];
         std::snprintf(text, sizeof text, "%.1f m (true %.1f m)", p.distance, target.distance.value_or(0));
-        cairo_move_to(cr, target.box.x1() * scale, target.box.y2() * scale + 13);
+        cairo_move_to(cr, target.box.x1() * scale, y0 + target.box.y2() * scale + 13);
         cairo_set_source_rgb(cr, 1, 0.9, 0);
         cairo_show_text(cr, text);
+        if (!panel.caption.empty()) {
+            cairo_set_font_size(cr, 13);
+            cairo_text_extents_t extent;
+            cairo_text_extents(cr, panel.caption.c_str(), &extent);
+            cairo_set_source_rgb(cr, 0, 0, 0);  // a dark plate: legible on a bright sky
+            cairo_rectangle(cr, 4, y0 + 4, extent.x_advance + 8, 19);
+            cairo_fill(cr);
+            cairo_move_to(cr, 8, y0 + 18);
+            cairo_set_source_rgb(cr, 1, 1, 1);
+            cairo_show_text(cr, panel.caption.c_str());
+        }
     }
     cairo_destroy(cr);
     fs::create_directories(path.parent_path());
     const auto status = cairo_surface_write_to_png(surface, path.string().c_str());
     cairo_surface_destroy(surface);
     require(status == CAIRO_STATUS_SUCCESS, path.string(), "cannot write the attention picture");
+}
+
+// One frame's picture: its target with the most references, to show the weights clearly.
+inline void attention_picture(const Frame& f, const std::vector<TargetPrediction>& pred, const fs::path& path) {
+    if (pred.empty()) return;
+    std::size_t t = 0;
+    for (std::size_t i = 0; i < pred.size(); ++i)
+        if (pred[i].references.size() > pred[t].references.size()) t = i;
+    attention_picture({{&f, pred[t], t, ""}}, path);
 }
 
 // One line of the per-range chart: a method's name and its metrics per distance bin.

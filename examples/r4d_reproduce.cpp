@@ -1,7 +1,7 @@
 // r4d-reproduce: the paper's tables, by training, on the synthetic world and on real KITTI labels.
 //
-//   r4d-reproduce demo [--out DIR] [--quick]
-//   r4d-reproduce sim --root DIR --table NAME --out DIR [--quick]
+//   r4d-reproduce demo [--out DIR] [--quick] [--resume]
+//   r4d-reproduce sim [--root DIR] --table NAME --out DIR [--scale quick|standard|full] [--resume]
 //   r4d-reproduce kitti --root DIR [--folds DIR | --train-split A --eval-split B] --out DIR [--quick]
 //       [--box-noise F] [--baseline-training long-range|all-distances] [--svr tuned|libsvm-defaults]
 //       [--methods SVR,DisNet,R4D-NA,R4D]
@@ -30,6 +30,7 @@
 #include <optional>
 #include <sstream>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 namespace fs = std::filesystem;
@@ -39,9 +40,14 @@ using nlohmann::json;
 namespace {
 
 constexpr const char* usage =
-    "usage: r4d-reproduce demo [--out DIR] [--quick]\n"
-    "       r4d-reproduce sim --root DIR --table main|embeddings|relative|refs|ood|sigma|camera|per-range|attention|all\n"
-    "                         (or a comma-separated list) --out DIR [--quick]\n"
+    "usage: r4d-reproduce demo [--out DIR] [--quick] [--resume]\n"
+    "       r4d-reproduce sim [--root DIR] --table main|sources|learning|embeddings|relative|refs|ood|sigma|camera|\n"
+    "                         per-range|attention|all (or a comma-separated list) --out DIR\n"
+    "                         [--scale quick|standard|full] [--resume]\n"
+    "         --scale: quick (CI), standard (the world of --root, 14 epochs), full (docs/results.md:\n"
+    "                  its own world in DIR/world unless --root, longer schedules)\n"
+    "         --resume: continue an interrupted run of the same command from its training states in\n"
+    "                   DIR/state (finished models are not trained again); without it they are cleared\n"
     "       r4d-reproduce kitti --root DIR [--folds DIR | --train-split A --eval-split B] --out DIR [--quick]\n"
     "                           [--box-noise F] [--baseline-training long-range|all-distances]\n"
     "                           [--svr tuned|libsvm-defaults] [--methods SVR,DisNet,R4D-NA,R4D]\n"
@@ -59,34 +65,69 @@ struct UsageError {
 // cores in minutes at 320 x 96; the paper's ResNet-50 layer3 is r4d::backbone::ResNet<50> with
 // the default configuration.
 using Trunk = backbone::ResNet<18>;
-constexpr int D = 64;  // ROI, union and geo-distance embedding widths
+constexpr int D = 64;  // ROI, union, box and geo-distance embedding widths
 using Roi = RoiEmbedding<D>;
 using Union = UnionEmbedding<D>;
 using Geo = GeoDistance<D>;
+using Box = BoxEmbedding<D>;
+using Ratio = GeoRatio<D>;
 using Heads = heads<BasicAbsoluteHead<128>, BasicRelativeHead<128>>;
+using Attention = fusion::Attention<2, D>;
+
+// R4D's node feature: the ROI feature and the box's geometry (size in camera terms, class). The
+// paper's node is the ROI feature alone, but ROIAlign resamples every box to 7 x 7, which takes
+// away the box's size, the strongest single cue of distance ("Where the accuracy goes" in
+// docs/results.md: the paper's node loses to a box-size MLP, this one wins).
+using Node = nodes<Roi, Box>;
 
 using Zhu = Estimator<Trunk, nodes<Roi>, edges<>, fusion::Mean, heads<BasicAbsoluteHead<128>>>;
-using R4D_NA = Estimator<Trunk, nodes<Roi>, edges<SharedReference, Union, Geo>, fusion::Mean, Heads>;
-using R4D = Estimator<Trunk, nodes<Roi>, edges<SharedReference, Union, Geo>, fusion::Attention<2, D>, Heads>;
-using WithReference = Estimator<Trunk, nodes<Roi>, edges<SharedReference>, fusion::Attention<2, D>, Heads>;
-using WithUnion = Estimator<Trunk, nodes<Roi>, edges<SharedReference, Union>, fusion::Attention<2, D>, Heads>;
-using WithGeo = Estimator<Trunk, nodes<Roi>, edges<SharedReference, Geo>, fusion::Attention<2, D>, Heads>;
-using R4D_Relative =
-    Estimator<Trunk, nodes<Roi>, edges<SharedReference, Union, Geo>, fusion::Mean, heads<BasicRelativeHead<128>>>;
-using R4D_OneRef = Estimator<Trunk, nodes<Roi>, edges<SharedReference, Union, Geo>, fusion::Nearest, Heads>;
+using TargetOnly = Estimator<Trunk, Node, edges<>, fusion::Mean, heads<BasicAbsoluteHead<128>>>;
+using R4D_NA = Estimator<Trunk, Node, edges<SharedReference, Union, Geo>, fusion::Mean, Heads>;
+using R4D = Estimator<Trunk, Node, edges<SharedReference, Union, Geo>, Attention, Heads>;
+using WithReference = Estimator<Trunk, Node, edges<SharedReference>, Attention, Heads>;
+using WithUnion = Estimator<Trunk, Node, edges<SharedReference, Union>, Attention, Heads>;
+using WithGeo = Estimator<Trunk, Node, edges<SharedReference, Geo>, Attention, Heads>;
+using R4D_Relative = Estimator<Trunk, Node, edges<SharedReference, Union, Geo>, fusion::Mean, heads<BasicRelativeHead<128>>>;
+using R4D_OneRef = Estimator<Trunk, Node, edges<SharedReference, Union, Geo>, fusion::Nearest, Heads>;
+// Where the accuracy goes: the paper's node (the ROI feature only); box geometry without images
+// (the KITTI composition, and with the paper's pair features); image R4D with KITTI's ratio cues.
+using R4D_PaperNode = Estimator<Trunk, nodes<Roi>, edges<SharedReference, Union, Geo>, Attention, Heads>;
+using R4D_Geometry = Estimator<backbone::None, nodes<Box>, edges<SharedReference, Ratio>, Attention, Heads>;
+using R4D_GeometryGeo = Estimator<backbone::None, nodes<Box>, edges<SharedReference, Geo>, Attention, Heads>;
+using R4D_RatioPairs = Estimator<Trunk, Node, edges<SharedReference, Union, Ratio>, Attention, Heads>;
 
+// The size of a run. quick: CI (a 150-frame world); standard: the given world; full: the tables
+// of docs/results.md (a larger world, longer schedules).
 struct Scale {
-    bool quick = false;
+    std::string name = "standard";
     int epochs = 14;
-    int frames = 600;  // per generated world
+    int warmup = 40;          // warm-up iterations
+    int frames = 600;         // worlds the command writes itself (ood, camera; full: the main world)
     int width = 320, height = 96;
-    double sigma = 200;  // distance augmentation (the world spans 5-250 m like the paper's set)
+    double sigma = 200;       // distance augmentation (the world spans 5-250 m like the paper's set)
+    fs::path states;          // one training state per model (resumable); empty: none
+    std::string table;        // the table being run (names the states)
+
+    bool quick() const { return name == "quick"; }
+    Scale in(const std::string& t) const {
+        Scale s = *this;
+        s.table = t;
+        return s;
+    }
 };
 
-Scale scale_for(bool quick) {
+Scale scale_named(const std::string& name) {
     Scale s;
-    s.quick = quick;
-    if (quick) s.frames = 150;  // CI size: a smaller world, the same training schedule
+    s.name = name;
+    if (name == "quick") {
+        s.frames = 150;  // a smaller world, the same training schedule
+        s.warmup = 5;
+    } else if (name == "full") {
+        s.frames = 2000;
+        s.epochs = 24;
+    } else if (name != "standard") {
+        throw UsageError{"--scale is quick, standard or full, got '" + name + "'"};
+    }
     return s;
 }
 
@@ -216,8 +257,8 @@ train::TrainerOptions trainer_options(const Scale& s, const std::string& label, 
     t.epochs = s.epochs;
     t.batch_frames = 8;
     t.lr = 2e-3;
-    t.warmup_iters = s.quick ? 5 : 40;
-    t.label = label;
+    t.warmup_iters = s.warmup;
+    t.label = s.table.empty() ? label : s.table + ": " + label;
     if (sigma) t.augmentation = train::Augmentation{*sigma};
     return t;
 }
@@ -226,18 +267,36 @@ struct RunOptions {
     std::optional<double> sigma;  // distance augmentation
     int max_refs = 50;
     int in_channels = 3;
+    bool freeze_trunk = false;    // the trunk stays at its initialisation
     std::function<void(const Frame&, const std::vector<TargetPrediction>&, int)> inspect;  // per val frame
 };
 
+// A file name for a model's training state: the table and the row's name.
+std::string state_name(const std::string& table, const std::string& name) {
+    std::string slug = table + "__";
+    for (char c : name) slug += std::isalnum(static_cast<unsigned char>(c)) ? c : '_';
+    return slug + ".safetensors";
+}
+
 template <class Est>
 std::unique_ptr<Est> train_model(const std::string& name, const std::vector<Frame>& train, const Scale& s,
-                                 const RunOptions& o, std::uint64_t seed, double& seconds) {
+                                 const RunOptions& o, std::uint64_t seed, train::TrainReport& report,
+                                 std::span<const Frame> val = {}) {
     EstimatorOptions eo;
     eo.graph.max_refs = o.max_refs;
     eo.seed = seed;
-    auto est = std::make_unique<Est>(eo, make_trunk(o.in_channels, seed));
-    train::Trainer<Est> trainer(trainer_options(s, name, o.sigma));
-    seconds = trainer.fit(*est, train).seconds;
+    eo.freeze_backbone = o.freeze_trunk;
+    std::unique_ptr<Est> est;
+    if constexpr (std::is_same_v<std::remove_cvref_t<decltype(std::declval<Est&>().backbone())>, Trunk>)
+        est = std::make_unique<Est>(eo, make_trunk(o.in_channels, seed));
+    else
+        est = std::make_unique<Est>(eo);
+    train::TrainerOptions t = trainer_options(s, name, o.sigma);
+    if (!s.states.empty()) {  // an interrupted run continues where it stopped
+        fs::create_directories(s.states);
+        t.resume = s.states / state_name(s.table, name);
+    }
+    report = train::Trainer<Est>(t).fit(*est, train, val);
     return est;
 }
 
@@ -251,9 +310,9 @@ Row evaluate_row(const std::string& name, Est& est, const Split& data, const Run
 
 template <class Est>
 Row run(const std::string& name, const Split& data, const Scale& s, const RunOptions& o, std::uint64_t seed = 1) {
-    double seconds = 0;
-    auto est = train_model<Est>(name, data.train, s, o, seed, seconds);
-    return evaluate_row(name, *est, data, o, seconds);
+    train::TrainReport report;
+    auto est = train_model<Est>(name, data.train, s, o, seed, report);
+    return evaluate_row(name, *est, data, o, report.seconds);
 }
 
 template <class Model>
@@ -264,33 +323,112 @@ Row run_baseline(const std::string& name, Model model, const Split& data) {
     return {name, eval::evaluate(model, data.val, 8, world_bins), seconds};
 }
 
+// The demo's attention picture: of the validation targets with at least two references, the one
+// R4D estimates best and the one it estimates worst, each in its frame.
+template <class Est>
+void best_and_worst_picture(const Est& est, const std::vector<Frame>& val, const fs::path& path) {
+    std::vector<figures::AttentionPanel> found(2);
+    double best = std::numeric_limits<double>::infinity(), worst = -1;
+    for (const Frame& f : val) {
+        const auto pred = est.predict(f);
+        for (std::size_t t = 0; t < pred.size(); ++t) {
+            if (pred[t].references.size() < 2 || !f.targets[t].distance) continue;
+            const double error = std::abs(pred[t].distance - *f.targets[t].distance) / *f.targets[t].distance;
+            const auto caption = [&](const char* how) {
+                char text[96];
+                std::snprintf(text, sizeof text, "R4D estimates this target %s: %.1f %% off (validation frame %s)", how,
+                              100 * error, f.id.c_str());
+                return std::string(text);
+            };
+            if (error < best) best = error, found[0] = {&f, pred[t], t, caption("well")};
+            if (error > worst) worst = error, found[1] = {&f, pred[t], t, caption("badly")};
+        }
+    }
+    if (worst >= 0) figures::attention_picture(found, path);
+}
+
 // ---- the tables -----------------------------------------------------------------------------
-void table_main(const Split& d, const Scale& s, Report& rep, const fs::path& out, bool with_picture) {
+void table_main(const Split& d, const Scale& all, Report& rep, const fs::path& out, bool with_picture) {
+    const Scale s = all.in("main");
     std::vector<Row> rows;
     rows.push_back(run_baseline("SVR", baselines::SVR{}, d));
     rows.push_back(run_baseline("DisNet", baselines::DisNet{}, d));
     rows.push_back(run<Zhu>("Zhu", d, s, {}));
     rows.push_back(run<Zhu>("Zhu + LiDAR", d, s, {.in_channels = 4}));
+    rows.push_back(run<R4D_Geometry>("R4D, geometry only", d, s, {.sigma = s.sigma}));
     rows.push_back(run<R4D_NA>("R4D-NA", d, s, {.sigma = s.sigma}));
     RunOptions o{.sigma = s.sigma};
     if (with_picture)
         o.inspect = [&](const Frame& f, const std::vector<TargetPrediction>& p, int i) {
             figures::attention_picture(f, p, out / ("attention_" + std::to_string(i) + ".png"));
         };
-    double seconds = 0;
-    auto r4d = train_model<R4D>("R4D", d.train, s, o, 1, seconds);
-    rows.push_back(evaluate_row("R4D", *r4d, d, o, seconds));
+    train::TrainReport report;
+    auto r4d = train_model<R4D>("R4D", d.train, s, o, 1, report);
+    rows.push_back(evaluate_row("R4D", *r4d, d, o, report.seconds));
     // The optional bf16 path (issue 8's stretch): the same trained R4D, its ROI FCs in bf16.
     if (r4d->set_weight_precision(nn::Precision::bf16) == nn::Precision::bf16)
-        rows.push_back(evaluate_row("R4D, bf16 ROI FCs", *r4d, d, {}, seconds));
+        rows.push_back(evaluate_row("R4D, bf16 ROI FCs", *r4d, d, {}, report.seconds));
     else
         std::fprintf(stderr, "main: no AVX512_BF16 here (build or CPU): the bf16 row is left out\n");
     rep.add("main", "Main comparison (paper Tables 1 and 2)", rows);
 }
 
-void table_embeddings(const Split& d, const Scale& s, Report& rep) {
+// Where the accuracy goes: the box-size baseline, geometry alone, the paper's node against R4D's
+// (ROI + box geometry), KITTI's ratio cues, and a frozen (randomly initialised) trunk.
+void table_sources(const Split& d, const Scale& all, Report& rep) {
+    const Scale s = all.in("sources");
     std::vector<Row> rows;
-    rows.push_back(run<Zhu>("target only", d, s, {}));
+    rows.push_back(run_baseline("DisNet (box size and class)", baselines::DisNet{}, d));
+    rows.push_back(run<Zhu>("Zhu (ROI feature)", d, s, {}));
+    rows.push_back(run<TargetOnly>("ROI feature + box geometry, no references", d, s, {}));
+    rows.push_back(run<R4D_Geometry>("R4D, geometry only (ratio pairs)", d, s, {.sigma = s.sigma}));
+    rows.push_back(run<R4D_GeometryGeo>("R4D, geometry only (paper pairs)", d, s, {.sigma = s.sigma}));
+    rows.push_back(run<R4D_PaperNode>("R4D, paper node (ROI feature only)", d, s, {.sigma = s.sigma}));
+    rows.push_back(run<R4D>("R4D (ROI feature + box geometry)", d, s, {.sigma = s.sigma}));
+    rows.push_back(run<R4D_RatioPairs>("R4D, ratio pairs", d, s, {.sigma = s.sigma}));
+    rows.push_back(run<R4D>("R4D, frozen random trunk", d, s, {.sigma = s.sigma, .freeze_trunk = true}));
+    rep.add("sources", "Where the accuracy goes (issue 15)", rows);
+}
+
+// Learning curves: validation Abs Rel after every epoch, and against the number of training frames.
+void table_learning(const Split& d, const Scale& all, Report& rep) {
+    const Scale s = all.in("learning");
+    train::TrainReport report;
+    auto r4d = train_model<R4D>("R4D, per epoch", d.train, s, {.sigma = s.sigma}, 1, report, d.val);
+    std::ostringstream md;
+    md << "### Learning curve: R4D's validation metrics after each epoch\n\n| epoch | <10% | Abs Rel | train loss |\n"
+       << "|---|---|---|---|\n";
+    json curve = json::array();
+    md.setf(std::ios::fixed);
+    for (const auto& e : report.epochs) {
+        md.precision(1);
+        md << "| " << e.epoch << " | " << 100 * e.val->lt10 << " | " << 100 * e.val->abs_rel << " | ";
+        md.precision(4);
+        md << e.train_loss << " |\n";
+        curve.push_back({{"epoch", e.epoch}, {"lt10", e.val->lt10}, {"abs_rel", e.val->abs_rel}, {"train_loss", e.train_loss}});
+    }
+    rep.fields["learning_curve_epochs"] = curve;
+    rep.markdown += md.str() + "\n";
+    std::cout << md.str() << "\n";
+    std::vector<Row> rows;
+    for (int part : {8, 4, 2, 1}) {
+        const Split sub{std::vector<Frame>(d.train.begin(), d.train.begin() + static_cast<std::ptrdiff_t>(d.train.size() / part)),
+                        d.val};
+        const std::string of = " (" + std::to_string(sub.train.size()) + " frames)";
+        for (Row r : {run_baseline("DisNet" + of, baselines::DisNet{}, sub),
+                      run<R4D_Geometry>("R4D, geometry only" + of, sub, s, {.sigma = s.sigma}),
+                      run<R4D>("R4D" + of, sub, s, {.sigma = s.sigma})}) {
+            r.extra["train_frames"] = sub.train.size();
+            rows.push_back(std::move(r));
+        }
+    }
+    rep.add("learning", "Learning curve: against the number of training frames", rows);
+}
+
+void table_embeddings(const Split& d, const Scale& all, Report& rep) {
+    const Scale s = all.in("embeddings");
+    std::vector<Row> rows;
+    rows.push_back(run<TargetOnly>("target only", d, s, {}));
     rows.push_back(run<WithReference>("+ reference", d, s, {.sigma = s.sigma}));
     rows.push_back(run<WithUnion>("+ reference + union", d, s, {.sigma = s.sigma}));
     rows.push_back(run<WithGeo>("+ reference + geo-distance", d, s, {.sigma = s.sigma}));
@@ -298,7 +436,8 @@ void table_embeddings(const Split& d, const Scale& s, Report& rep) {
     rep.add("embeddings", "Embeddings (paper Table 3)", rows);
 }
 
-void table_relative(const Split& d, const Scale& s, Report& rep) {
+void table_relative(const Split& d, const Scale& all, Report& rep) {
+    const Scale s = all.in("relative");
     std::vector<Row> rows;
     rows.push_back(run<Zhu>("Zhu, no augmentation", d, s, {}));
     rows.push_back(run<Zhu>("Zhu, augmentation", d, s, {.sigma = s.sigma}));
@@ -311,7 +450,8 @@ void table_relative(const Split& d, const Scale& s, Report& rep) {
     rep.add("relative", "Relative distance and augmentation (paper Table 4)", rows);
 }
 
-void table_refs(const Split& d, const Scale& s, Report& rep) {
+void table_refs(const Split& d, const Scale& all, Report& rep) {
+    const Scale s = all.in("refs");
     std::vector<Row> rows;
     for (int n : {0, 1, 2, 5, 10, 20, 50}) {
         Row r = run<R4D>("R4D, at most " + std::to_string(n) + " references", d, s, {.sigma = s.sigma, .max_refs = n});
@@ -321,7 +461,8 @@ void table_refs(const Split& d, const Scale& s, Report& rep) {
     rep.add("refs", "Number of references and latency (paper Table 7)", rows);
 }
 
-void table_sigma(const Split& d, const Scale& s, Report& rep) {
+void table_sigma(const Split& d, const Scale& all, Report& rep) {
+    const Scale s = all.in("sigma");
     std::vector<Row> rows;
     rows.push_back(run<R4D>("R4D, no augmentation", d, s, {}));
     for (double sigma : {50.0, 100.0, 200.0, 400.0}) {
@@ -332,7 +473,8 @@ void table_sigma(const Split& d, const Scale& s, Report& rep) {
     rep.add("sigma", "Augmentation sigma (paper Table 6)", rows);
 }
 
-void table_per_range(const Split& d, const Scale& s, Report& rep, const fs::path& out) {
+void table_per_range(const Split& d, const Scale& all, Report& rep, const fs::path& out) {
+    const Scale s = all.in("per-range");
     std::vector<Row> rows;
     rows.push_back(run<Zhu>("Zhu", d, s, {}));
     rows.push_back(run<Zhu>("Zhu + LiDAR", d, s, {.in_channels = 4}));
@@ -343,16 +485,19 @@ void table_per_range(const Split& d, const Scale& s, Report& rep, const fs::path
     rep.add("per_range", "Per-range (paper Figure 5; chart: per_range.svg)", rows);
 }
 
-void table_attention(const Split& d, const Scale& s, Report& rep, const fs::path& out) {
-    RunOptions o{.sigma = s.sigma};
-    o.inspect = [&](const Frame& f, const std::vector<TargetPrediction>& p, int i) {
-        figures::attention_picture(f, p, out / ("attention_" + std::to_string(i) + ".png"));
-    };
-    rep.add("attention", "Attention pictures (paper Figure 8: attention_*.png)", {run<R4D>("R4D", d, s, o)});
+void table_attention(const Split& d, const Scale& all, Report& rep, const fs::path& out) {
+    const Scale s = all.in("attention");
+    train::TrainReport report;
+    auto r4d = train_model<R4D>("R4D", d.train, s, {.sigma = s.sigma}, 1, report);
+    for (std::size_t i = 0; i < d.val.size() && i < 3; ++i)
+        figures::attention_picture(d.val[i], r4d->predict(d.val[i]), out / ("attention_" + std::to_string(i) + ".png"));
+    best_and_worst_picture(*r4d, d.val, out / "attention_best_worst.png");
+    rep.add("attention", "Attention pictures (paper Figure 8: attention_*.png)", {evaluate_row("R4D", *r4d, d, {}, report.seconds)});
 }
 
 // Table 5: trained on day frames only (once per model), evaluated on day, dawn/dusk and night.
-void table_ood(const fs::path& worlds, const Scale& s, Report& rep) {
+void table_ood(const fs::path& worlds, const Scale& all, Report& rep) {
+    const Scale s = all.in("ood");
     const fs::path day = worlds / "day";
     ensure_world(day, world_settings(s, sim::Lighting::day), 11, s.frames);
     const Split train = load_world(day);
@@ -362,19 +507,20 @@ void table_ood(const fs::path& worlds, const Scale& s, Report& rep) {
         ensure_world(root, world_settings(s, lighting), 12, std::max(20, s.frames / 4));
         domains.emplace_back(name, load(root, "trainval"));
     }
-    double zhu_seconds = 0, r4d_seconds = 0;
-    auto zhu = train_model<Zhu>("Zhu, day", train.train, s, {}, 1, zhu_seconds);
-    auto r4d = train_model<R4D>("R4D, day", train.train, s, {.sigma = s.sigma}, 1, r4d_seconds);
+    train::TrainReport zhu_report, r4d_report;
+    auto zhu = train_model<Zhu>("Zhu, day", train.train, s, {}, 1, zhu_report);
+    auto r4d = train_model<R4D>("R4D, day", train.train, s, {.sigma = s.sigma}, 1, r4d_report);
     std::vector<Row> rows;
     for (const auto& [name, frames] : domains) {
-        rows.push_back({"Zhu, " + name, eval::evaluate(*zhu, frames, 8, world_bins), zhu_seconds});
-        rows.push_back({"R4D, " + name, eval::evaluate(*r4d, frames, 8, world_bins), r4d_seconds});
+        rows.push_back({"Zhu, " + name, eval::evaluate(*zhu, frames, 8, world_bins), zhu_report.seconds});
+        rows.push_back({"R4D, " + name, eval::evaluate(*r4d, frames, 8, world_bins), r4d_report.seconds});
     }
     rep.add("ood", "Trained on day, evaluated per lighting (paper Table 5)", rows);
 }
 
 // r4d's own: trained on one camera (focal length, mounting height), evaluated on another.
-void table_camera(const fs::path& worlds, const Scale& s, Report& rep) {
+void table_camera(const fs::path& worlds, const Scale& all, Report& rep) {
+    const Scale s = all.in("camera");
     sim::WorldSettings a = world_settings(s, sim::Lighting::mixed), b = a;
     a.focal_scale = {0.52, 0.55};
     a.camera_height = {1.3, 1.45};
@@ -409,18 +555,27 @@ void check_sanity(const Report& rep) {
 struct Args {
     std::string command;
     std::map<std::string, std::string> values;
-    bool quick = false;
+    bool quick = false;   // --quick, the same as --scale quick
+    bool resume = false;  // continue the training states of an interrupted run in --out
 
     std::string get(const std::string& flag, std::optional<std::string> fallback = std::nullopt) const {
         if (auto it = values.find(flag); it != values.end()) return it->second;
         if (fallback) return *fallback;
         throw UsageError{command + " needs " + flag};
     }
+    // The run's scale and, under --out, its training states: kept from an interrupted run with
+    // --resume, otherwise cleared first (a fresh run never reads an older run's models).
+    Scale scale(const fs::path& out, const std::string& fallback = "standard") const {
+        Scale s = scale_named(quick ? "quick" : get("--scale", fallback));
+        s.states = out / "state";
+        if (!resume) fs::remove_all(s.states);
+        return s;
+    }
 };
 
 Args parse(int argc, char** argv) {
     if (argc < 2) throw UsageError{"missing command"};
-    Args a{argv[1], {}, false};
+    Args a{argv[1], {}};
     if (a.command == "--help" || a.command == "-h") return a;
     if (a.command != "demo" && a.command != "sim" && a.command != "kitti")
         throw UsageError{"unknown command '" + a.command + "'"};
@@ -428,9 +583,11 @@ Args parse(int argc, char** argv) {
         const std::string f = argv[i];
         if (f == "--quick") {
             a.quick = true;
+        } else if (f == "--resume") {
+            a.resume = true;
         } else if (f == "--out" || f == "--root" || f == "--table" || f == "--train-split" || f == "--eval-split" ||
                    f == "--box-noise" || f == "--baseline-training" || f == "--svr" || f == "--methods" ||
-                   f == "--folds") {
+                   f == "--folds" || f == "--scale") {
             if (i + 1 >= argc) throw UsageError{f + " needs a value"};
             a.values[f] = argv[++i];
         } else {
@@ -441,33 +598,42 @@ Args parse(int argc, char** argv) {
 }
 
 int demo(const Args& a) {
-    Scale s = scale_for(a.quick);
-    if (!a.quick) s.epochs = 30;
     const fs::path out = a.get("--out", "out/demo");
+    Scale s = a.scale(out).in("demo");
+    if (s.name == "full") throw UsageError{"the demo has no full scale: r4d-reproduce sim --scale full"};
+    if (!s.quick()) s.epochs = 30, s.frames = 1000;
     const fs::path world = out / "world";
-    ensure_world(world, world_settings(s, sim::Lighting::mixed), 1, a.quick ? 150 : 1000);
+    ensure_world(world, world_settings(s, sim::Lighting::mixed), 1, s.frames);
     const Split d = load_world(world);
     std::fprintf(stderr, "demo: %zu train frames (%zu targets), %zu val frames (%zu targets)\n", d.train.size(),
                  baselines::count_targets(d.train), d.val.size(), baselines::count_targets(d.val));
     Report rep{out};
-    RunOptions o{.sigma = s.sigma};
-    o.inspect = [&](const Frame& f, const std::vector<TargetPrediction>& p, int i) {
-        if (i == 0) figures::attention_picture(f, p, out / "attention.png");
-    };
-    rep.add("demo", "Demo: Zhu & Fang vs R4D on a small synthetic world",
-            {run<Zhu>("Zhu", d, s, {}), run<R4D>("R4D", d, s, o)});
+    std::vector<Row> rows{run_baseline("DisNet", baselines::DisNet{}, d), run<Zhu>("Zhu", d, s, {})};
+    train::TrainReport report;
+    auto r4d = train_model<R4D>("R4D", d.train, s, {.sigma = s.sigma}, 1, report);
+    rows.push_back(evaluate_row("R4D", *r4d, d, {}, report.seconds));
+    best_and_worst_picture(*r4d, d.val, out / "attention.png");
+    rep.add("demo", "Demo: DisNet, Zhu & Fang and R4D on a small synthetic world", rows);
     check_sanity(rep);
     std::cout << "wrote " << (out / "results.md").string() << ", " << (out / "attention.png").string() << "\n";
     return 0;
 }
 
 int sim_tables(const Args& a) {
-    const Scale s = scale_for(a.quick);
-    const fs::path root = a.get("--root"), out = a.get("--out");
+    const fs::path out = a.get("--out");
+    const Scale s = a.scale(out);
+    // The full scale writes its own world unless --root names one.
+    fs::path root;
+    if (s.name == "full" && !a.values.count("--root")) {
+        root = out / "world";
+        ensure_world(root, world_settings(s, sim::Lighting::mixed), 2, s.frames);
+    } else {
+        root = a.get("--root");
+    }
     // One table, a comma-separated list of tables, or all.
     const std::string table = a.get("--table");
-    static const std::vector<std::string> names{"main", "embeddings", "relative", "refs", "ood",
-                                                "sigma", "camera", "per-range", "attention"};
+    static const std::vector<std::string> names{"main", "sources", "learning", "embeddings", "relative", "refs",
+                                                "ood", "sigma", "camera", "per-range", "attention"};
     std::vector<std::string> chosen;
     for (std::size_t b = 0; b <= table.size();) {
         const std::size_t e = std::min(table.find(',', b), table.size());
@@ -482,6 +648,7 @@ int sim_tables(const Args& a) {
                std::find(chosen.begin(), chosen.end(), t) != chosen.end();
     };
     Report rep{out};
+    rep.fields["scale"] = {{"name", s.name}, {"epochs", s.epochs}, {"world", root.string()}};
     std::optional<Split> d;
     const auto data = [&]() -> const Split& {
         if (!d) d = load_world(root);
@@ -489,6 +656,8 @@ int sim_tables(const Args& a) {
     };
     const auto t0 = std::chrono::steady_clock::now();
     if (wants("main")) table_main(data(), s, rep, out, !wants("attention"));
+    if (wants("sources")) table_sources(data(), s, rep);
+    if (wants("learning")) table_learning(data(), s, rep);
     if (wants("embeddings")) table_embeddings(data(), s, rep);
     if (wants("relative")) table_relative(data(), s, rep);
     if (wants("refs")) table_refs(data(), s, rep);
@@ -548,7 +717,7 @@ int kitti_table(const Args& a) {
         if (opt.folds.size() < 2)
             throw UsageError{"--folds: '" + dir.string() + "' holds fewer than two fold_K.txt files"};
     }
-    opt.quick = a.quick;
+    opt.quick = a.quick || a.get("--scale", "standard") == "quick";
     opt.log = [](const std::string& line) { std::fprintf(stderr, "kitti: %s\n", line.c_str()); };
     const std::string noise = a.get("--box-noise", "0");
     std::size_t used = 0;

@@ -128,3 +128,33 @@ TEST_CASE("one estimator serves two cameras on two threads with the single-threa
     CHECK(same(est.predict(std::span<const Frame* const>(&one, 1), ws)[0], expected_right));
     CHECK(ws.graph().targets() == static_cast<int>(right.targets.size()));
 }
+
+TEST_CASE("a frozen backbone keeps its weights and BatchNorm statistics while the rest trains") {
+    Rng rng(29);
+    std::vector<Frame> train{with_image(test::toy_frame(rng, 0, 3), rng), with_image(test::toy_frame(rng, 1, 2), rng)};
+    std::vector<const Frame*> batch{&train[0], &train[1]};
+    // The values of the backbone's parameters (in_backbone) or of all the others.
+    const auto values = [](ImageR4D& est, bool in_backbone) {
+        std::vector<float> v;
+        est.visit_parameters([&](const std::string& name, nn::Parameter& p) {
+            if ((name.rfind("backbone.", 0) == 0) == in_backbone) v.insert(v.end(), p.value.data(), p.value.data() + p.size());
+        });
+        return v;
+    };
+    const auto train_steps = [&](ImageR4D& est) {
+        nn::AdamW adam({.lr = 1e-3});
+        for (int step = 0; step < 3; ++step) {
+            nn::zero_grad(est);
+            est.train_step(batch);
+            adam.step(est);
+        }
+    };
+    ImageR4D frozen({.freeze_backbone = true}, tiny_backbone()), trained({}, tiny_backbone());
+    const auto backbone_before = values(frozen, true), rest_before = values(frozen, false);
+    CHECK(values(trained, true) == backbone_before);  // the same start
+    train_steps(frozen);
+    train_steps(trained);
+    CHECK(values(frozen, true) == backbone_before);  // weights and running statistics alike
+    CHECK(values(frozen, false) != rest_before);
+    CHECK(values(trained, true) != backbone_before);
+}

@@ -148,3 +148,40 @@ TEST_CASE("training twice with the same seed gives bit-identical weights and pre
     CHECK(first.first != other.first);     // the seed matters: the check above could fail
     CHECK(Geo({.seed = 1}).predict(val[0])[0].distance != first.second[0]);  // training changed the model
 }
+
+TEST_CASE("a training run interrupted and resumed from its state gives the uninterrupted run bit for bit") {
+    REQUIRE(nn::threads() == 1);
+    const fs::path dir = fresh_dir("resume");
+    const auto train = frames(24, 21), val = frames(8, 22);
+    train::TrainerOptions opt{.epochs = 4, .batch_frames = 4, .lr = 3e-3, .warmup_iters = 4, .reference_dropout = 0.3};
+    opt.augmentation = train::Augmentation{.sigma = 20.0};
+    opt.progress = train::TrainerOptions::Progress::never;
+    Geo whole({.seed = 1});
+    const auto uninterrupted = train::Trainer<Geo>(opt).fit(whole, train, val);
+
+    opt.resume = dir / "state.safetensors";
+    opt.on_epoch = [](const train::EpochReport& e) { return e.epoch < 2; };  // "interrupted" after epoch 2
+    Geo first({.seed = 1});
+    CHECK(train::Trainer<Geo>(opt).fit(first, train, val).epochs.size() == 2);
+    REQUIRE(fs::is_regular_file(opt.resume));
+    CHECK(all_weights(first) != all_weights(whole));
+
+    opt.on_epoch = nullptr;
+    Geo resumed({.seed = 2});  // another initialisation: the state replaces it
+    const auto report = train::Trainer<Geo>(opt).fit(resumed, train, val);
+    CHECK(all_weights(resumed) == all_weights(whole));
+    REQUIRE(report.epochs.size() == 4);
+    CHECK(report.epochs[3].train_loss == uninterrupted.epochs[3].train_loss);
+    CHECK(report.epochs[0].val->abs_rel == uninterrupted.epochs[0].val->abs_rel);  // restored from the state
+    CHECK(report.best_epoch == uninterrupted.best_epoch);
+
+    // A finished state gives the trained model at once; a state of other options is refused.
+    Geo again({.seed = 3});
+    train::Trainer<Geo>(opt).fit(again, train, val);
+    CHECK(all_weights(again) == all_weights(whole));
+    opt.lr = 1e-3;
+    Geo other({.seed = 1});
+    CHECK_THROWS_WITH_AS(train::Trainer<Geo>(opt).fit(other, train, val),
+                         doctest::Contains("training state of another run"), r4d::Error);
+    fs::remove_all(dir);
+}

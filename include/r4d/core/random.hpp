@@ -2,6 +2,8 @@
 // r4d::Rng: the one seeded random source of the library. xoshiro256** seeded by splitmix64, with
 // its own uniform and normal transforms, so a seed gives the same numbers bit for bit with any
 // compiler and standard library (std::normal_distribution is implementation-defined).
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -63,6 +65,19 @@ public:
 
     // An independent stream derived from this one (for per-frame or per-worker generators).
     Rng split() { return Rng((*this)()); }
+
+    // The whole generator state, to continue a stream after a restart (training checkpoints).
+    struct State {
+        std::array<std::uint64_t, 4> words{};
+        double spare = 0.0;
+        bool has_spare = false;
+    };
+    State state() const { return {{state_[0], state_[1], state_[2], state_[3]}, spare_, has_spare_}; }
+    void set_state(const State& s) {
+        std::copy(s.words.begin(), s.words.end(), state_);
+        spare_ = s.spare;
+        has_spare_ = s.has_spare;
+    }
 
 private:
     static std::uint64_t rotl(std::uint64_t x, int k) { return (x << k) | (x >> (64 - k)); }

@@ -101,6 +101,10 @@ struct EstimatorOptions {
     double distance_scale = graph::default_distance_scale;  // metres per network unit
     double min_distance = 1.0;                      // predictions are clamped to at least this (metres)
     int threads = 0;                                // of each predict / train_step call; 0: the caller's (nn/threads.hpp)
+    // Training leaves the backbone as it is: evaluation mode (BatchNorm statistics kept), no
+    // gradient into it, its parameters frozen for the optimiser. For a trunk trained elsewhere,
+    // and the frozen-trunk ablation.
+    bool freeze_backbone = false;
     std::uint64_t seed = 1;                         // initialisation
 };
 
@@ -167,6 +171,8 @@ public:
         width_ = info.pair_width;
         fusion_.setup(info, rng);
         std::apply([&](auto&... h) { (h.setup(info, rng), ...); }, heads_);
+        if (opt_.freeze_backbone)
+            backbone_.visit_parameters([](const std::string&, nn::Parameter& p) { p.frozen = true; });
     }
 
     const EstimatorOptions& options() const { return opt_; }
@@ -383,11 +389,17 @@ private:
         ctx.training = training;
         if constexpr (B::has_features) {
             self.stack_images(frames, ws.input_);
-            ctx.features = &output(self.backbone_, ws.backbone_, ws.input_);
+            if (training && self.opt_.freeze_backbone) {  // the inference path; backward stops at the features
+                ctx.features = &std::as_const(self.backbone_).infer(ws.input_, ws.backbone_);
+            } else {
+                ctx.features = &output(self.backbone_, ws.backbone_, ws.input_);
+            }
             if constexpr (training) {
-                self.features_ = ctx.features;
-                self.feature_grad_ = xt::zeros<float>(ctx.features->shape());
-                ctx.feature_grad = &self.feature_grad_;
+                if (!self.opt_.freeze_backbone) {
+                    self.features_ = ctx.features;
+                    self.feature_grad_ = xt::zeros<float>(ctx.features->shape());
+                    ctx.feature_grad = &self.feature_grad_;
+                }
             }
         }
 

@@ -59,12 +59,22 @@ public:
                 slots_.size());
     }
     bool empty() const { return slots_.empty(); }
+    const std::vector<Slot>& slots() const { return slots_; }
+    // Restored state is checked against the component's parameters at the next step.
+    void assign(std::vector<Slot> slots) { slots_ = std::move(slots); }
 
 private:
     std::vector<Slot> slots_;
 };
 
 }  // namespace detail
+
+// An optimiser's state (step count, one slot per trainable parameter, by name), for checkpoints
+// that continue a training run.
+struct OptimizerState {
+    std::int64_t steps = 0;
+    std::vector<detail::Slot> slots;
+};
 
 struct SGDOptions {
     double lr = 1e-2;
@@ -137,6 +147,11 @@ public:
     double lr() const { return o_.lr; }
     void set_lr(double lr) { o_.lr = lr; }
     std::int64_t steps() const { return t_; }
+    OptimizerState state() const { return {t_, slots_.slots()}; }
+    void set_state(OptimizerState s) {
+        t_ = s.steps;
+        slots_.assign(std::move(s.slots));
+    }
 
     template <class Component>
     void step(Component& c) {

@@ -1,7 +1,8 @@
 #pragma once
 // Training an estimator: epochs over frames in shuffled batches, distance augmentation, Adam(W)
 // with warm-up then step or cosine decay, gradient clipping, evaluation on a validation split
-// after every epoch with the paper's metrics, the best checkpoint kept, and a progress line.
+// after every epoch with the paper's metrics, the best checkpoint kept, a progress line, and a
+// training state written after every epoch from which an interrupted run continues.
 //
 // Distance augmentation (the paper's): per target (or per frame) one offset o ~ N(0, sigma^2)
 // is added to the target's label and to every reference distance that target sees, so relative
@@ -15,7 +16,9 @@
 #include <concepts>
 #include <cstdio>
 #include <filesystem>
+#include <functional>
 #include <limits>
+#include <map>
 #include <numeric>
 #include <optional>
 #include <span>
@@ -26,6 +29,7 @@
 #include "r4d/core/random.hpp"
 #include "r4d/core/frame.hpp"
 #include "r4d/eval/evaluate.hpp"
+#include "r4d/io/weights.hpp"
 #include "r4d/model/losses.hpp"
 #include "r4d/nn/parameter.hpp"
 #include "r4d/nn/optim.hpp"
@@ -39,6 +43,13 @@ struct Augmentation {
 };
 
 enum class Decay { step, cosine };
+
+struct EpochReport {
+    int epoch = 0;
+    double train_loss = 0;
+    std::optional<eval::Metrics> val;
+    double seconds = 0;
+};
 
 struct TrainerOptions {
     int epochs = 24;
@@ -61,16 +72,19 @@ struct TrainerOptions {
     double reference_dropout = 0;
     std::uint64_t seed = 7;
     std::filesystem::path checkpoint;           // when set: the best epoch's weights, by val abs_rel
-    enum class Progress { automatic, always, never } progress = Progress::automatic;
+    // When set: after every epoch the whole training state (weights, optimiser moments, random
+    // state, the epochs' reports) is written there atomically, and fit() on the same options and
+    // frames continues from it: an interrupted run resumed gives the uninterrupted run's numbers
+    // bit for bit. A state of other options or frames is an error (delete it to start over).
+    std::filesystem::path resume;
+    // Called after every epoch (after the state is written); false stops training there: early
+    // stopping, or a tool's interrupt (the run then continues from `resume`).
+    std::function<bool(const EpochReport&)> on_epoch;
+    // automatic: on a terminal a line redrawn in place, elsewhere (a log, CI) one line per epoch.
+    enum class Progress { automatic, never } progress = Progress::automatic;
     std::string label;                          // shown in the progress line
 };
 
-struct EpochReport {
-    int epoch = 0;
-    double train_loss = 0;
-    std::optional<eval::Metrics> val;
-    double seconds = 0;
-};
 
 struct TrainReport {
     std::vector<EpochReport> epochs;
@@ -137,7 +151,12 @@ public:
         TrainReport report;
         const auto start = std::chrono::steady_clock::now();
         std::int64_t iter = 0;
-        for (int epoch = 1; epoch <= opt_.epochs; ++epoch) {
+        double resumed_seconds = 0;  // spent before the restart
+        const std::string run = fingerprint(est, usable);
+        const std::vector<const Frame*> original = usable;  // each epoch shuffles the last epoch's order
+        if (!opt_.resume.empty() && std::filesystem::exists(opt_.resume))
+            restore(est, optimizer, rng, iter, report, resumed_seconds, run, original, usable);
+        for (int epoch = static_cast<int>(report.epochs.size()) + 1; epoch <= opt_.epochs; ++epoch) {
             const auto epoch_start = std::chrono::steady_clock::now();
             shuffle(usable, rng);
             est.train(true);
@@ -170,14 +189,130 @@ public:
             }
             er.seconds = seconds_since(epoch_start);
             report.epochs.push_back(er);
+            if (!opt_.resume.empty())
+                save_state(est, optimizer, rng, iter, report, resumed_seconds + seconds_since(start), run, original, usable);
             show(epoch, iter, total, er.train_loss, optimizer.lr(), start, true, er.val ? &*er.val : nullptr);
+            if (opt_.on_epoch && !opt_.on_epoch(er)) break;
         }
         est.train(false);
-        report.seconds = seconds_since(start);
+        report.seconds = resumed_seconds + seconds_since(start);
         return report;
     }
 
 private:
+    // What a resumed run must share with the one that wrote the state.
+    std::string fingerprint(Estimator& est, const std::vector<const Frame*>& usable) const {
+        nlohmann::json j = {{"epochs", opt_.epochs}, {"batch_frames", opt_.batch_frames}, {"lr", opt_.lr},
+                            {"weight_decay", opt_.weight_decay}, {"warmup_iters", opt_.warmup_iters},
+                            {"decay", static_cast<int>(opt_.decay)}, {"step_epochs", opt_.step_epochs},
+                            {"clip_norm", opt_.clip_norm}, {"box_jitter", opt_.box_jitter},
+                            {"reference_dropout", opt_.reference_dropout}, {"seed", opt_.seed},
+                            {"sigma", opt_.augmentation ? opt_.augmentation->sigma : -1.0},
+                            {"frames", usable.size()}, {"first_frame", usable.front()->id},
+                            {"last_frame", usable.back()->id}};
+        if constexpr (requires { est.signature(); }) j["model"] = est.signature();
+        return j.dump();
+    }
+
+    // Where each frame of `order` stands in `original`.
+    static std::vector<std::size_t> positions(const std::vector<const Frame*>& original,
+                                              const std::vector<const Frame*>& order) {
+        std::map<const Frame*, std::size_t> index;
+        for (std::size_t i = 0; i < original.size(); ++i) index[original[i]] = i;
+        std::vector<std::size_t> at;
+        for (const Frame* f : order) at.push_back(index.at(f));
+        return at;
+    }
+
+    void save_state(Estimator& est, const nn::AdamW& optimizer, const Rng& rng, std::int64_t iter,
+                    const TrainReport& report, double seconds, const std::string& run,
+                    const std::vector<const Frame*>& original, const std::vector<const Frame*>& order) const {
+        io::SafeTensors st = io::collect_weights(est, "model");
+        const nn::OptimizerState os = optimizer.state();
+        const auto tensor = [](const Matrix& m) {
+            return io::TensorData{"F32", {m.rows(), m.cols()}, std::vector<float>(m.data(), m.data() + m.size())};
+        };
+        for (const auto& slot : os.slots) {
+            st.tensors["optimizer." + slot.name + ".exp_avg"] = tensor(slot.a);
+            st.tensors["optimizer." + slot.name + ".exp_avg_sq"] = tensor(slot.b);
+        }
+        const Rng::State rs = rng.state();
+        nlohmann::json epochs = nlohmann::json::array();
+        for (const EpochReport& e : report.epochs) {
+            nlohmann::json je = {{"epoch", e.epoch}, {"train_loss", e.train_loss}, {"seconds", e.seconds}};
+            if (e.val) je["val"] = *e.val;
+            epochs.push_back(je);
+        }
+        const nlohmann::json state = {{"run", run},           {"iter", iter},
+                                      {"optimizer_steps", os.steps},
+                                      {"rng", rs.words},      {"rng_spare", rs.spare},
+                                      {"rng_has_spare", rs.has_spare},
+                                      {"best_epoch", report.best_epoch},
+                                      {"best_abs_rel", std::isfinite(report.best_abs_rel) ? report.best_abs_rel : -1.0},
+                                      {"seconds", seconds},   {"epochs", epochs},
+                                      {"order", positions(original, order)}};
+        st.metadata["r4d.trainer.state"] = state.dump();
+        io::write_safetensors(opt_.resume, st);
+    }
+
+    void restore(Estimator& est, nn::AdamW& optimizer, Rng& rng, std::int64_t& iter, TrainReport& report,
+                 double& seconds, const std::string& run, const std::vector<const Frame*>& original,
+                 std::vector<const Frame*>& order) const {
+        const std::string where = opt_.resume.string();
+        const io::SafeTensors st = io::read_safetensors(opt_.resume);
+        const auto it = st.metadata.find("r4d.trainer.state");
+        require(it != st.metadata.end(), where, "not a training state (no r4d.trainer.state metadata)");
+        try {
+            const auto state = nlohmann::json::parse(it->second);
+            require(state.at("run").get<std::string>() == run, where,
+                    "training state of another run (other options, frames or model): delete it to start over");
+            io::load_weights(est, st.tensors, {.prefix = "model", .ignore = io::names_matching({"optimizer."})}, where);
+            nn::OptimizerState os{state.at("optimizer_steps").get<std::int64_t>(), {}};
+            est.visit_parameters([&](const std::string& name, nn::Parameter& p) {
+                if (p.frozen) return;
+                const auto a = st.tensors.find("optimizer." + name + ".exp_avg");
+                const auto b = st.tensors.find("optimizer." + name + ".exp_avg_sq");
+                require(a != st.tensors.end() && b != st.tensors.end(), where, "no optimiser state for '", name, "'");
+                const auto matrix = [&](const io::TensorData& t) {
+                    require(static_cast<Eigen::Index>(t.values.size()) == p.value.size(), where, "optimiser state of '",
+                            name, "' has the wrong size");
+                    return Matrix(Eigen::Map<const Matrix>(t.values.data(), p.value.rows(), p.value.cols()));
+                };
+                os.slots.push_back({name, p.value.rows(), p.value.cols(), matrix(a->second), matrix(b->second)});
+            });
+            if (os.steps > 0) optimizer.set_state(std::move(os));
+            rng.set_state({state.at("rng").get<std::array<std::uint64_t, 4>>(), state.at("rng_spare").get<double>(),
+                           state.at("rng_has_spare").get<bool>()});
+            const auto at = state.at("order").get<std::vector<std::size_t>>();
+            require(at.size() == original.size(), where, "training state of ", at.size(), " frames, this run has ",
+                    original.size());
+            for (std::size_t i = 0; i < at.size(); ++i) {
+                require(at[i] < original.size(), where, "frame order out of range");
+                order[i] = original[at[i]];
+            }
+            iter = state.at("iter").get<std::int64_t>();
+            seconds = state.at("seconds").get<double>();
+            report.best_epoch = state.at("best_epoch").get<int>();
+            if (const double b = state.at("best_abs_rel").get<double>(); b >= 0) report.best_abs_rel = b;
+            for (const auto& je : state.at("epochs")) {
+                EpochReport e{je.at("epoch").get<int>(), je.at("train_loss").get<double>(), std::nullopt,
+                              je.at("seconds").get<double>()};
+                if (je.contains("val")) {
+                    const auto& v = je.at("val");
+                    e.val = eval::Metrics{v.at("count").get<std::size_t>(), v.at("lt5").get<double>(),
+                                          v.at("lt10").get<double>(), v.at("lt15").get<double>(),
+                                          v.at("abs_rel").get<double>(), v.at("sq_rel").get<double>(),
+                                          v.at("rmse").get<double>(), v.at("rmse_log").get<double>()};
+                }
+                report.epochs.push_back(e);
+            }
+        } catch (const nlohmann::json::exception& e) {
+            throw Error(where, std::string("malformed training state: ") + e.what());
+        }
+        require(static_cast<int>(report.epochs.size()) <= opt_.epochs, where, "training state has more epochs (",
+                report.epochs.size(), ") than this run (", opt_.epochs, ")");
+    }
+
     static double seconds_since(std::chrono::steady_clock::time_point t) {
         return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
     }
@@ -224,13 +359,11 @@ private:
     }
 
     // One line a person can watch: epoch, step, loss, learning rate, ETA; on a terminal it is
-    // redrawn in place, elsewhere (with Progress::always) one line per epoch.
+    // redrawn in place, elsewhere one line per epoch.
     void show(int epoch, std::int64_t iter, std::int64_t total, double loss, double lr,
               std::chrono::steady_clock::time_point start, bool epoch_end, const eval::Metrics* val = nullptr) const {
         const bool tty = isatty(fileno(stderr)) != 0;
-        const bool wanted = opt_.progress == TrainerOptions::Progress::always ||
-                            (opt_.progress == TrainerOptions::Progress::automatic && tty);
-        if (!wanted || (!tty && !epoch_end)) return;
+        if (opt_.progress == TrainerOptions::Progress::never || (!tty && !epoch_end)) return;
         const double elapsed = seconds_since(start);
         const double eta = iter > 0 ? elapsed * static_cast<double>(total - iter) / static_cast<double>(iter) : 0;
         std::fprintf(stderr, "%s%s%sepoch %d/%d  step %lld/%lld  loss %.4f  lr %.2e  ETA %.0fs", tty ? "\r\033[K" : "",
