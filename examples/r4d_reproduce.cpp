@@ -124,7 +124,7 @@ Scale scale_named(const std::string& name) {
         s.warmup = 5;
     } else if (name == "full") {
         s.frames = 2000;
-        s.epochs = 24;
+        s.epochs = 20;
     } else if (name != "standard") {
         throw UsageError{"--scale is quick, standard or full, got '" + name + "'"};
     }
@@ -271,11 +271,28 @@ struct RunOptions {
     std::function<void(const Frame&, const std::vector<TargetPrediction>&, int)> inspect;  // per val frame
 };
 
-// A file name for a model's training state: the table and the row's name.
-std::string state_name(const std::string& table, const std::string& name) {
-    std::string slug = table + "__";
-    for (char c : name) slug += std::isalnum(static_cast<unsigned char>(c)) ? c : '_';
-    return slug + ".safetensors";
+// A model's training state is named by its configuration (composition, options, schedule, training
+// frames): a configuration that recurs in several tables trains once, and a rerun with --resume
+// continues what an interrupt stopped.
+std::string state_name(const std::string& configuration) {
+    std::uint64_t h = 1469598103934665603ull;  // FNV-1a: the same name on every platform
+    for (unsigned char c : configuration) h = (h ^ c) * 1099511628211ull;
+    char name[32];
+    std::snprintf(name, sizeof name, "%016llx.safetensors", static_cast<unsigned long long>(h));
+    return name;
+}
+
+// The training frames' contents in a few numbers (ids, boxes, distances): worlds of equal size
+// have equal ids, not equal labels.
+std::string digest(const std::vector<Frame>& frames) {
+    std::ostringstream os;
+    os.precision(17);
+    for (const Frame& f : frames) {
+        os << f.id << ':';
+        for (const Target& t : f.targets) os << t.box.x1() << ',' << t.box.y2() << ',' << t.distance.value_or(0) << ';';
+        for (const Reference& r : f.references) os << r.distance << ';';
+    }
+    return state_name(os.str());
 }
 
 template <class Est>
@@ -292,9 +309,14 @@ std::unique_ptr<Est> train_model(const std::string& name, const std::vector<Fram
     else
         est = std::make_unique<Est>(eo);
     train::TrainerOptions t = trainer_options(s, name, o.sigma);
-    if (!s.states.empty()) {  // an interrupted run continues where it stopped
+    if (!s.states.empty()) {
+        const json configuration = {{"model", est->signature()},  {"max_refs", o.max_refs},
+                                    {"freeze", o.freeze_trunk},    {"sigma", o.sigma ? *o.sigma : -1.0},
+                                    {"epochs", t.epochs},          {"warmup", t.warmup_iters},
+                                    {"seed", seed},                {"frames", train.size()},
+                                    {"data", digest(train)},       {"val", val.size()}};
         fs::create_directories(s.states);
-        t.resume = s.states / state_name(s.table, name);
+        t.resume = s.states / state_name(configuration.dump());
     }
     report = train::Trainer<Est>(t).fit(*est, train, val);
     return est;
@@ -603,7 +625,7 @@ int demo(const Args& a) {
     if (s.name == "full") throw UsageError{"the demo has no full scale: r4d-reproduce sim --scale full"};
     if (!s.quick()) s.epochs = 30, s.frames = 1000;
     const fs::path world = out / "world";
-    ensure_world(world, world_settings(s, sim::Lighting::mixed), 1, s.frames);
+    ensure_world(world, world_settings(s, sim::Lighting::mixed), 4, s.frames);
     const Split d = load_world(world);
     std::fprintf(stderr, "demo: %zu train frames (%zu targets), %zu val frames (%zu targets)\n", d.train.size(),
                  baselines::count_targets(d.train), d.val.size(), baselines::count_targets(d.val));

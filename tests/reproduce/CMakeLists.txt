@@ -8,7 +8,11 @@ if(R4D_BUILD_EXAMPLES AND EXISTS ${PROJECT_SOURCE_DIR}/examples/r4d_reproduce.cp
     set_tests_properties(reproduce_world_quick PROPERTIES FIXTURES_SETUP quick_world)
     add_test(NAME reproduce_sim_main_quick
              COMMAND r4d-reproduce sim --root ${out}/world --table main --out ${out}/sim --quick)
-    set_tests_properties(reproduce_sim_main_quick PROPERTIES FIXTURES_REQUIRED quick_world)
+    set_tests_properties(reproduce_sim_main_quick PROPERTIES FIXTURES_REQUIRED quick_world FIXTURES_SETUP quick_sim)
+    # --resume after the finished run: every model from its training state, the same metrics.
+    add_test(NAME reproduce_sim_resume_quick
+             COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/resume_quick.sh $<TARGET_FILE:r4d-reproduce> ${out}/world ${out}/sim)
+    set_tests_properties(reproduce_sim_resume_quick PROPERTIES FIXTURES_REQUIRED "quick_world;quick_sim")
     # Real KITTI labels live outside the repository (R4D_KITTI_DIR); without them the test skips.
     add_test(NAME reproduce_kitti_quick
              COMMAND ${CMAKE_COMMAND} -E env R4D_KITTI_DIR=${R4D_KITTI_DIR}
