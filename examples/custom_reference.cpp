@@ -13,6 +13,8 @@
 #include <r4d/references/references.hpp>
 
 #include <cstdio>
+
+#include "tool.hpp"
 #include <exception>
 #include <string>
 #include <vector>
@@ -60,7 +62,7 @@ using GeometryR4D = r4d::Estimator<r4d::backbone::None, r4d::nodes<r4d::BoxEmbed
                                    r4d::fusion::Attention<2, 16>, r4d::heads<r4d::AbsoluteHead>>;
 
 int main() {
-    try {
+    return tool::run("custom_reference", "usage: custom_reference\n", [] {
         // One frame of a 640 x 192 camera: a LiDAR detection at 25 m and two V2V messages, one of
         // a vehicle far down the road and one from a car outside the field of view.
         r4d::SceneRecord scene;
@@ -98,8 +100,5 @@ int main() {
             }
         }
         return 0;
-    } catch (const std::exception& e) {
-        std::fprintf(stderr, "custom_reference: %s\n", e.what());
-        return 1;
-    }
+    });
 }

@@ -12,6 +12,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "tool.hpp"
+
 #include <algorithm>
 #include <charconv>
 #include <cmath>
@@ -56,9 +58,7 @@ constexpr const char* usage =
     "  --folds K        number of folds (default 5)\n"
     "  --min-shared N   shared objects that link two frames (default 2)\n";
 
-struct UsageError {
-    std::string message;
-};
+using tool::UsageError;
 
 struct Options {
     std::string root, split, out;
@@ -253,7 +253,7 @@ int main(int argc, char** argv) {
         std::cout << usage;
         return 0;
     }
-    try {
+    return tool::run("r4d-kitti", usage, [&] {
         if (command != "stats" && command != "splits")
             throw UsageError{command.empty() ? "missing command" : "unknown command '" + std::string(command) + "'"};
         for (int i = 2; i < argc; ++i)
@@ -262,16 +262,8 @@ int main(int argc, char** argv) {
                 return 0;
             }
         const Options o = parse_options(command, argc, argv);
+        if (command == "splits") tool::require_output_folder(o.out);
         std::cout << (command == "stats" ? stats(o) : splits(o)).dump(2) << '\n';
         return 0;
-    } catch (const UsageError& e) {
-        std::cerr << "r4d-kitti: " << e.message << "\n\n" << usage;
-        return 2;
-    } catch (const r4d::Error& e) {
-        std::cerr << "r4d-kitti: " << e.what() << '\n';
-        return 1;
-    } catch (const std::exception& e) {  // e.g. a filesystem error from the operating system
-        std::cerr << "r4d-kitti: " << e.what() << '\n';
-        return 1;
-    }
+    });
 }

@@ -18,6 +18,7 @@
 #include <r4d/train/trainer.hpp>
 
 #include "figures.hpp"
+#include "tool.hpp"
 
 #include <chrono>
 #include <cstdio>
@@ -56,9 +57,7 @@ constexpr const char* usage =
     "         --train-split A --eval-split B: one run instead (e.g. train -> val, the paper's protocol)\n"
     "         --box-noise F: detector-like jitter of every box edge, F x the box side (0 = exact labels)\n";
 
-struct UsageError {
-    std::string message;
-};
+using tool::UsageError;
 
 // ---- the models ------------------------------------------------------------------------------
 // A small ResNet-18 trunk (base width 8, stopped after layer2: stride 8, 16 channels) trains on 2
@@ -309,6 +308,7 @@ std::unique_ptr<Est> train_model(const std::string& name, const std::vector<Fram
     else
         est = std::make_unique<Est>(eo);
     train::TrainerOptions t = trainer_options(s, name, o.sigma);
+    t.seed = 6 + seed;  // the batch order and augmentation draws follow the seed too (seed 1: 7)
     if (!s.states.empty()) {
         const json configuration = {{"model", est->signature()},  {"max_refs", o.max_refs},
                                     {"freeze", o.freeze_trunk},    {"sigma", o.sigma ? *o.sigma : -1.0},
@@ -395,6 +395,26 @@ void table_main(const Split& d, const Scale& all, Report& rep, const fs::path& o
     rep.add("main", "Main comparison (paper Tables 1 and 2)", rows);
 }
 
+// How sure a difference of Abs Rel between two models on the same targets is: the 95 % interval
+// of Abs Rel(a) - Abs Rel(b) over 2000 paired bootstrap resamples of the validation targets.
+std::pair<double, double> paired_abs_rel_interval(const eval::Evaluation& a, const eval::Evaluation& b) {
+    require(a.ground_truths == b.ground_truths, "r4d-reproduce", "paired comparison of different targets");
+    const std::size_t n = a.ground_truths.size();
+    std::vector<double> gain(n);
+    for (std::size_t i = 0; i < n; ++i)
+        gain[i] = (std::abs(a.predictions[i] - a.ground_truths[i]) - std::abs(b.predictions[i] - b.ground_truths[i])) /
+                  a.ground_truths[i];
+    Rng rng(2022);
+    std::vector<double> means;
+    for (int r = 0; r < 2000; ++r) {
+        double sum = 0;
+        for (std::size_t i = 0; i < n; ++i) sum += gain[rng.below(n)];
+        means.push_back(sum / static_cast<double>(n));
+    }
+    std::sort(means.begin(), means.end());
+    return {means[50], means[1949]};
+}
+
 // Where the accuracy goes: the box-size baseline, geometry alone, the paper's node against R4D's
 // (ROI + box geometry), KITTI's ratio cues, and a frozen (randomly initialised) trunk.
 void table_sources(const Split& d, const Scale& all, Report& rep) {
@@ -409,7 +429,37 @@ void table_sources(const Split& d, const Scale& all, Report& rep) {
     rows.push_back(run<R4D>("R4D (ROI feature + box geometry)", d, s, {.sigma = s.sigma}));
     rows.push_back(run<R4D_RatioPairs>("R4D, ratio pairs", d, s, {.sigma = s.sigma}));
     rows.push_back(run<R4D>("R4D, frozen random trunk", d, s, {.sigma = s.sigma, .freeze_trunk = true}));
+    // Image R4D against geometry-only R4D: the spread over training seeds and over targets.
+    std::vector<double> image{rows[6].ev.metrics.abs_rel}, geometry{rows[3].ev.metrics.abs_rel};
+    for (std::uint64_t seed : {2, 3}) {
+        const std::string of = ", seed " + std::to_string(seed);
+        rows.push_back(run<R4D>("R4D (ROI feature + box geometry)" + of, d, s, {.sigma = s.sigma}, seed));
+        image.push_back(rows.back().ev.metrics.abs_rel);
+        rows.push_back(run<R4D_Geometry>("R4D, geometry only (ratio pairs)" + of, d, s, {.sigma = s.sigma}, seed));
+        geometry.push_back(rows.back().ev.metrics.abs_rel);
+    }
     rep.add("sources", "Where the accuracy goes (issue 15)", rows);
+    const auto mean_sd = [](const std::vector<double>& v) {
+        double m = 0, q = 0;
+        for (double x : v) m += x / static_cast<double>(v.size());
+        for (double x : v) q += (x - m) * (x - m) / static_cast<double>(v.size() - 1);
+        return std::pair{100 * m, 100 * std::sqrt(q)};
+    };
+    const auto [lo, hi] = paired_abs_rel_interval(rows[6].ev, rows[3].ev);
+    const auto [im, isd] = mean_sd(image);
+    const auto [gm, gsd] = mean_sd(geometry);
+    char text[512];
+    std::snprintf(text, sizeof text,
+                  "Image R4D minus geometry-only R4D (seed 1), Abs Rel: %+.2f points, 95 %% paired bootstrap interval "
+                  "over the %zu validation targets %+.2f to %+.2f. Over training seeds 1-3 (mean +- sd): image R4D "
+                  "%.2f +- %.2f, geometry only %.2f +- %.2f.\n\n",
+                  100 * (rows[6].ev.metrics.abs_rel - rows[3].ev.metrics.abs_rel), rows[6].ev.ground_truths.size(),
+                  100 * lo, 100 * hi, im, isd, gm, gsd);
+    rep.markdown += text;
+    std::cout << text;
+    rep.fields["image_minus_geometry"] = {{"abs_rel", rows[6].ev.metrics.abs_rel - rows[3].ev.metrics.abs_rel},
+                                          {"bootstrap_95", {lo, hi}}, {"image_seeds", image}, {"geometry_seeds", geometry}};
+    rep.write();
 }
 
 // Learning curves: validation Abs Rel after every epoch, and against the number of training frames.
@@ -820,20 +870,15 @@ int kitti_table(const Args& a) {
 }  // namespace
 
 int main(int argc, char** argv) {
-    try {
+    return tool::run("r4d-reproduce", usage, [&] {
         const Args a = parse(argc, argv);
         if (a.command == "--help" || a.command == "-h") {
             std::cout << usage;
             return 0;
         }
+        tool::require_output_folder(a.get("--out", a.command == "demo" ? "out/demo" : std::optional<std::string>{}));
         if (a.command == "demo") return demo(a);
         if (a.command == "sim") return sim_tables(a);
         return kitti_table(a);
-    } catch (const UsageError& e) {
-        std::cerr << "r4d-reproduce: " << e.message << "\n" << usage;
-        return 2;
-    } catch (const r4d::Error& e) {
-        std::cerr << "r4d-reproduce: " << e.what() << "\n";
-        return 1;
-    }
+    });
 }

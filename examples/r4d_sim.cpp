@@ -3,6 +3,8 @@
 #include <r4d/sim/dataset.hpp>
 #include <r4d/sim/ground.hpp>
 
+#include "tool.hpp"
+
 #include <charconv>
 #include <cstdio>
 #include <cstdlib>
@@ -18,9 +20,7 @@ constexpr const char* usage =
     "               [--size WxH] [--lidar-range 40] [--val-fraction 0.2] [--supersample 2]\n"
     "       r4d-sim evaluate-ground DIR\n";
 
-struct UsageError {
-    std::string message;
-};
+using tool::UsageError;
 
 template <class T>
 T parse_number(std::string_view flag, std::string_view text) {
@@ -76,6 +76,7 @@ int generate(int argc, char** argv) {
     } catch (const r4d::Error& e) {
         throw UsageError{e.what()};
     }
+    tool::require_output_folder(*out);
     r4d::sim::write_dataset(*out, cfg, *seed, *frames, val_fraction, [&](int done) {
         if (done % 100 == 0 || done == *frames) std::fprintf(stderr, "\rr4d-sim: %d / %d frames", done, *frames);
     });
@@ -95,14 +96,8 @@ int evaluate_ground(int argc, char** argv) {
 }  // namespace
 
 int main(int argc, char** argv) {
-    try {
+    return tool::run("r4d-sim", usage, [&] {
         if (argc >= 2 && std::string_view(argv[1]) == "evaluate-ground") return evaluate_ground(argc, argv);
         return generate(argc, argv);
-    } catch (const UsageError& e) {
-        std::cerr << "r4d-sim: " << e.message << "\n" << usage;
-        return 2;
-    } catch (const std::exception& e) {
-        std::cerr << "r4d-sim: " << e.what() << "\n";
-        return 1;
-    }
+    });
 }

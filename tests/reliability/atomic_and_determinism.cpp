@@ -14,7 +14,11 @@
 #include <sstream>
 #include <stdexcept>
 #include <string>
+#include <sys/resource.h>
 #include <unistd.h>
+
+#include <csignal>
+#include <iterator>
 
 using namespace r4d;
 namespace fs = std::filesystem;
@@ -93,11 +97,11 @@ TEST_CASE("a writer that fails leaves the old file intact and no temporary file"
         else
             CHECK_THROWS_WITH_AS(io::write_atomically(results, failing), "simulated crash of the writer", std::runtime_error);
         CHECK(contents(results) == "old results\n");
-        CHECK_FALSE(fs::exists(dir / "results.txt.tmp"));
+        CHECK(std::distance(fs::directory_iterator(dir), fs::directory_iterator{}) == 1);  // no temporary left
     }
     io::write_text_atomically(results, "new results\n");
     CHECK(contents(results) == "new results\n");
-    CHECK_FALSE(fs::exists(dir / "results.txt.tmp"));
+    CHECK(std::distance(fs::directory_iterator(dir), fs::directory_iterator{}) == 1);
     fs::remove_all(dir);
 }
 
@@ -107,15 +111,25 @@ TEST_CASE("a checkpoint that cannot be written leaves the previous one loadable"
     Geo a({.seed = 3});
     a.save(ckpt);
     const std::string saved = contents(ckpt);
-    // The temporary file cannot be opened: a folder (with a file in it) sits at its path.
-    fs::create_directories(dir / "best.safetensors.tmp" / "blocker");
-    Geo b({.seed = 4});
-    CHECK_THROWS_WITH_AS(b.save(ckpt), doctest::Contains("cannot open for writing"), r4d::Error);
+    // A full disk: files may grow to 100 bytes only (RLIMIT_FSIZE; the signal it raises ignored,
+    // so the write fails with EFBIG as on a full device).
+    {
+        rlimit old{};
+        REQUIRE(::getrlimit(RLIMIT_FSIZE, &old) == 0);
+        const auto old_handler = std::signal(SIGXFSZ, SIG_IGN);
+        rlimit full = old;
+        full.rlim_cur = 100;
+        REQUIRE(::setrlimit(RLIMIT_FSIZE, &full) == 0);
+        Geo b({.seed = 4});
+        CHECK_THROWS_WITH_AS(b.save(ckpt), doctest::Contains("write failed"), r4d::Error);
+        ::setrlimit(RLIMIT_FSIZE, &old);
+        std::signal(SIGXFSZ, old_handler);
+    }
     CHECK(contents(ckpt) == saved);
+    CHECK(std::distance(fs::directory_iterator(dir), fs::directory_iterator{}) == 1);  // no temporary left
     Geo c({.seed = 5});
     c.load(ckpt);
     CHECK(all_weights(c) == all_weights(a));
-    fs::remove_all(dir / "best.safetensors.tmp");
 
     // What a killed non-atomic writer would leave: a truncated file is an error on load, not a crash.
     const fs::path half = dir / "half.safetensors";

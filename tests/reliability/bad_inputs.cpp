@@ -5,15 +5,22 @@
 
 #include <r4d/estimator.hpp>
 #include <r4d/io/kitti.hpp>
+#include <r4d/io/png.hpp>
+
+#include <sys/stat.h>
+#include <unistd.h>
 
 #include <cstdint>
 #include <cstring>
+#include <filesystem>
+#include <fstream>
 #include <functional>
 #include <limits>
 #include <string>
 #include <vector>
 
 using namespace r4d;
+namespace fs = std::filesystem;
 
 namespace {
 
@@ -207,7 +214,48 @@ TEST_CASE("bad KITTI label lines") {
         {"occlusion out of range", parse_labels(with_field(2, "4")), "occlusion must be 0, 1, 2 or 3, got 4"},
         {"truncation out of range", parse_labels(with_field(1, "1.20")), "truncation must lie in [0, 1]"},
         {"an empty line inside", parse_labels(car + "\n\n" + car + "\n"), "label_2/000001.txt:2: empty line"},
+        {"a class outside KITTI's", parse_labels(with_field(0, "truck")), "field 1 'type': unknown class 'truck' (expected one of Car, Van, Truck"},
+        {"an absurd distance", parse_labels(with_field(13, "1e9")), "field 14 'z': 1e9 m is beyond 1000 m"},
+        {"an absurd lateral position", parse_labels(with_field(11, "-2000")), "field 12 'x': -2000 m is beyond 1000 m"},
+        {"an absurd size", parse_labels(with_field(10, "364")), "field 11 'l': size 364 m is over 100 m"},
     });
+}
+
+TEST_CASE("files that are not regular files, and images too large to allocate") {
+    const fs::path dir = fs::temp_directory_path() / ("r4d_bad_files_" + std::to_string(::getpid()));
+    fs::remove_all(dir);
+    fs::create_directories(dir / "a_folder.txt");
+    REQUIRE(::mkfifo((dir / "a_fifo.txt").c_str(), 0600) == 0);
+    // A valid 1 x 1 PNG whose header then claims width x height (its CRC recomputed): the decoder
+    // must refuse it from the header, before allocating or inflating anything.
+    const auto png_claiming = [&](std::uint32_t width, std::uint32_t height) {
+        const fs::path path = dir / ("claims_" + std::to_string(width) + "x" + std::to_string(height) + ".png");
+        io::write_png(path, Image(xt::zeros<float>({std::size_t(1), std::size_t(1), std::size_t(3)})));
+        std::string bytes = io::read_file(path);
+        const auto be32 = [](std::uint32_t v) {
+            return std::string{char(v >> 24), char(v >> 16), char(v >> 8), char(v)};
+        };
+        bytes.replace(16, 8, be32(width) + be32(height));  // IHDR data starts at 16
+        std::uint32_t crc = 0xffffffffu;                     // CRC-32 of the chunk type and data
+        for (std::size_t i = 12; i < 29; ++i) {
+            crc ^= static_cast<unsigned char>(bytes[i]);
+            for (int k = 0; k < 8; ++k) crc = (crc >> 1) ^ (0xedb88320u & (0u - (crc & 1u)));
+        }
+        bytes.replace(29, 4, be32(~crc));
+        std::ofstream(path, std::ios::binary) << bytes;
+        return path;
+    };
+    const fs::path huge = png_claiming(30000, 30000), wide = png_claiming(20000, 10), bomb = png_claiming(9000, 9000);
+    check_table({
+        {"a folder as a label file", [&] { kitti::read_labels(dir / "a_folder.txt"); }, "a_folder.txt: is a folder, not a label file"},
+        {"a FIFO as a label file (must not block)", [&] { kitti::read_labels(dir / "a_fifo.txt"); }, "a_fifo.txt: is not a regular file (a FIFO, device or socket)"},
+        {"a missing calibration file", [&] { kitti::read_calib(dir / "none.txt"); }, "none.txt: calibration file not found"},
+        {"a PNG claiming 30000 x 30000", [&] { io::read_png(huge); }, "PNG of 30000 x 30000 pixels refused"},
+        {"a PNG claiming 20000 pixels per row", [&] { io::read_png(wide); }, "PNG of 20000 x 10 pixels refused"},
+        {"a PNG bomb (81 M pixels)", [&] { io::read_png(bomb); }, "PNG of 9000 x 9000 pixels refused"},
+        {"its size alone", [&] { io::png_size(huge); }, "PNG of 30000 x 30000 pixels refused"},
+    });
+    fs::remove_all(dir);
 }
 
 TEST_CASE("bad KITTI calibration and image sets") {

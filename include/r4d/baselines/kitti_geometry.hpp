@@ -66,10 +66,9 @@ inline std::vector<Frame> load_pseudo_long_range_frames(const std::filesystem::p
                                                         const data::PseudoLongRangeRule& rule = {}) {
     const kitti::Dataset dataset(root, split);
     std::vector<Frame> frames;
-    for (auto& kept : data::build_pseudo_long_range(dataset, rule, /*load_images=*/true)) {
+    for (auto& kept : data::build_pseudo_long_range(dataset, rule)) {  // sizes from the PNG headers
         Frame& f = kept.frame;
-        if (!f.image) f.width = kitti_width, f.height = kitti_height;
-        f.image.reset();  // the size is all this comparison needs of it
+        if (f.width == 0) f.width = kitti_width, f.height = kitti_height;
         frames.push_back(std::move(f));
     }
     return frames;

@@ -147,6 +147,8 @@ std::vector<Frame> load_frames(const fs::path& root, std::string_view split, con
     require(options.width > 0 && options.height > 0, "data::load_frames", "frame size must be positive, got ",
             options.width, " x ", options.height);
 
+    require(fs::is_regular_file(root / "world.json") || !fs::exists(root / ".r4d-sim.lock"), root.string(),
+            "an incomplete synthetic world (no world.json: its writer was stopped or is still running); write it again");
     const kitti::Dataset dataset(root, split);
     std::optional<sim::WorldInfo> world;
     if (fs::is_regular_file(root / "world.json")) world = sim::read_world_json(root);
@@ -190,7 +192,7 @@ std::vector<Frame> load_frames(const fs::path& root, std::string_view split, con
         if (options.radar)
             for (const sim::RadarReturn& r : sim::read_radar(detail::sidecar(root, "radar", id, ".txt")))
                 scene.radar.push_back({r.range, r.azimuth, r.range_sigma, r.azimuth_sigma, r.rcs, r.box});
-        if (options.map) scene.landmarks = kitti::read_labels(detail::sidecar(root, "map", id, ".txt"));
+        if (options.map) scene.landmarks = kitti::read_labels(detail::sidecar(root, "map", id, ".txt"), kitti::any_class);
         if (options.read_scene) options.read_scene(root, scene);
 
         Rng rng(detail::frame_seed(options.seed, id));

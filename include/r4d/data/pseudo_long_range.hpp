@@ -65,8 +65,9 @@ inline std::optional<Frame> make_pseudo_long_range_frame(std::string id, std::sp
     return frame;
 }
 
-// Every kept frame of a KITTI split, in the split's order. Images are loaded only on request
-// (and then also give the frame's width and height).
+// Every kept frame of a KITTI split, in the split's order. Images are loaded only on request;
+// a frame with an image file takes its width and height from it (the PNG header alone when the
+// pixels are not loaded).
 inline std::vector<PseudoLongRangeFrame> build_pseudo_long_range(const kitti::Dataset& dataset,
                                                                  const PseudoLongRangeRule& rule = {},
                                                                  bool load_images = false) {
@@ -79,6 +80,9 @@ inline std::vector<PseudoLongRangeFrame> build_pseudo_long_range(const kitti::Da
             frame->image = record.load_image();
             frame->height = static_cast<int>(frame->image->shape()[0]);
             frame->width = static_cast<int>(frame->image->shape()[1]);
+        } else if (record.has_image()) {
+            const io::ImageSize size = record.image_size();
+            frame->width = static_cast<int>(size.width), frame->height = static_cast<int>(size.height);
         }
         kept.push_back({std::move(*frame), std::move(record.labels)});
     }

@@ -1,6 +1,10 @@
 #pragma once
 // Atomic file output: write to a temporary file beside the target, flush, then rename over it,
-// so that a killed run never leaves a half-written file that later loads.
+// so that a killed run never leaves a half-written file that later loads. The temporary name is
+// unique to the process and call (<file>.tmp.<pid>.<n>), so concurrent writers cannot mix.
+#include <unistd.h>
+
+#include <atomic>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -21,7 +25,9 @@ inline void write_atomically(const std::filesystem::path& path, const std::funct
         fs::create_directories(path.parent_path(), ec);
         require(!ec, path.string(), "cannot create folder: ", ec.message());
     }
-    const fs::path tmp = path.string() + ".tmp";
+    // A name of this process and call: two writers of one path never share a temporary file.
+    static std::atomic<unsigned long> calls{0};
+    const fs::path tmp = path.string() + ".tmp." + std::to_string(::getpid()) + "." + std::to_string(calls++);
     try {
         {
             std::ofstream out(tmp, std::ios::binary | std::ios::trunc);

@@ -9,8 +9,10 @@
 // double, so that write -> read is always lossless and KITTI's originals come back byte for byte.
 #include <Eigen/Core>
 
+#include <algorithm>
 #include <array>
 #include <charconv>
+#include <cmath>
 #include <cstddef>
 #include <cstdio>
 #include <filesystem>
@@ -139,9 +141,22 @@ inline constexpr std::array<std::string_view, 16> label_fields = {
     "type", "truncated", "occluded", "alpha", "bbox_left", "bbox_top", "bbox_right", "bbox_bottom",
     "h", "w", "l", "x", "y", "z", "rotation_y", "score"};
 
+// KITTI's object classes: a label_2 line of another type (a misspelt 'truck') is an error, not
+// an object silently left out. Readers of other label-format files (the synthetic world's map/
+// landmarks) pass their own list, or none to accept any one-word type.
+inline constexpr std::array<std::string_view, 9> object_classes = {
+    "Car", "Van", "Truck", "Pedestrian", "Person_sitting", "Cyclist", "Tram", "Misc", "DontCare"};
+inline constexpr std::span<const std::string_view> any_class{};
+
+// What a label may hold, in metres: a coordinate beyond max_label_coordinate (KITTI's farthest
+// label is at 94 m, the synthetic world's at 250 m) or a size beyond max_label_size is not a
+// measurement (a z of 1e9 would reach the metrics as an RMSE of 1e8).
+inline constexpr double max_label_coordinate = 1000.0, max_label_size = 100.0;
+
 // Parses one label line. DontCare lines carry placeholders (-1, -10, -1000) in every field but
 // the box, so only the box and number syntax are checked for them.
-inline Object3D parse_label_line(std::string_view line, std::string_view where) {
+inline Object3D parse_label_line(std::string_view line, std::string_view where,
+                                 std::span<const std::string_view> classes = object_classes) {
     const auto tokens = detail::split_tokens(line);
     require(!tokens.empty(), where, "empty line");
     require(tokens.size() == 15 || tokens.size() == 16, where, "expected 15 fields (16 with score), got ",
@@ -151,6 +166,11 @@ inline Object3D parse_label_line(std::string_view line, std::string_view where) 
 
     Object3D o;
     o.type = std::string(tokens[0]);
+    if (!classes.empty() && std::find(classes.begin(), classes.end(), tokens[0]) == classes.end()) {
+        std::string known;
+        for (std::string_view c : classes) known += (known.empty() ? "" : ", ") + std::string(c);
+        throw Error(std::string(where), "field 1 'type': unknown class '" + o.type + "' (expected one of " + known + ")");
+    }
     const bool dont_care = o.is_dont_care();
     o.truncated = number(1);
     o.occluded = detail::parse_int(tokens[2], where, field(2));
@@ -172,26 +192,33 @@ inline Object3D parse_label_line(std::string_view line, std::string_view where) 
         require(o.occluded >= 0 && o.occluded <= 3, where, field(2), ": occlusion must be 0, 1, 2 or 3, got ",
                 tokens[2]);
         const double sizes[] = {o.height, o.width, o.length};
-        for (std::size_t i = 8; i <= 10; ++i)
+        for (std::size_t i = 8; i <= 10; ++i) {
             require(sizes[i - 8] >= 0, where, field(i), ": negative size ", tokens[i]);
+            require(sizes[i - 8] <= max_label_size, where, field(i), ": size ", tokens[i], " m is over ",
+                    max_label_size, " m");
+        }
+        for (std::size_t i = 11; i <= 13; ++i)
+            require(std::abs(o.location[static_cast<Eigen::Index>(i - 11)]) <= max_label_coordinate, where, field(i),
+                    ": ", tokens[i], " m is beyond ", max_label_coordinate, " m");
     }
     return o;
 }
 
 // Parses a whole label file's text; `source` names it in errors. An empty text has no objects;
 // an empty line anywhere else is an error (a final newline is not an empty line).
-inline std::vector<Object3D> parse_labels(std::string_view text, std::string_view source) {
+inline std::vector<Object3D> parse_labels(std::string_view text, std::string_view source,
+                                          std::span<const std::string_view> classes = object_classes) {
     std::vector<Object3D> objects;
     const auto lines = detail::split_lines(text);
     objects.reserve(lines.size());
     for (std::size_t i = 0; i < lines.size(); ++i) {
-        objects.push_back(parse_label_line(lines[i], detail::location(source, i + 1)));
+        objects.push_back(parse_label_line(lines[i], detail::location(source, i + 1), classes));
     }
     return objects;
 }
 
-inline std::vector<Object3D> read_labels(const fs::path& path) {
-    return parse_labels(io::read_file(path, "label file"), path.string());
+inline std::vector<Object3D> read_labels(const fs::path& path, std::span<const std::string_view> classes = object_classes) {
+    return parse_labels(io::read_file(path, "label file"), path.string(), classes);
 }
 
 inline std::string format_label_line(const Object3D& o) {
@@ -359,6 +386,10 @@ struct FrameRecord {
     Image load_image() const {
         require(image_path.has_value(), "kitti frame " + id, "has no image in image_2/");
         return io::read_png(*image_path);
+    }
+    io::ImageSize image_size() const {  // from the PNG header, no pixels decoded
+        require(image_path.has_value(), "kitti frame " + id, "has no image in image_2/");
+        return io::png_size(*image_path);
     }
 };
 

@@ -19,7 +19,27 @@
 
 namespace r4d::io {
 
+// A PNG's header may claim any size (a 73-byte file can claim 30000 x 30000, a small bomb
+// inflates to gigabytes): larger images are refused from the header, before any pixel is
+// allocated or inflated. The limits are far above any camera's (KITTI: 1242 x 375).
+inline constexpr std::size_t max_png_side = 16384;
+inline constexpr std::size_t max_png_pixels = std::size_t{1} << 26;  // 67 M pixels, e.g. 8192 x 8192
+
+struct ImageSize {
+    std::size_t width = 0, height = 0;
+};
+
 namespace detail {
+
+inline void check_png_size(png_image& png, const std::string& where) {
+    const std::size_t w = png.width, h = png.height;
+    if (w == 0 || h == 0 || w > max_png_side || h > max_png_side || w * h > max_png_pixels) {
+        png_image_free(&png);
+        throw Error(where, "PNG of " + std::to_string(w) + " x " + std::to_string(h) +
+                               " pixels refused: the limit is " + std::to_string(max_png_side) + " per side and " +
+                               std::to_string(max_png_pixels) + " pixels");
+    }
+}
 
 // Decodes a PNG file with libpng's simplified API into pixels of `format` (a PNG_FORMAT_*);
 // `accept(file_format)` first sees the file's own format and returns why it is refused (null:
@@ -33,6 +53,7 @@ std::vector<Pixel> decode_png(const std::filesystem::path& path, std::string_vie
     png.version = PNG_IMAGE_VERSION;
     require(png_image_begin_read_from_memory(&png, file.data(), file.size()) != 0, where, "not a readable PNG: ",
             png.message);
+    check_png_size(png, where);
     if (const char* refused = accept(png.format)) {
         png_image_free(&png);
         throw Error(where, refused);
@@ -64,6 +85,20 @@ inline void encode_png(const std::filesystem::path& path, std::size_t width, std
 }
 
 }  // namespace detail
+
+// The image's size from its header, without decoding its pixels.
+inline ImageSize png_size(const std::filesystem::path& path) {
+    const std::string where = path.string();
+    const std::string file = read_file(path, "PNG file");
+    png_image png{};
+    png.version = PNG_IMAGE_VERSION;
+    require(png_image_begin_read_from_memory(&png, file.data(), file.size()) != 0, where, "not a readable PNG: ",
+            png.message);
+    detail::check_png_size(png, where);
+    const ImageSize size{png.width, png.height};
+    png_image_free(&png);
+    return size;
+}
 
 inline Image read_png(const std::filesystem::path& path) {
     std::size_t width = 0, height = 0;

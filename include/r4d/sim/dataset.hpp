@@ -2,6 +2,10 @@
 // Writes the synthetic world as a KITTI object-format root (image_2, label_2, calib, ImageSets)
 // with its sidecars (lidar, radar, map, depth) and world.json. The same settings and seed give
 // byte-identical files.
+#include <fcntl.h>
+#include <sys/file.h>
+#include <unistd.h>
+
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
@@ -102,12 +106,18 @@ inline WorldInfo read_world_json(const fs::path& root) {
     } catch (const nlohmann::json::exception& e) {
         throw Error(path.string(), std::string("not valid JSON: ") + e.what());
     }
-    require(j.value("format_version", 0) == world_format_version, path.string(), "unsupported format_version");
-    WorldInfo w;
-    w.settings = settings_from_json(j.at("settings"), path.string());
-    w.seed = j.at("seed").get<std::uint64_t>();
-    w.frames = j.at("frames").get<int>();
-    return w;
+    try {
+        require(j.is_object() && j.value("format_version", 0) == world_format_version, path.string(),
+                "unsupported format_version (expected ", world_format_version, ")");
+        WorldInfo w;
+        w.settings = settings_from_json(j.at("settings"), path.string());
+        w.seed = j.at("seed").get<std::uint64_t>();
+        w.frames = j.at("frames").get<int>();
+        require(w.frames > 0, path.string(), "frames must be positive, got ", w.frames);
+        return w;
+    } catch (const nlohmann::json::exception& e) {
+        throw Error(path.string(), std::string("bad world description: ") + e.what());
+    }
 }
 
 // Which frames go to val: a seeded shuffle picks round(val_fraction * frames) of them.
@@ -122,6 +132,30 @@ inline std::vector<bool> validation_frames(int frames, double val_fraction, std:
     return val;
 }
 
+// An exclusive lock on <root>/.r4d-sim.lock for one writer of a world (flock: released when the
+// process ends, even when it is killed).
+class WriterLock {
+public:
+    explicit WriterLock(const fs::path& root) {
+        std::error_code ec;
+        fs::create_directories(root, ec);
+        require(!ec, root.string(), "cannot create the world's folder: ", ec.message());
+        const fs::path path = root / ".r4d-sim.lock";
+        fd_ = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+        require(fd_ >= 0, path.string(), "cannot open the writer lock");
+        if (::flock(fd_, LOCK_EX | LOCK_NB) != 0) {
+            ::close(fd_);
+            throw Error(root.string(), "another process is writing a world into this folder");
+        }
+    }
+    ~WriterLock() { ::close(fd_); }  // closing releases the lock
+    WriterLock(const WriterLock&) = delete;
+    WriterLock& operator=(const WriterLock&) = delete;
+
+private:
+    int fd_ = -1;
+};
+
 // Generates and writes `frames` frames; `progress(done)` is called after each one.
 inline void write_dataset(const fs::path& root, const WorldSettings& cfg, std::uint64_t seed, int frames,
                           double val_fraction, const std::function<void(int)>& progress = {}) {
@@ -129,6 +163,16 @@ inline void write_dataset(const fs::path& root, const WorldSettings& cfg, std::u
     require(frames > 0, "sim::write_dataset", "need at least one frame, got ", frames);
     require(val_fraction >= 0 && val_fraction <= 1, "sim::write_dataset", "val fraction ", val_fraction,
             " outside [0, 1]");
+    // world.json is the completion marker: removed first (with the old split lists), written
+    // last, so that a run killed midway never leaves an old marker or index beside new files;
+    // a lock refuses a second writer.
+    const WriterLock lock(root);
+    for (const fs::path old : {root / "world.json", root / "ImageSets" / "train.txt", root / "ImageSets" / "val.txt",
+                               root / "ImageSets" / "trainval.txt"}) {  // the marker and the old index
+        std::error_code ec;
+        fs::remove(old, ec);
+        require(!ec, old.string(), "cannot remove the previous run's file: ", ec.message());
+    }
     Renderer renderer;
     std::string train, val;
     const auto is_val = validation_frames(frames, val_fraction, seed);

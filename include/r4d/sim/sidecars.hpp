@@ -115,7 +115,7 @@ struct Sidecars {
 inline Sidecars read_sidecars(const fs::path& root, std::string_view id) {
     const std::string name(id);
     return {kitti::read_labels(root / "lidar" / (name + ".txt")), read_radar(root / "radar" / (name + ".txt")),
-            kitti::read_labels(root / "map" / (name + ".txt")), read_depth_png(root / "depth" / (name + ".png"))};
+            kitti::read_labels(root / "map" / (name + ".txt"), kitti::any_class), read_depth_png(root / "depth" / (name + ".png"))};
 }
 
 }  // namespace r4d::sim

@@ -1,0 +1,121 @@
+#!/usr/bin/env bash
+# Hostile inputs for the tools (docs/reliability.md): every case must end, within seconds and
+# under a 3 GB address-space limit, with the documented exit status (1 bad data, 2 usage) and ONE
+# line on stderr that names the tool and the problem; a previous result must survive.
+#   tools_bad_inputs.sh BIN_DIR SOURCE_DIR WORK_DIR
+set -u
+bin=$1 src=$2 work=$3
+rm -rf "$work" && mkdir -p "$work"
+failures=0
+
+# expect NAME STATUS PATTERN COMMAND...: runs COMMAND (20 s, 3 GB), checks its exit status, that
+# stderr's first line starts with the tool's name and matches PATTERN (grep -E), and that the
+# message is one line (before the usage text of status 2).
+expect() {
+    local name=$1 status=$2 pattern=$3
+    shift 3
+    local err="$work/stderr.txt"
+    (ulimit -v 3000000; timeout 20 "$@") > /dev/null 2> "$err" < /dev/null
+    local got=$?
+    local first
+    first=$(head -n 1 "$err")
+    local lines
+    lines=$(grep -c . "$err")
+    local ok=1
+    [ "$got" = "$status" ] || ok=0
+    echo "$first" | grep -Eq "^$(basename "$1"): " || ok=0
+    echo "$first" | grep -Eq -- "$pattern" || ok=0
+    if [ "$status" = 1 ] && [ "$lines" != 1 ]; then ok=0; fi
+    if [ $ok = 1 ]; then
+        echo "ok   $name: exit $got: $first"
+    else
+        echo "FAIL $name: expected exit $status and /$pattern/, got exit $got:"
+        sed 's/^/       /' "$err" | head -n 5
+        failures=$((failures + 1))
+    fi
+}
+
+# A copy of the KITTI sample to break, one case at a time.
+fresh_kitti() {
+    rm -rf "$work/kitti" && cp -r "$src/data/kitti_sample" "$work/kitti"
+}
+kitti_stats() { "$bin/r4d-kitti" stats --root "$work/kitti" --split sample; }
+
+fresh_kitti
+sed -i '1s/ 69.44 / 1e9 /' "$work/kitti/label_2/000001.txt"
+expect "absurd distance (z = 1e9)" 1 "000001.txt:1: field 14 'z': 1e9 m is beyond 1000 m" "$bin/r4d-kitti" stats --root "$work/kitti" --split sample
+sed -i '1s/ 1e9 / 1e39 /' "$work/kitti/label_2/000001.txt"
+expect "absurd distance (z = 1e39), reproduction" 1 "field 14 'z': 1e39 m is beyond" \
+    "$bin/r4d-reproduce" kitti --root "$work/kitti" --train-split sample --eval-split sample --out "$work/out" --quick
+sed -i '1s/ 1e39 / 1e300 /' "$work/kitti/label_2/000001.txt"
+expect "absurd distance (z = 1e300)" 1 "field 14 'z': 1e300 m is beyond" "$bin/r4d-kitti" stats --root "$work/kitti" --split sample
+
+fresh_kitti
+sed -i '1s/^Truck /truck /' "$work/kitti/label_2/000001.txt"
+expect "a class outside KITTI's" 1 "000001.txt:1: field 1 'type': unknown class 'truck'" "$bin/r4d-kitti" stats --root "$work/kitti" --split sample
+
+fresh_kitti
+sed -i '2s/ 1.67 1.87 3.69 / 1.67 1.87 369 /' "$work/kitti/label_2/000001.txt"
+expect "an absurd size" 1 "000001.txt:2: field 11 'l': size 369 m is over 100 m" "$bin/r4d-kitti" stats --root "$work/kitti" --split sample
+
+fresh_kitti
+rm "$work/kitti/label_2/000003.txt" && mkdir "$work/kitti/label_2/000003.txt"
+expect "a folder where a label file should be" 1 "000003.txt: is a folder, not a label file" "$bin/r4d-kitti" stats --root "$work/kitti" --split sample
+fresh_kitti
+rm "$work/kitti/calib/000003.txt" && mkdir "$work/kitti/calib/000003.txt"
+expect "a folder where a calibration file should be" 1 "000003.txt: is a folder, not a calibration file" "$bin/r4d-kitti" stats --root "$work/kitti" --split sample
+fresh_kitti
+rm "$work/kitti/label_2/000003.txt" && mkfifo "$work/kitti/label_2/000003.txt"
+expect "a FIFO where a label file should be (no hang)" 1 "000003.txt: is not a regular file" "$bin/r4d-kitti" stats --root "$work/kitti" --split sample
+
+ln -sfn "$work/loop_b" "$work/loop_a" && ln -sfn "$work/loop_a" "$work/loop_b"
+expect "a --root that is a symlink loop" 1 "loop_a" "$bin/r4d-kitti" stats --root "$work/loop_a" --split sample
+expect "a --root that is a symlink loop, reproduction" 1 "loop_a" \
+    "$bin/r4d-reproduce" kitti --root "$work/loop_a" --train-split sample --eval-split sample --out "$work/out" --quick
+
+fresh_kitti
+touch "$work/a_file"
+expect "--out is an existing file (refused before training)" 2 "--out: '.*a_file' exists and is not a folder" \
+    "$bin/r4d-reproduce" kitti --root "$work/kitti" --train-split sample --eval-split sample --out "$work/a_file" --quick
+expect "--out is an existing file, r4d-kitti splits" 2 "--out: '.*a_file' exists and is not a folder" \
+    "$bin/r4d-kitti" splits --root "$work/kitti" --split sample --out "$work/a_file"
+expect "--out is an existing file, r4d-sim" 2 "--out: '.*a_file' exists and is not a folder" \
+    "$bin/r4d-sim" --out "$work/a_file" --frames 2 --seed 1 --lighting day --size 64x32
+
+# A small world, then broken descriptions of it.
+"$bin/r4d-sim" --out "$work/world" --frames 12 --seed 3 --lighting day --size 64x32 2> /dev/null
+cp "$work/world/world.json" "$work/world.json.good"
+sed -i 's/"seed": 3/"seed": "one"/' "$work/world/world.json"
+expect "world.json: a seed that is not a number" 1 "world.json: bad world description" \
+    "$bin/r4d-reproduce" sim --root "$work/world" --table main --out "$work/out" --quick
+expect "world.json: evaluate-ground names the file" 1 "world.json: bad world description" "$bin/r4d-sim" evaluate-ground "$work/world"
+grep -v '"frames"' "$work/world.json.good" > "$work/world/world.json"
+expect "world.json: a missing key" 1 "world.json: bad world description" \
+    "$bin/r4d-reproduce" sim --root "$work/world" --table main --out "$work/out" --quick
+cp "$work/world.json.good" "$work/world/world.json"
+
+# A rerun killed midway leaves no completion marker: readers refuse the mixed folder.
+"$bin/r4d-sim" --out "$work/world" --frames 4000 --seed 4 --lighting day --size 64x32 2> /dev/null &
+writer=$!
+sleep 1
+expect "a second writer into the same folder" 1 "another process is writing a world into this folder" \
+    "$bin/r4d-sim" --out "$work/world" --frames 12 --seed 5 --lighting day --size 64x32
+kill -9 $writer 2> /dev/null
+wait $writer 2> /dev/null
+[ ! -e "$work/world/world.json" ] || { echo "FAIL the killed rerun left the old world.json"; failures=$((failures + 1)); }
+expect "a world whose writer was killed" 1 "incomplete synthetic world" \
+    "$bin/r4d-reproduce" sim --root "$work/world" --table main --out "$work/out" --quick
+
+# Argument vectors: usage errors exit 2 with one line before the usage text.
+expect "r4d-reproduce: no command" 2 "missing command" "$bin/r4d-reproduce"
+expect "r4d-reproduce: unknown flag" 2 "unknown argument '--nope'" "$bin/r4d-reproduce" demo --nope
+expect "r4d-reproduce: a flag without its value" 2 "--out needs a value" "$bin/r4d-reproduce" sim --out
+expect "r4d-reproduce: unknown scale" 2 "--scale is quick, standard or full" "$bin/r4d-reproduce" sim --root "$work/world" --table main --out "$work/out" --scale huge
+expect "r4d-sim: a frame count that is not a number" 2 "--frames: not a number" "$bin/r4d-sim" --out "$work/w2" --frames many --seed 1 --lighting day
+expect "r4d-kitti: unknown command" 2 "unknown command 'statz'" "$bin/r4d-kitti" statz
+
+if [ $failures -gt 0 ]; then
+    echo "$failures case(s) failed"
+    exit 1
+fi
+echo "every hostile input ended with its exit status and one line"
