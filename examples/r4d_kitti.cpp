@@ -247,6 +247,7 @@ json splits(const Options& o) {
 
 }  // namespace
 
+#ifndef R4D_TOOL_NO_MAIN  // fuzz/tool_args.cpp includes the tool for its parser
 int main(int argc, char** argv) {
     const std::string_view command = argc > 1 ? argv[1] : "";
     if (command == "--help" || command == "-h" || command == "help") {
@@ -267,3 +268,4 @@ int main(int argc, char** argv) {
         return 0;
     });
 }
+#endif

@@ -869,6 +869,7 @@ int kitti_table(const Args& a) {
 
 }  // namespace
 
+#ifndef R4D_TOOL_NO_MAIN  // fuzz/tool_args.cpp includes the tool for its parser
 int main(int argc, char** argv) {
     return tool::run("r4d-reproduce", usage, [&] {
         const Args a = parse(argc, argv);
@@ -882,3 +883,4 @@ int main(int argc, char** argv) {
         return kitti_table(a);
     });
 }
+#endif

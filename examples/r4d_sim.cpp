@@ -31,30 +31,38 @@ T parse_number(std::string_view flag, std::string_view text) {
     return value;
 }
 
-int generate(int argc, char** argv) {
+// The generate command's options, parsed and checked (nothing is written).
+struct GenerateOptions {
     r4d::sim::WorldSettings cfg;
-    std::optional<std::string> out;
+    std::string out;
+    int frames = 0;
+    std::uint64_t seed = 0;
+    double val_fraction = 0.2;
+    bool help = false;
+};
+
+GenerateOptions parse_generate(int argc, char** argv) {
+    GenerateOptions o;
     std::optional<int> frames;
     std::optional<std::uint64_t> seed;
     bool lighting_given = false;
-    double val_fraction = 0.2;
     for (int i = 1; i < argc; ++i) {
         const std::string_view flag = argv[i];
         if (flag == "--help" || flag == "-h") {
-            std::cout << usage;
-            return 0;
+            o.help = true;
+            return o;
         }
         if (i + 1 >= argc) throw UsageError{std::string(flag) + " needs a value (or is unknown)"};
         const std::string_view value = argv[++i];
-        if (flag == "--out") out = std::string(value);
+        if (flag == "--out") o.out = std::string(value);
         else if (flag == "--frames") frames = parse_number<int>(flag, value);
         else if (flag == "--seed") seed = parse_number<std::uint64_t>(flag, value);
-        else if (flag == "--lidar-range") cfg.lidar_range = parse_number<double>(flag, value);
-        else if (flag == "--val-fraction") val_fraction = parse_number<double>(flag, value);
-        else if (flag == "--supersample") cfg.supersample = parse_number<int>(flag, value);
+        else if (flag == "--lidar-range") o.cfg.lidar_range = parse_number<double>(flag, value);
+        else if (flag == "--val-fraction") o.val_fraction = parse_number<double>(flag, value);
+        else if (flag == "--supersample") o.cfg.supersample = parse_number<int>(flag, value);
         else if (flag == "--lighting") {
             try {
-                cfg.lighting = r4d::sim::parse_lighting(value);
+                o.cfg.lighting = r4d::sim::parse_lighting(value);
             } catch (const r4d::Error& e) {
                 throw UsageError{e.what()};
             }
@@ -62,23 +70,33 @@ int generate(int argc, char** argv) {
         } else if (flag == "--size") {
             const std::size_t x = value.find('x');
             if (x == std::string_view::npos) throw UsageError{"--size: expected WxH, got '" + std::string(value) + "'"};
-            cfg.width = parse_number<int>(flag, value.substr(0, x));
-            cfg.height = parse_number<int>(flag, value.substr(x + 1));
+            o.cfg.width = parse_number<int>(flag, value.substr(0, x));
+            o.cfg.height = parse_number<int>(flag, value.substr(x + 1));
         } else
             throw UsageError{"unknown option " + std::string(flag)};
     }
-    if (!out || !frames || !seed || !lighting_given)
+    if (o.out.empty() || !frames || !seed || !lighting_given)
         throw UsageError{"--out, --frames, --seed and --lighting are required"};
     if (*frames <= 0) throw UsageError{"--frames must be positive"};
-    if (val_fraction < 0 || val_fraction > 1) throw UsageError{"--val-fraction must lie in [0, 1]"};
+    if (!(o.val_fraction >= 0 && o.val_fraction <= 1)) throw UsageError{"--val-fraction must lie in [0, 1]"};
     try {
-        cfg.validate();
+        o.cfg.validate();
     } catch (const r4d::Error& e) {
         throw UsageError{e.what()};
     }
-    tool::require_output_folder(*out);
-    r4d::sim::write_dataset(*out, cfg, *seed, *frames, val_fraction, [&](int done) {
-        if (done % 100 == 0 || done == *frames) std::fprintf(stderr, "\rr4d-sim: %d / %d frames", done, *frames);
+    o.frames = *frames, o.seed = *seed;
+    return o;
+}
+
+int generate(int argc, char** argv) {
+    const GenerateOptions o = parse_generate(argc, argv);
+    if (o.help) {
+        std::cout << usage;
+        return 0;
+    }
+    tool::require_output_folder(o.out);
+    r4d::sim::write_dataset(o.out, o.cfg, o.seed, o.frames, o.val_fraction, [&](int done) {
+        if (done % 100 == 0 || done == o.frames) std::fprintf(stderr, "\rr4d-sim: %d / %d frames", done, o.frames);
     });
     std::fprintf(stderr, "\n");
     return 0;
@@ -95,9 +113,11 @@ int evaluate_ground(int argc, char** argv) {
 
 }  // namespace
 
+#ifndef R4D_TOOL_NO_MAIN  // fuzz/tool_args.cpp includes the tool for its parser
 int main(int argc, char** argv) {
     return tool::run("r4d-sim", usage, [&] {
         if (argc >= 2 && std::string_view(argv[1]) == "evaluate-ground") return evaluate_ground(argc, argv);
         return generate(argc, argv);
     });
 }
+#endif

@@ -167,7 +167,7 @@ inline void write_dataset(const fs::path& root, const WorldSettings& cfg, std::u
     // last, so that a run killed midway never leaves an old marker or index beside new files;
     // a lock refuses a second writer.
     const WriterLock lock(root);
-    for (const fs::path old : {root / "world.json", root / "ImageSets" / "train.txt", root / "ImageSets" / "val.txt",
+    for (const fs::path& old : {root / "world.json", root / "ImageSets" / "train.txt", root / "ImageSets" / "val.txt",
                                root / "ImageSets" / "trainval.txt"}) {  // the marker and the old index
         std::error_code ec;
         fs::remove(old, ec);
