@@ -377,7 +377,8 @@ void table_main(const Split& d, const Scale& all, Report& rep, const fs::path& o
     rows.push_back(run_baseline("DisNet", baselines::DisNet{}, d));
     rows.push_back(run<Zhu>("Zhu", d, s, {}));
     rows.push_back(run<Zhu>("Zhu + LiDAR", d, s, {.in_channels = 4}));
-    rows.push_back(run<R4D_Geometry>("R4D, geometry only", d, s, {.sigma = s.sigma}));
+    rows.push_back(run<R4D_Geometry>("R4D, geometry only (KITTI's ratio pairs)", d, s, {.sigma = s.sigma}));
+    rows.push_back(run<R4D_GeometryGeo>("R4D, geometry only (paper pairs)", d, s, {.sigma = s.sigma}));
     rows.push_back(run<R4D_NA>("R4D-NA", d, s, {.sigma = s.sigma}));
     RunOptions o{.sigma = s.sigma};
     if (with_picture)
@@ -430,13 +431,16 @@ void table_sources(const Split& d, const Scale& all, Report& rep) {
     rows.push_back(run<R4D_RatioPairs>("R4D, ratio pairs", d, s, {.sigma = s.sigma}));
     rows.push_back(run<R4D>("R4D, frozen random trunk", d, s, {.sigma = s.sigma, .freeze_trunk = true}));
     // Image R4D against geometry-only R4D: the spread over training seeds and over targets.
-    std::vector<double> image{rows[6].ev.metrics.abs_rel}, geometry{rows[3].ev.metrics.abs_rel};
+    std::vector<double> image{rows[6].ev.metrics.abs_rel}, geometry{rows[3].ev.metrics.abs_rel},
+        geometry_paper{rows[4].ev.metrics.abs_rel};
     for (std::uint64_t seed : {2, 3}) {
         const std::string of = ", seed " + std::to_string(seed);
         rows.push_back(run<R4D>("R4D (ROI feature + box geometry)" + of, d, s, {.sigma = s.sigma}, seed));
         image.push_back(rows.back().ev.metrics.abs_rel);
         rows.push_back(run<R4D_Geometry>("R4D, geometry only (ratio pairs)" + of, d, s, {.sigma = s.sigma}, seed));
         geometry.push_back(rows.back().ev.metrics.abs_rel);
+        rows.push_back(run<R4D_GeometryGeo>("R4D, geometry only (paper pairs)" + of, d, s, {.sigma = s.sigma}, seed));
+        geometry_paper.push_back(rows.back().ev.metrics.abs_rel);
     }
     rep.add("sources", "Where the accuracy goes (issue 15)", rows);
     const auto mean_sd = [](const std::vector<double>& v) {
@@ -446,19 +450,28 @@ void table_sources(const Split& d, const Scale& all, Report& rep) {
         return std::pair{100 * m, 100 * std::sqrt(q)};
     };
     const auto [lo, hi] = paired_abs_rel_interval(rows[6].ev, rows[3].ev);
+    const auto [plo, phi] = paired_abs_rel_interval(rows[6].ev, rows[4].ev);
     const auto [im, isd] = mean_sd(image);
     const auto [gm, gsd] = mean_sd(geometry);
-    char text[512];
+    const auto [pm, psd] = mean_sd(geometry_paper);
+    char text[1024];
     std::snprintf(text, sizeof text,
-                  "Image R4D minus geometry-only R4D (seed 1), Abs Rel: %+.2f points, 95 %% paired bootstrap interval "
-                  "over the %zu validation targets %+.2f to %+.2f. Over training seeds 1-3 (mean +- sd): image R4D "
-                  "%.2f +- %.2f, geometry only %.2f +- %.2f.\n\n",
-                  100 * (rows[6].ev.metrics.abs_rel - rows[3].ev.metrics.abs_rel), rows[6].ev.ground_truths.size(),
-                  100 * lo, 100 * hi, im, isd, gm, gsd);
+                  "Image R4D minus geometry-only R4D (seed 1), Abs Rel, with the 95 %% paired bootstrap interval over "
+                  "the %zu validation targets: ratio pairs %+.2f points (%+.2f to %+.2f), paper pairs %+.2f points "
+                  "(%+.2f to %+.2f). Over training seeds 1-3 (mean +- sd): image R4D %.2f +- %.2f, geometry only "
+                  "with ratio pairs %.2f +- %.2f, with paper pairs %.2f +- %.2f.\n\n",
+                  rows[6].ev.ground_truths.size(), 100 * (rows[6].ev.metrics.abs_rel - rows[3].ev.metrics.abs_rel),
+                  100 * lo, 100 * hi, 100 * (rows[6].ev.metrics.abs_rel - rows[4].ev.metrics.abs_rel), 100 * plo,
+                  100 * phi, im, isd, gm, gsd, pm, psd);
     rep.markdown += text;
     std::cout << text;
-    rep.fields["image_minus_geometry"] = {{"abs_rel", rows[6].ev.metrics.abs_rel - rows[3].ev.metrics.abs_rel},
-                                          {"bootstrap_95", {lo, hi}}, {"image_seeds", image}, {"geometry_seeds", geometry}};
+    rep.fields["image_minus_geometry"] = {{"ratio_pairs_abs_rel", rows[6].ev.metrics.abs_rel - rows[3].ev.metrics.abs_rel},
+                                          {"ratio_pairs_bootstrap_95", {lo, hi}},
+                                          {"paper_pairs_abs_rel", rows[6].ev.metrics.abs_rel - rows[4].ev.metrics.abs_rel},
+                                          {"paper_pairs_bootstrap_95", {plo, phi}},
+                                          {"image_seeds", image},
+                                          {"geometry_ratio_seeds", geometry},
+                                          {"geometry_paper_seeds", geometry_paper}};
     rep.write();
 }
 
@@ -488,7 +501,7 @@ void table_learning(const Split& d, const Scale& all, Report& rep) {
                         d.val};
         const std::string of = " (" + std::to_string(sub.train.size()) + " frames)";
         for (Row r : {run_baseline("DisNet" + of, baselines::DisNet{}, sub),
-                      run<R4D_Geometry>("R4D, geometry only" + of, sub, s, {.sigma = s.sigma}),
+                      run<R4D_GeometryGeo>("R4D, geometry only (paper pairs)" + of, sub, s, {.sigma = s.sigma}),
                       run<R4D>("R4D" + of, sub, s, {.sigma = s.sigma})}) {
             r.extra["train_frames"] = sub.train.size();
             rows.push_back(std::move(r));

@@ -156,7 +156,8 @@ public:
         const std::vector<const Frame*> original = usable;  // each epoch shuffles the last epoch's order
         if (!opt_.resume.empty() && std::filesystem::exists(opt_.resume))
             restore(est, optimizer, rng, iter, report, resumed_seconds, run, original, usable);
-        for (int epoch = static_cast<int>(report.epochs.size()) + 1; epoch <= opt_.epochs; ++epoch) {
+        const int first_epoch = static_cast<int>(report.epochs.size()) + 1;
+        for (int epoch = first_epoch; epoch <= opt_.epochs; ++epoch) {
             const auto epoch_start = std::chrono::steady_clock::now();
             shuffle(usable, rng);
             est.train(true);
@@ -195,7 +196,8 @@ public:
             if (opt_.on_epoch && !opt_.on_epoch(er)) break;
         }
         est.train(false);
-        report.seconds = resumed_seconds + seconds_since(start);
+        const bool trained = static_cast<int>(report.epochs.size()) > first_epoch - 1;
+        report.seconds = resumed_seconds + (trained ? seconds_since(start) : 0.0);  // a finished state: its own time
         return report;
     }
 
