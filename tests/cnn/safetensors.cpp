@@ -159,6 +159,6 @@ TEST_CASE("safetensors data rules name the tensor") {
     const std::string zero_sized = R"({"a":{"dtype":"F32","shape":[0],"data_offsets":[0,0]},)"
                                    R"("b":{"dtype":"F32","shape":[4],"data_offsets":[0,16]}})";
     CHECK(parse_safetensors(file(zero_sized, four)).tensors.at("a").values.empty());
-    CHECK_THROWS_WITH_AS(io::read_safetensors("no/such/file.safetensors"), doctest::Contains("cannot open"),
+    CHECK_THROWS_WITH_AS(io::read_safetensors("no/such/file.safetensors"), doctest::Contains("safetensors file not found"),
                          r4d::Error);
 }

@@ -162,7 +162,7 @@ TEST_CASE("label parser errors name file, line, field and value") {
     SUBCASE("missing file") {
         const std::string e = error_of([] { kitti::read_labels("no/such/label_2/000007.txt"); });
         CHECK(e.find("no/such/label_2/000007.txt") != std::string::npos);
-        CHECK(e.find("cannot open label file") != std::string::npos);
+        CHECK(e.find("label file not found") != std::string::npos);
     }
 }
 
@@ -294,7 +294,7 @@ TEST_CASE("calib files: P2 only and full") {
         // A P2 that is no camera (zero focal length) names the file.
         CHECK(calib_error("P2: 0 0 0 0 0 0 0 0 0 0 1 0\n").find("calib/000003.txt: P2") != std::string::npos);
         CHECK(error_of([] { kitti::read_calib("nowhere/calib/000001.txt"); })
-                  .find("nowhere/calib/000001.txt: cannot open calibration file") != std::string::npos);
+                  .find("nowhere/calib/000001.txt: calibration file not found") != std::string::npos);
         CHECK(kitti::parse_calib(p2 + "\n\n", "x.txt").p2.fx() == 707.0493);  // empty lines at the end only
     }
 }
@@ -370,6 +370,6 @@ TEST_CASE("Dataset opens a KITTI root and iterates a split lazily") {
     const kitti::FrameRecord first = *two.begin();
     REQUIRE(first.has_image());
     CHECK(first.load_image().shape()[1] == 3);
-    CHECK(error_of([&] { (void)*std::next(two.begin()); }).find("label_2/000002.txt: cannot open label file") !=
+    CHECK(error_of([&] { (void)*std::next(two.begin()); }).find("label_2/000002.txt: label file not found") !=
           std::string::npos);
 }

@@ -110,7 +110,7 @@ TEST_CASE("the shared KITTI image reads at its size") {
 
 TEST_CASE("PNG errors name the file") {
     r4d::test::TempDir dir;
-    CHECK(error_of(dir / "missing.png").find("missing.png: cannot open PNG file") != std::string::npos);
+    CHECK(error_of(dir / "missing.png").find("missing.png: PNG file not found") != std::string::npos);
     std::ofstream(dir / "text.png") << "not a png at all";
     CHECK(error_of(dir / "text.png").find("text.png: not a readable PNG") != std::string::npos);
     // A truncated PNG: the header reads, the pixels do not.

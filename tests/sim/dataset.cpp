@@ -47,7 +47,7 @@ TEST_CASE("the same seed gives byte-identical files; another seed does not") {
     write_dataset(b, small(), 42, 4, 0.25);
     write_dataset(c, small(), 43, 4, 0.25);
     const auto ta = read_tree(a), tb = read_tree(b), tc = read_tree(c);
-    CHECK(ta.size() == 4 * 7 + 4);  // 7 files per frame, 3 image sets, world.json
+    CHECK(ta.size() == 4 * 7 + 5);  // 7 files per frame, 3 image sets, world.json, the writer lock
     CHECK(ta == tb);
     CHECK(ta.at("image_2/000000.png") != tc.at("image_2/000000.png"));
     CHECK(ta.at("world.json") != tc.at("world.json"));
