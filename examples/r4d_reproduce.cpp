@@ -105,7 +105,7 @@ struct Scale {
     int width = 320, height = 96;
     double sigma = 200;       // distance augmentation (the world spans 5-250 m like the paper's set)
     fs::path states;          // one training state per model (resumable); empty: none
-    std::string table;        // the table being run (names the states)
+    std::string table;        // the table being run (shown in the progress line)
 
     bool quick() const { return name == "quick"; }
     Scale in(const std::string& t) const {
@@ -270,30 +270,6 @@ struct RunOptions {
     std::function<void(const Frame&, const std::vector<TargetPrediction>&, int)> inspect;  // per val frame
 };
 
-// A model's training state is named by its configuration (composition, options, schedule, training
-// frames): a configuration that recurs in several tables trains once, and a rerun with --resume
-// continues what an interrupt stopped.
-std::string state_name(const std::string& configuration) {
-    std::uint64_t h = 1469598103934665603ull;  // FNV-1a: the same name on every platform
-    for (unsigned char c : configuration) h = (h ^ c) * 1099511628211ull;
-    char name[32];
-    std::snprintf(name, sizeof name, "%016llx.safetensors", static_cast<unsigned long long>(h));
-    return name;
-}
-
-// The training frames' contents in a few numbers (ids, boxes, distances): worlds of equal size
-// have equal ids, not equal labels.
-std::string digest(const std::vector<Frame>& frames) {
-    std::ostringstream os;
-    os.precision(17);
-    for (const Frame& f : frames) {
-        os << f.id << ':';
-        for (const Target& t : f.targets) os << t.box.x1() << ',' << t.box.y2() << ',' << t.distance.value_or(0) << ';';
-        for (const Reference& r : f.references) os << r.distance << ';';
-    }
-    return state_name(os.str());
-}
-
 template <class Est>
 std::unique_ptr<Est> train_model(const std::string& name, const std::vector<Frame>& train, const Scale& s,
                                  const RunOptions& o, std::uint64_t seed, train::TrainReport& report,
@@ -310,13 +286,18 @@ std::unique_ptr<Est> train_model(const std::string& name, const std::vector<Fram
     train::TrainerOptions t = trainer_options(s, name, o.sigma);
     t.seed = 6 + seed;  // the batch order and augmentation draws follow the seed too (seed 1: 7)
     if (!s.states.empty()) {
+        // The state is named by the configuration (composition, options, schedule, training
+        // frames): a configuration that recurs in several tables trains once, and a rerun with
+        // --resume continues what an interrupt stopped.
+        std::vector<const Frame*> frames;
+        for (const Frame& f : train) frames.push_back(&f);
         const json configuration = {{"model", est->signature()},  {"max_refs", o.max_refs},
                                     {"freeze", o.freeze_trunk},    {"sigma", o.sigma ? *o.sigma : -1.0},
                                     {"epochs", t.epochs},          {"warmup", t.warmup_iters},
                                     {"seed", seed},                {"frames", train.size()},
-                                    {"data", digest(train)},       {"val", val.size()}};
+                                    {"data", train::frames_digest(frames)}, {"val", val.size()}};
         fs::create_directories(s.states);
-        t.resume = s.states / state_name(configuration.dump());
+        t.resume = s.states / (train::digest(configuration.dump()) + ".safetensors");
     }
     report = train::Trainer<Est>(t).fit(*est, train, val);
     return est;
@@ -479,7 +460,7 @@ void table_sources(const Split& d, const Scale& all, Report& rep) {
 void table_learning(const Split& d, const Scale& all, Report& rep) {
     const Scale s = all.in("learning");
     train::TrainReport report;
-    auto r4d = train_model<R4D>("R4D, per epoch", d.train, s, {.sigma = s.sigma}, 1, report, d.val);
+    train_model<R4D>("R4D, per epoch", d.train, s, {.sigma = s.sigma}, 1, report, d.val);
     std::ostringstream md;
     md << "### Learning curve: R4D's validation metrics after each epoch\n\n| epoch | <10% | Abs Rel | train loss |\n"
        << "|---|---|---|---|\n";

@@ -39,7 +39,6 @@ expect() {
 fresh_kitti() {
     rm -rf "$work/kitti" && cp -r "$src/data/kitti_sample" "$work/kitti"
 }
-kitti_stats() { "$bin/r4d-kitti" stats --root "$work/kitti" --split sample; }
 
 fresh_kitti
 sed -i '1s/ 69.44 / 1e9 /' "$work/kitti/label_2/000001.txt"

@@ -22,7 +22,9 @@
 #include <numeric>
 #include <optional>
 #include <span>
+#include <sstream>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "r4d/core/box_noise.hpp"
@@ -92,6 +94,28 @@ struct TrainReport {
     double best_abs_rel = std::numeric_limits<double>::infinity();
     double seconds = 0;
 };
+
+// A short stable name for a text (FNV-1a, 16 hex digits): the same on every platform.
+inline std::string digest(std::string_view text) {
+    std::uint64_t h = 1469598103934665603ull;
+    for (unsigned char c : text) h = (h ^ c) * 1099511628211ull;
+    char hex[17];
+    std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(h));
+    return hex;
+}
+
+// A digest of frames' contents (ids, target boxes and distances, reference distances): two
+// worlds of one size share their frame ids, not their labels.
+inline std::string frames_digest(std::span<const Frame* const> frames) {
+    std::ostringstream os;
+    os.precision(17);
+    for (const Frame* f : frames) {
+        os << f->id << ':';
+        for (const Target& t : f->targets) os << t.box.x1() << ',' << t.box.y2() << ',' << t.distance.value_or(0) << ';';
+        for (const Reference& r : f->references) os << r.distance << ';';
+    }
+    return digest(os.str());
+}
 
 // Draws the augmentation offsets of one batch: one per target, in batch order.
 inline std::vector<double> draw_offsets(std::span<const Frame* const> batch, const std::optional<Augmentation>& aug,
@@ -210,8 +234,7 @@ private:
                             {"clip_norm", opt_.clip_norm}, {"box_jitter", opt_.box_jitter},
                             {"reference_dropout", opt_.reference_dropout}, {"seed", opt_.seed},
                             {"sigma", opt_.augmentation ? opt_.augmentation->sigma : -1.0},
-                            {"frames", usable.size()}, {"first_frame", usable.front()->id},
-                            {"last_frame", usable.back()->id}};
+                            {"frames", usable.size()}, {"data", frames_digest(usable)}};
         if constexpr (requires { est.signature(); }) j["model"] = est.signature();
         return j.dump();
     }
