@@ -28,18 +28,29 @@ target_compile_features(r4d INTERFACE cxx_std_20)
 target_link_libraries(r4d INTERFACE Eigen3::Eigen xtensor nlohmann_json::nlohmann_json PNG::PNG ZLIB::ZLIB)
 
 # Optional parts with dependencies of their own: the synthetic world renders with Cairo, the SVR
-# baseline uses libsvm. Link r4d::sim or r4d::baselines only where those headers are included.
-find_package(PkgConfig REQUIRED)
-pkg_check_modules(CAIRO REQUIRED IMPORTED_TARGET cairo)
-find_path(LIBSVM_INCLUDE_DIR svm.h PATH_SUFFIXES libsvm REQUIRED)
-find_library(LIBSVM_LIBRARY NAMES svm REQUIRED)
+# baseline uses libsvm. Link r4d::sim or r4d::baselines only where those headers are included
+# (tests/CMakeLists.txt checks that every other header compiles with r4d::r4d alone).
+include(cmake/r4dDependencies.cmake)
+r4d_find_cairo(R4D_HAVE_CAIRO)
+r4d_find_libsvm(R4D_HAVE_LIBSVM)
+if(NOT R4D_HAVE_CAIRO OR NOT R4D_HAVE_LIBSVM)
+    message(FATAL_ERROR "r4d's build needs Cairo and libsvm (tools/install-deps.sh installs them)")
+endif()
 add_library(r4d_sim INTERFACE)
 add_library(r4d::sim ALIAS r4d_sim)
+set_target_properties(r4d_sim PROPERTIES EXPORT_NAME sim)
 target_link_libraries(r4d_sim INTERFACE r4d PkgConfig::CAIRO)
 add_library(r4d_baselines INTERFACE)
 add_library(r4d::baselines ALIAS r4d_baselines)
-target_include_directories(r4d_baselines INTERFACE ${LIBSVM_INCLUDE_DIR})
-target_link_libraries(r4d_baselines INTERFACE r4d ${LIBSVM_LIBRARY})
+set_target_properties(r4d_baselines PROPERTIES EXPORT_NAME baselines)
+target_link_libraries(r4d_baselines INTERFACE r4d r4d::libsvm)
+
+# -march=native for a consumer's targets (exported as r4d::native): r4d's kernels are templates
+# compiled in the consumer's translation units, so its flags decide their speed.
+add_library(r4d_native INTERFACE)
+add_library(r4d::native ALIAS r4d_native)
+set_target_properties(r4d_native PROPERTIES EXPORT_NAME native)
+target_compile_options(r4d_native INTERFACE -march=native)
 
 # Flags for r4d's own executables (tests, tools, benchmarks); consumers choose their own.
 add_library(r4d_build_flags INTERFACE)
@@ -70,11 +81,18 @@ endif()
 # Install: headers, the exported target and a package config, so that
 # find_package(r4d CONFIG REQUIRED) + target_link_libraries(app PRIVATE r4d::r4d) works.
 install(DIRECTORY include/r4d DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
-install(TARGETS r4d EXPORT r4dTargets)
-install(EXPORT r4dTargets NAMESPACE r4d:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/r4d)
+install(TARGETS r4d r4d_native EXPORT r4dTargets)
+install(TARGETS r4d_sim EXPORT r4dSimTargets)
+install(TARGETS r4d_baselines EXPORT r4dBaselinesTargets)
+foreach(set r4dTargets r4dSimTargets r4dBaselinesTargets)
+    install(EXPORT ${set} NAMESPACE r4d:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/r4d)
+endforeach()
+# The bundled trained models (models/README.md), found by `r4d --model NAME`.
+install(DIRECTORY models/ DESTINATION ${CMAKE_INSTALL_DATADIR}/r4d/models)
 configure_package_config_file(cmake/r4dConfig.cmake.in ${PROJECT_BINARY_DIR}/r4dConfig.cmake
     INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/r4d)
 write_basic_package_version_file(${PROJECT_BINARY_DIR}/r4dConfigVersion.cmake
     COMPATIBILITY SameMinorVersion ARCH_INDEPENDENT)
 install(FILES ${PROJECT_BINARY_DIR}/r4dConfig.cmake ${PROJECT_BINARY_DIR}/r4dConfigVersion.cmake
+              cmake/r4dDependencies.cmake
     DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/r4d)

@@ -1,5 +1,5 @@
 #pragma once
-// The pictures of r4d-reproduce: the attention picture (the paper's Figure 8, PNG through Cairo)
+// The pictures of r4d-reproduce and r4d predict --draw: the attention picture (the paper's Figure 8, PNG through Cairo)
 // and the per-range chart (Figure 5, SVG). Kept apart from the tool's tables and command line.
 #include <cairo.h>
 
@@ -40,7 +40,7 @@ struct AttentionPanel {
 // weight beside it, the caption in the corner.
 inline void attention_picture(const std::vector<AttentionPanel>& panels, const fs::path& path) {
     require(!panels.empty(), path.string(), "no target to draw");
-    const int scale = 3;
+    const int scale = panels.front().frame->width <= 640 ? 3 : 1;  // small worlds drawn larger
     const int width = panels.front().frame->width * scale, height = panels.front().frame->height * scale;
     cairo_surface_t* surface =
         cairo_image_surface_create(CAIRO_FORMAT_RGB24, width, height * static_cast<int>(panels.size()));
@@ -48,17 +48,19 @@ inline void attention_picture(const std::vector<AttentionPanel>& panels, const f
     for (std::size_t i = 0; i < panels.size(); ++i) {
         const AttentionPanel& panel = panels[i];
         const Frame& f = *panel.frame;
-        require(f.width * scale == width && f.height * scale == height && f.image, path.string(),
-                "the panels need images of one size");
+        require(f.width * scale == width && f.height * scale == height, path.string(),
+                "the panels need frames of one size");
         const int y0 = static_cast<int>(i) * height;
         const int stride = cairo_image_surface_get_stride(surface);
         unsigned char* px = cairo_image_surface_get_data(surface);
         cairo_surface_flush(surface);
         for (int y = 0; y < height; ++y)
             for (int x = 0; x < width; ++x) {
-                const auto& img = *f.image;
                 auto* p = reinterpret_cast<std::uint32_t*>(px + (y0 + y) * stride) + x;
-                const auto c = [&](int k) { return std::uint32_t(std::clamp(img(y / scale, x / scale, k), 0.0f, 1.0f) * 255); };
+                const auto c = [&](int k) {  // a frame without an image (geometry only) is drawn on grey
+                    return f.image ? std::uint32_t(std::clamp((*f.image)(y / scale, x / scale, k), 0.0f, 1.0f) * 255)
+                                   : std::uint32_t(48);
+                };
                 *p = (c(0) << 16) | (c(1) << 8) | c(2);
             }
         cairo_surface_mark_dirty(surface);

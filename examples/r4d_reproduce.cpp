@@ -14,6 +14,7 @@
 #include <r4d/baselines/svr.hpp>
 #include <r4d/data/frames.hpp>
 #include <r4d/estimator.hpp>
+#include <r4d/models.hpp>
 #include <r4d/sim/dataset.hpp>
 #include <r4d/train/trainer.hpp>
 
@@ -60,29 +61,25 @@ constexpr const char* usage =
 using tool::UsageError;
 
 // ---- the models ------------------------------------------------------------------------------
-// A small ResNet-18 trunk (base width 8, stopped after layer2: stride 8, 16 channels) trains on 2
-// cores in minutes at 320 x 96; the paper's ResNet-50 layer3 is r4d::backbone::ResNet<50> with
-// the default configuration.
-using Trunk = backbone::ResNet<18>;
-constexpr int D = 64;  // ROI, union, box and geo-distance embedding widths
+// The named compositions are models.hpp's (R4D, R4D-NA, Zhu, the geometry-only KITTI model); the
+// ablations below vary one part of them. The small trunk (ResNet-18 at base width 8, stopped after
+// layer2: stride 8, 16 channels) trains on 2 cores in minutes at 320 x 96; the paper's ResNet-50
+// layer3 is r4d::backbone::ResNet<50> with the default configuration.
+using Trunk = models::SmallTrunk;
+constexpr int D = models::width;  // ROI, union, box and geo-distance embedding widths
 using Roi = RoiEmbedding<D>;
 using Union = UnionEmbedding<D>;
 using Geo = GeoDistance<D>;
 using Box = BoxEmbedding<D>;
 using Ratio = GeoRatio<D>;
-using Heads = heads<BasicAbsoluteHead<128>, BasicRelativeHead<128>>;
+using Heads = models::Heads;
 using Attention = fusion::Attention<2, D>;
+using Node = models::ImageNode;  // the ROI feature and the box geometry (models.hpp says why)
 
-// R4D's node feature: the ROI feature and the box's geometry (size in camera terms, class). The
-// paper's node is the ROI feature alone, but ROIAlign resamples every box to 7 x 7, which takes
-// away the box's size, the strongest single cue of distance ("Where the accuracy goes" in
-// docs/results.md: the paper's node loses to a box-size MLP, this one wins).
-using Node = nodes<Roi, Box>;
-
-using Zhu = Estimator<Trunk, nodes<Roi>, edges<>, fusion::Mean, heads<BasicAbsoluteHead<128>>>;
+using Zhu = models::ZhuFang;
+using R4D_NA = models::ImageR4DNA;
+using R4D = models::ImageR4D;
 using TargetOnly = Estimator<Trunk, Node, edges<>, fusion::Mean, heads<BasicAbsoluteHead<128>>>;
-using R4D_NA = Estimator<Trunk, Node, edges<SharedReference, Union, Geo>, fusion::Mean, Heads>;
-using R4D = Estimator<Trunk, Node, edges<SharedReference, Union, Geo>, Attention, Heads>;
 using WithReference = Estimator<Trunk, Node, edges<SharedReference>, Attention, Heads>;
 using WithUnion = Estimator<Trunk, Node, edges<SharedReference, Union>, Attention, Heads>;
 using WithGeo = Estimator<Trunk, Node, edges<SharedReference, Geo>, Attention, Heads>;
@@ -91,7 +88,7 @@ using R4D_OneRef = Estimator<Trunk, Node, edges<SharedReference, Union, Geo>, fu
 // Where the accuracy goes: the paper's node (the ROI feature only); box geometry without images
 // (the KITTI composition, and with the paper's pair features); image R4D with KITTI's ratio cues.
 using R4D_PaperNode = Estimator<Trunk, nodes<Roi>, edges<SharedReference, Union, Geo>, Attention, Heads>;
-using R4D_Geometry = Estimator<backbone::None, nodes<Box>, edges<SharedReference, Ratio>, Attention, Heads>;
+using R4D_Geometry = models::GeometryR4D;
 using R4D_GeometryGeo = Estimator<backbone::None, nodes<Box>, edges<SharedReference, Geo>, Attention, Heads>;
 using R4D_RatioPairs = Estimator<Trunk, Node, edges<SharedReference, Union, Ratio>, Attention, Heads>;
 
@@ -130,9 +127,6 @@ Scale scale_named(const std::string& name) {
     return s;
 }
 
-Trunk make_trunk(int in_channels, std::uint64_t seed) {
-    return Trunk({.in_channels = in_channels, .width = 0.125, .last_stage = 2, .seed = seed});
-}
 
 // ---- data -----------------------------------------------------------------------------------
 struct Split {
@@ -252,13 +246,9 @@ const std::vector<double> world_bins{0, 40, 60, 80, 100, 150, std::numeric_limit
 
 // ---- training runs --------------------------------------------------------------------------
 train::TrainerOptions trainer_options(const Scale& s, const std::string& label, std::optional<double> sigma) {
-    train::TrainerOptions t;
-    t.epochs = s.epochs;
-    t.batch_frames = 8;
-    t.lr = 2e-3;
+    train::TrainerOptions t = models::world_image_recipe(s.epochs, sigma.value_or(0));
     t.warmup_iters = s.warmup;
     t.label = s.table.empty() ? label : s.table + ": " + label;
-    if (sigma) t.augmentation = train::Augmentation{*sigma};
     return t;
 }
 
@@ -280,7 +270,7 @@ std::unique_ptr<Est> train_model(const std::string& name, const std::vector<Fram
     eo.freeze_backbone = o.freeze_trunk;
     std::unique_ptr<Est> est;
     if constexpr (std::is_same_v<std::remove_cvref_t<decltype(std::declval<Est&>().backbone())>, Trunk>)
-        est = std::make_unique<Est>(eo, make_trunk(o.in_channels, seed));
+        est = std::make_unique<Est>(eo, models::small_trunk(seed, o.in_channels));
     else
         est = std::make_unique<Est>(eo);
     train::TrainerOptions t = trainer_options(s, name, o.sigma);

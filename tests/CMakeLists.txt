@@ -13,23 +13,40 @@ function(r4d_add_test name)
     add_test(NAME ${name} COMMAND ${name})
 endfunction()
 
-foreach(dir core nn cnn estimator sim references baselines reliability parity reproduce)
+foreach(dir core nn cnn estimator sim references baselines reliability parity reproduce tools)
     if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
         add_subdirectory(${dir})
     endif()
 endforeach()
 
 # Every public header compiles on its own (it includes what it uses): one translation unit per
-# header, built with the tests, at -O0 since only the compiling matters.
+# header, built with the tests, at -O0 since only the compiling matters. The headers of r4d::sim
+# (Cairo) and r4d::baselines (libsvm) get those targets; every other header gets r4d::r4d alone,
+# as an installed r4d's consumer would.
 file(GLOB_RECURSE r4d_public_headers RELATIVE ${PROJECT_SOURCE_DIR}/include CONFIGURE_DEPENDS
      ${PROJECT_SOURCE_DIR}/include/r4d/*.hpp)
-set(r4d_header_check_sources)
+set(r4d_cairo_headers r4d/sim/render.hpp r4d/sim/frame.hpp r4d/sim/sensors.hpp r4d/sim/dataset.hpp
+    r4d/sim/ground.hpp)
+set(r4d_libsvm_headers r4d/baselines/svr.hpp r4d/baselines/kitti_geometry.hpp)
+foreach(part core sim baselines)
+    set(r4d_header_check_${part})
+endforeach()
 foreach(header ${r4d_public_headers})
     string(MAKE_C_IDENTIFIER ${header} name)
     set(source ${CMAKE_CURRENT_BINARY_DIR}/header_check/${name}.cpp)
     file(GENERATE OUTPUT ${source} CONTENT "#include <${header}>\n")
-    list(APPEND r4d_header_check_sources ${source})
+    if(header IN_LIST r4d_cairo_headers)
+        list(APPEND r4d_header_check_sim ${source})
+    elseif(header IN_LIST r4d_libsvm_headers)
+        list(APPEND r4d_header_check_baselines ${source})
+    else()
+        list(APPEND r4d_header_check_core ${source})
+    endif()
 endforeach()
-add_library(r4d_header_check OBJECT ${r4d_header_check_sources})
-target_link_libraries(r4d_header_check PRIVATE r4d::sim r4d::baselines r4d_build_flags)
-target_compile_options(r4d_header_check PRIVATE -O0)
+foreach(part core sim baselines)
+    add_library(r4d_header_check_${part} OBJECT ${r4d_header_check_${part}})
+    target_compile_options(r4d_header_check_${part} PRIVATE -O0)
+endforeach()
+target_link_libraries(r4d_header_check_core PRIVATE r4d::r4d r4d_build_flags)
+target_link_libraries(r4d_header_check_sim PRIVATE r4d::sim r4d_build_flags)
+target_link_libraries(r4d_header_check_baselines PRIVATE r4d::baselines r4d_build_flags)

@@ -48,29 +48,22 @@
 #include "r4d/estimator.hpp"
 #include "r4d/eval/evaluate.hpp"
 #include "r4d/eval/memoriser.hpp"
+#include "r4d/models.hpp"
 #include "r4d/train/trainer.hpp"
 
 namespace r4d::baselines {
 
-// The geometry-only estimators of the comparison: box sizes and classes as node features, the
-// geo-distance cues in ratios and logs (GeoRatio) as the pair feature.
-using KittiR4D = Estimator<backbone::None, nodes<BoxEmbedding<64>>, edges<SharedReference, GeoRatio<64>>,
-                           fusion::Attention<2, 64>, heads<BasicAbsoluteHead<128>, BasicRelativeHead<128>>>;
-using KittiR4DNA = Estimator<backbone::None, nodes<BoxEmbedding<64>>, edges<SharedReference, GeoRatio<64>>,
-                             fusion::Mean, heads<BasicAbsoluteHead<128>, BasicRelativeHead<128>>>;
-
-inline constexpr int kitti_width = 1242, kitti_height = 375;
+// The geometry-only estimators of the comparison (models.hpp): box sizes and classes as node
+// features, the geo-distance cues in ratios and logs (GeoRatio) as the pair feature.
+using KittiR4D = models::GeometryR4D;
+using KittiR4DNA = models::GeometryR4DNA;
 
 // The pseudo long-range frames of one split of a KITTI root, sized (see the top), without images.
 inline std::vector<Frame> load_pseudo_long_range_frames(const std::filesystem::path& root, std::string_view split,
                                                         const data::PseudoLongRangeRule& rule = {}) {
     const kitti::Dataset dataset(root, split);
     std::vector<Frame> frames;
-    for (auto& kept : data::build_pseudo_long_range(dataset, rule)) {  // sizes from the PNG headers
-        Frame& f = kept.frame;
-        if (f.width == 0) f.width = kitti_width, f.height = kitti_height;
-        frames.push_back(std::move(f));
-    }
+    for (auto& kept : data::build_pseudo_long_range(dataset, rule)) frames.push_back(std::move(kept.frame));
     return frames;
 }
 
@@ -197,12 +190,8 @@ inline std::vector<Candidate> kitti_candidates(const std::string& method, const 
         for (double sigma : {0.0, o.sigma})
             add(r4d::detail::concat("sigma ", sigma, " m, reference dropout 0.5"), [&](Candidate& c) {
                 train::TrainerOptions& t = c.r4d;
-                t.epochs = o.quick ? 20 : 100;
-                t.batch_frames = 8;
-                t.lr = 1e-3;
-                t.warmup_iters = o.quick ? 10 : 100;
-                if (sigma > 0) t.augmentation = train::Augmentation{sigma, false};
-                t.reference_dropout = 0.5;
+                t = models::kitti_geometry_recipe(sigma);
+                if (o.quick) t.epochs = 20, t.warmup_iters = 10;
                 t.seed = o.seed;
                 t.progress = o.progress;
                 t.label = method;

@@ -13,8 +13,8 @@
 //          build_pseudo_long_range exactly;
 //   radar  RadarSource over radar/<id>.txt (synthetic roots);
 //   map    MapSource over map/<id>.txt (synthetic roots).
-// Frame size: the image's when images are loaded, else world.json's (synthetic roots), else
-// FrameOptions::width x height (KITTI's 1242 x 375). Every frame returned passes graph::validate.
+// Frame size: the image's (its PNG header when the pixels are not loaded), else world.json's
+// (synthetic roots), else FrameOptions::width x height (KITTI's usual 1242 x 375). Every frame returned passes graph::validate.
 #include <cstdint>
 #include <filesystem>
 #include <functional>
@@ -30,8 +30,8 @@
 #include "r4d/graph/graph.hpp"
 #include "r4d/io/kitti.hpp"
 #include "r4d/references/references.hpp"
-#include "r4d/sim/dataset.hpp"
 #include "r4d/sim/sidecars.hpp"
+#include "r4d/sim/world_json.hpp"
 
 namespace r4d::data {
 
@@ -60,7 +60,8 @@ struct FrameOptions {
     std::optional<MapOptions> map;                 // set: map references (needs map/)
     bool load_images = false;                      // image_2/<id>.png -> Frame::image
     bool load_depth = false;                       // depth/<id>.png -> Frame::depth, metres
-    int width = 1242, height = 375;                // frame size without images or world.json
+    // The size of a frame without an image file or world.json (KITTI's usual size).
+    int width = int(kitti::default_image_size.width), height = int(kitti::default_image_size.height);
     bool keep_frames_without_targets = false;      // the pseudo long-range rule drops them
     std::uint64_t seed = 1;                        // noise and dropout of the sources
     std::function<bool(const FrameInfo&)> select;  // frames to load; empty: all of the split
@@ -179,6 +180,9 @@ std::vector<Frame> load_frames(const fs::path& root, std::string_view split, con
             frame.image = record.load_image();
             frame.height = static_cast<int>(frame.image->shape()[0]);
             frame.width = static_cast<int>(frame.image->shape()[1]);
+        } else if (!world && record.has_image()) {
+            const io::ImageSize size = record.image_size();
+            frame.width = static_cast<int>(size.width), frame.height = static_cast<int>(size.height);
         }
         if (options.load_depth)
             frame.depth = detail::depth_image(sim::read_depth_png(detail::sidecar(root, "depth", id, ".png")));

@@ -65,25 +65,30 @@ inline std::optional<Frame> make_pseudo_long_range_frame(std::string id, std::sp
     return frame;
 }
 
-// Every kept frame of a KITTI split, in the split's order. Images are loaded only on request;
-// a frame with an image file takes its width and height from it (the PNG header alone when the
-// pixels are not loaded).
+// Every kept frame of a KITTI split, in the split's order, each with a size. Images are loaded
+// only on request; a frame with an image file takes its width and height from it (the PNG header
+// alone when the pixels are not loaded), a frame without one `size_without_image` (KITTI's usual
+// 1242 x 375 unless the root's camera says otherwise).
 inline std::vector<PseudoLongRangeFrame> build_pseudo_long_range(const kitti::Dataset& dataset,
                                                                  const PseudoLongRangeRule& rule = {},
-                                                                 bool load_images = false) {
+                                                                 bool load_images = false,
+                                                                 io::ImageSize size_without_image = kitti::default_image_size) {
     rule.validate();
+    require(size_without_image.width > 0 && size_without_image.height > 0, "data::build_pseudo_long_range",
+            "the size of frames without an image must be positive, got ", size_without_image.width, " x ",
+            size_without_image.height);
     std::vector<PseudoLongRangeFrame> kept;
     for (kitti::FrameRecord record : dataset) {
         auto frame = make_pseudo_long_range_frame(record.id, record.labels, record.calib.p2, rule);
         if (!frame) continue;
+        io::ImageSize size = size_without_image;
         if (load_images && record.has_image()) {
             frame->image = record.load_image();
-            frame->height = static_cast<int>(frame->image->shape()[0]);
-            frame->width = static_cast<int>(frame->image->shape()[1]);
+            size = {frame->image->shape()[1], frame->image->shape()[0]};
         } else if (record.has_image()) {
-            const io::ImageSize size = record.image_size();
-            frame->width = static_cast<int>(size.width), frame->height = static_cast<int>(size.height);
+            size = record.image_size();
         }
+        frame->width = static_cast<int>(size.width), frame->height = static_cast<int>(size.height);
         kept.push_back({std::move(*frame), std::move(record.labels)});
     }
     return kept;

@@ -23,6 +23,7 @@
 #include <cmath>
 #include <string_view>
 #include <filesystem>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -304,8 +305,10 @@ public:
             int t = 0;
             for (const Frame* f : frames)
                 for (const Target& target : f->targets) {
-                    require(target.distance && std::isfinite(*target.distance), "Estimator::train_step",
-                            "target ", t, " of frame '", f->id, "' has no finite ground-truth distance");
+                    require(target.distance && std::isfinite(*target.distance) && *target.distance > 0,
+                            "Estimator::train_step", "target ", t, " of frame '", f->id,
+                            "' needs a finite positive ground-truth distance, got ",
+                            target.distance ? std::to_string(*target.distance) : std::string("none"));
                     label_(t, 0) = static_cast<float>((*target.distance + (offsets.empty() ? 0.0 : offsets[t])) /
                                                       opt_.distance_scale);
                     ++t;
@@ -327,8 +330,11 @@ public:
     }
 
     // ---- weight files ----------------------------------------------------------------------
-    void save(const std::filesystem::path& path) {
-        io::save_weights(*this, path, {{"r4d.signature", signature()}});
+    // `metadata`: the caller's own string entries (the `r4d` command records the model's name,
+    // its data options and provenance); "r4d.signature" is the estimator's.
+    void save(const std::filesystem::path& path, std::map<std::string, std::string> metadata = {}) {
+        metadata["r4d.signature"] = signature();
+        io::save_weights(*this, path, std::move(metadata));
     }
     void load(const std::filesystem::path& path) {
         const auto file = io::read_safetensors(path);

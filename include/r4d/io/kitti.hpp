@@ -376,6 +376,10 @@ inline std::vector<std::string> read_image_set(const fs::path& path) {
 // Dataset: a KITTI root (label_2/, calib/, optional image_2/, ImageSets/) and one split of it.
 // Frames are read when the iterator is dereferenced, one at a time.
 
+// KITTI's usual image size (most of its frames; some are 1224 x 370 to 1241 x 376): the size of a
+// frame whose root has no image, where labels and calibration carry none.
+inline constexpr io::ImageSize default_image_size{1242, 375};
+
 struct FrameRecord {
     std::string id;
     std::vector<Object3D> labels;

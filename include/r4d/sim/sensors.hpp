@@ -18,22 +18,10 @@
 #include "r4d/core/random.hpp"
 #include "r4d/sim/geometry.hpp"
 #include "r4d/sim/render.hpp"
+#include "r4d/sim/sidecars.hpp"
 #include "r4d/sim/world.hpp"
 
 namespace r4d::sim {
-
-// One radar return. Range and azimuth are measured at the object's centre in the camera's
-// horizontal plane (azimuth positive to the right, atan2(x, z)); `box` is the image box the
-// return was associated with (the object's label box), as radar-camera association gives.
-struct RadarReturn {
-    double range = 0;          // metres, horizontal
-    double azimuth = 0;        // radians
-    double range_sigma = 0;    // the sensor's 1-sigma noise, metres
-    double azimuth_sigma = 0;  // radians
-    double rcs = 0;            // radar cross-section, dBsm
-    Box2D box;
-    double depth() const { return range * std::cos(azimuth); }
-};
 
 struct LidarScan {
     std::vector<std::uint16_t> depth;  // H x W, KITTI depth-map units: metres * 256, 0 = no return

@@ -5,9 +5,12 @@
 //   radar/<id>.txt  radar returns: "range azimuth range_sigma azimuth_sigma rcs x1 y1 x2 y2"
 //   depth/<id>.png  sparse projected LiDAR depth: 16-bit grey PNG, metres * 256, 0 = no return
 // Numbers are written with the shortest digits that read back to the same double (lossless).
+// Reading needs no renderer (data/frames.hpp uses this header without Cairo).
 #include <png.h>
 
+#include <array>
 #include <charconv>
+#include <cmath>
 #include <cstdint>
 #include <filesystem>
 #include <string>
@@ -21,11 +24,23 @@
 #include "r4d/io/file.hpp"
 #include "r4d/io/kitti.hpp"
 #include "r4d/io/png.hpp"
-#include "r4d/sim/sensors.hpp"
 
 namespace r4d::sim {
 
 namespace fs = std::filesystem;
+
+// One radar return. Range and azimuth are measured at the object's centre in the camera's
+// horizontal plane (azimuth positive to the right, atan2(x, z)); `box` is the image box the
+// return was associated with (the object's label box), as radar-camera association gives.
+struct RadarReturn {
+    double range = 0;          // metres, horizontal
+    double azimuth = 0;        // radians
+    double range_sigma = 0;    // the sensor's 1-sigma noise, metres
+    double azimuth_sigma = 0;  // radians
+    double rcs = 0;            // radar cross-section, dBsm
+    Box2D box;
+    double depth() const { return range * std::cos(azimuth); }
+};
 
 inline constexpr std::array<std::string_view, 9> radar_fields = {
     "range", "azimuth", "range_sigma", "azimuth_sigma", "rcs", "bbox_left", "bbox_top", "bbox_right", "bbox_bottom"};

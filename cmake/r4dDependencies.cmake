@@ -1,0 +1,35 @@
+# The optional parts' own dependencies, found the same way by r4d's build and by an installed
+# r4d's package config: Cairo (the synthetic world's renderer, r4d::sim) and libsvm (the SVR
+# baseline, r4d::baselines). Each function sets <VAR> to TRUE when the imported target exists.
+include_guard(GLOBAL)
+
+function(r4d_find_cairo var)
+    if(NOT TARGET PkgConfig::CAIRO)
+        find_package(PkgConfig QUIET)
+        if(PkgConfig_FOUND)
+            pkg_check_modules(CAIRO QUIET IMPORTED_TARGET GLOBAL cairo)
+        endif()
+    endif()
+    if(TARGET PkgConfig::CAIRO)
+        set(${var} TRUE PARENT_SCOPE)
+    else()
+        set(${var} FALSE PARENT_SCOPE)
+    endif()
+endfunction()
+
+function(r4d_find_libsvm var)
+    if(NOT TARGET r4d::libsvm)
+        find_path(R4D_LIBSVM_INCLUDE_DIR svm.h PATH_SUFFIXES libsvm)
+        find_library(R4D_LIBSVM_LIBRARY NAMES svm)
+        if(R4D_LIBSVM_INCLUDE_DIR AND R4D_LIBSVM_LIBRARY)
+            add_library(r4d::libsvm UNKNOWN IMPORTED GLOBAL)
+            set_target_properties(r4d::libsvm PROPERTIES IMPORTED_LOCATION "${R4D_LIBSVM_LIBRARY}"
+                                  INTERFACE_INCLUDE_DIRECTORIES "${R4D_LIBSVM_INCLUDE_DIR}")
+        endif()
+    endif()
+    if(TARGET r4d::libsvm)
+        set(${var} TRUE PARENT_SCOPE)
+    else()
+        set(${var} FALSE PARENT_SCOPE)
+    endif()
+endfunction()

@@ -1,0 +1,9 @@
+# The `r4d` command on the repository's KITTI sample, and the bundled model's recorded metrics.
+if(R4D_BUILD_EXAMPLES)
+    add_test(NAME r4d_command_sample
+             COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/r4d_command.sh $<TARGET_FILE:r4d_cli> ${PROJECT_SOURCE_DIR}
+                     ${CMAKE_CURRENT_BINARY_DIR}/command)
+    add_test(NAME r4d_bundled_model
+             COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/bundled_model.sh $<TARGET_FILE:r4d_cli> ${PROJECT_SOURCE_DIR}
+                     ${CMAKE_CURRENT_BINARY_DIR}/bundled)
+endif()
