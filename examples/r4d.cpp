@@ -2,13 +2,13 @@
 //
 //   r4d models
 //   r4d train --root DIR --split S [--val-split S] --model NAME --out FILE [options]
-//   r4d predict --model FILE|NAME --root DIR --split S --out DIR [--draw DIR]
-//   r4d evaluate --model FILE|NAME --root DIR --split S [--out DIR]
+//   r4d predict --model FILE|NAME --root DIR --split S --out DIR [--draw DIR] [--targets DIR]
+//   r4d evaluate --model FILE|NAME --root DIR --split S [--out DIR] [--targets DIR]
 //
 // A root is any KITTI object-format folder (label_2, calib, ImageSets; image_2 where the model
 // needs images; the synthetic world's lidar/radar/map sidecars where present, docs/data.md).
 // Targets are the label objects of the pseudo long-range rule (Car, Van, Truck at z >= the
-// cutoff), references come from the LiDAR labels (or the lidar/ detections) nearer than the
+// cutoff), or a detector's boxes (--targets), references come from the LiDAR labels (or the lidar/ detections) nearer than the
 // cutoff, and from radar/ and map/ with --radar and --map. The model file records the model's
 // name and these data options, so predict and evaluate read a root as training did.
 //
@@ -26,6 +26,7 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <charconv>
 #include <cstdio>
 #include <filesystem>
@@ -53,8 +54,8 @@ constexpr const char* usage =
     "usage: r4d models\n"
     "       r4d train --root DIR --split S [--val-split S] --model NAME --out FILE\n"
     "                 [--epochs N] [--sigma METRES] [--seed N] [--cutoff METRES] [--radar] [--map] [--resume]\n"
-    "       r4d predict --model FILE|NAME --root DIR --split S --out DIR [--draw DIR]\n"
-    "       r4d evaluate --model FILE|NAME --root DIR --split S [--out DIR]\n"
+    "       r4d predict --model FILE|NAME --root DIR --split S --out DIR [--draw DIR] [--targets DIR]\n"
+    "       r4d evaluate --model FILE|NAME --root DIR --split S [--out DIR] [--targets DIR]\n"
     "\n"
     "  models    the compositions train knows, what each needs, and the bundled trained models\n"
     "  train     trains NAME with its recipe (models.hpp) on the split's pseudo long-range targets and\n"
@@ -66,7 +67,9 @@ constexpr const char* usage =
     "            with ground truth DIR/metrics.json and metrics.md; --draw writes attention pictures\n"
     "  evaluate  prints the seven metrics and per-range bins; --out writes metrics.json and metrics.md\n"
     "  --model   a file, or the name of a bundled model (r4d models lists them)\n"
-    "  --cutoff  the pseudo long-range rule: targets at z >= METRES, LiDAR references nearer (40)\n";
+    "  --cutoff  the pseudo long-range rule: targets at z >= METRES, LiDAR references nearer (40)\n"
+    "  --targets a detector's boxes as the targets: DIR/<id>.txt in KITTI format; those of Car, Van, Truck\n"
+    "            that no reference covers (IoU >= 0.5); ground truth from the label target each overlaps\n";
 
 // ---- arguments --------------------------------------------------------------------------------
 struct Args {
@@ -101,8 +104,8 @@ Args parse(int argc, char** argv) {
         {"models", {}},
         {"train", {"--root", "--split", "--val-split", "--model", "--out", "--epochs", "--sigma", "--seed", "--cutoff",
                    "--radar", "--map", "--resume"}},
-        {"predict", {"--model", "--root", "--split", "--out", "--draw"}},
-        {"evaluate", {"--model", "--root", "--split", "--out"}},
+        {"predict", {"--model", "--root", "--split", "--out", "--draw", "--targets"}},
+        {"evaluate", {"--model", "--root", "--split", "--out", "--targets"}},
         {"--help", {}},
         {"-h", {}}};
     const auto cmd = allowed.find(a.command);
@@ -257,6 +260,57 @@ Eigen::Vector3d point_at_depth(const Camera& c, const Box2D& b, double z) {
     return {(b.center_x() * w - P(0, 2) * z - P(0, 3)) / P(0, 0), (b.center_y() * w - P(1, 2) * z - P(1, 3)) / P(1, 1), z};
 }
 
+// ---- inputs -----------------------------------------------------------------------------------
+// A split's frames and, per target, the input line it came from (written back with the
+// predicted location).
+struct Inputs {
+    std::vector<Frame> frames;
+    std::vector<std::vector<Object3D>> lines;
+};
+
+// Targets are the labels' (the pseudo long-range rule), or with `detections` a detector's boxes:
+// <detections>/<id>.txt in KITTI format, each of a target class that no reference box already
+// covers (IoU >= 0.5: LiDAR sees it), its ground truth the distance of the label target it
+// overlaps (IoU >= 0.5), when one does.
+Inputs load_inputs(const fs::path& root, const std::string& split, const models::ModelInfo& info, const DataOptions& d,
+                   bool keep_empty, const std::optional<fs::path>& detections) {
+    Inputs in;
+    in.frames = data::load_frames(root, split, frame_options(info, d, keep_empty || detections));
+    const kitti::Dataset dataset(root, split);
+    data::PseudoLongRangeRule rule;
+    rule.cutoff = d.cutoff;
+    const auto is_target_class = [&](const std::string& type) {
+        return std::find(rule.target_classes.begin(), rule.target_classes.end(), type) != rule.target_classes.end();
+    };
+    for (Frame& f : in.frames) {
+        std::vector<Object3D> lines;
+        if (!detections) {
+            for (const Object3D& o : kitti::read_labels(dataset.label_path(f.id)))
+                if (rule.is_target(o)) lines.push_back(o);
+            require(lines.size() == f.targets.size(), dataset.label_path(f.id).string(), "expected ",
+                    f.targets.size(), " target lines, found ", lines.size());
+        } else {
+            std::vector<Target> targets;
+            for (const Object3D& o : kitti::read_labels(*detections / (f.id + ".txt"))) {
+                const Box2D box = o.box.clipped(f.width, f.height);
+                if (!is_target_class(o.type) || box.empty()) continue;
+                if (std::any_of(f.references.begin(), f.references.end(),
+                                [&](const Reference& r) { return iou(r.box, box) >= 0.5; }))
+                    continue;
+                Target t{box, o.type, std::nullopt};
+                double best = 0.5;
+                for (const Target& label : f.targets)
+                    if (const double v = iou(label.box, box); v >= best) best = v, t.distance = label.distance;
+                targets.push_back(std::move(t));
+                lines.push_back(o);
+            }
+            f.targets = std::move(targets);
+        }
+        in.lines.push_back(std::move(lines));
+    }
+    return in;
+}
+
 // ---- commands ---------------------------------------------------------------------------------
 int list_models() {
     std::cout << "Compositions (r4d train --model NAME):\n";
@@ -277,11 +331,10 @@ int train_command(const Args& a, const models::ModelInfo& info) {
     const DataOptions d{a.number("--cutoff", 40, 1, 1000), a.flags.count("--radar") > 0, a.flags.count("--map") > 0};
     train::TrainerOptions t = models::default_recipe(info);
     t.epochs = static_cast<int>(a.number("--epochs", t.epochs, 1, 100000));
-    if (const auto s = a.find("--sigma")) {
+    if (a.find("--sigma")) {  // distance augmentation, metres; 0: none
         const double sigma = a.number("--sigma", 0, 0, 10000);
         t.augmentation.reset();
         if (sigma > 0) t.augmentation = train::Augmentation{sigma};
-        (void)s;
     }
     const auto seed = static_cast<std::uint64_t>(a.number("--seed", 1, 0, 1e9));
     t.seed = 6 + seed;
@@ -333,37 +386,28 @@ int predict_or_evaluate(const Args& a, const ModelFile& m, bool predict) {
     const models::ModelInfo& info = *models::find_model(m.name);
     const fs::path root = a.get("--root");
     const std::string split = a.get("--split");
-    std::optional<fs::path> out, draw;
+    std::optional<fs::path> out, draw, detections;
     if (predict) out = a.get("--out");
     if (const auto v = a.find("--out")) out = *v;
     if (const auto v = a.find("--draw")) draw = *v;
+    if (const auto v = a.find("--targets")) detections = *v;
     if (out) tool::require_output_folder(*out);
     if (draw) tool::require_output_folder(*draw, "--draw");
 
     Est est = models::make<Est>();
     est.load(m.path);
-    const std::vector<Frame> frames = data::load_frames(root, split, frame_options(info, m.data, predict));
-    const std::string title = std::string(info.name) + " (" + m.path.filename().string() + ") on " + root.string() + " / " + split;
-
-    bool all_known = true;
-    std::size_t targets = 0;
-    for (const Frame& f : frames)
-        for (const Target& t : f.targets) all_known &= t.distance.has_value(), ++targets;
+    Inputs in = load_inputs(root, split, info, m.data, predict, detections);
+    const std::string title = std::string(info.name) + " (" + m.path.filename().string() + ") on " + root.string() +
+                              " / " + split + (detections ? ", targets from " + detections->string() : "");
 
     if (predict) {
-        const kitti::Dataset dataset(root, split);
-        data::PseudoLongRangeRule rule;
-        rule.cutoff = m.data.cutoff;
-        for (const Frame& f : frames) {
+        std::size_t targets = 0;
+        for (std::size_t i = 0; i < in.frames.size(); ++i) {
+            const Frame& f = in.frames[i];
             const std::vector<TargetPrediction> pred = est.predict(f);
-            // The targets' label lines, in the order load_frames made the targets.
-            std::vector<Object3D> lines;
-            for (const Object3D& o : kitti::read_labels(dataset.label_path(f.id)))
-                if (rule.is_target(o)) lines.push_back(o);
-            require(lines.size() == f.targets.size(), dataset.label_path(f.id).string(), "expected ",
-                    f.targets.size(), " target lines, found ", lines.size());
+            std::vector<Object3D>& lines = in.lines[i];
             json targets_json = json::array();
-            for (std::size_t t = 0; t < pred.size(); ++t) {
+            for (std::size_t t = 0; t < pred.size(); ++t, ++targets) {
                 const TargetPrediction& p = pred[t];
                 lines[t].location = point_at_depth(f.camera, f.targets[t].box, p.distance);
                 json refs = json::array();
@@ -372,7 +416,7 @@ int predict_or_evaluate(const Args& a, const ModelFile& m, bool predict) {
                     json e = {{"index", p.references[k]},
                               {"box", {r.box.x1(), r.box.y1(), r.box.x2(), r.box.y2()}},
                               {"distance", r.distance},
-                              {"kind", std::string(to_string(r.kind))},
+                              {"kind", to_string(r.kind)},
                               {"type", r.type},
                               {"confidence", r.confidence},
                               {"weight", p.weights[k]}};
@@ -392,15 +436,27 @@ int predict_or_evaluate(const Args& a, const ModelFile& m, bool predict) {
                                       json{{"id", f.id}, {"model", m.name}, {"targets", std::move(targets_json)}}.dump(2) + "\n");
             if (draw && !pred.empty()) figures::attention_picture(f, pred, *draw / (f.id + ".png"));
         }
-        std::fprintf(stderr, "r4d predict: %zu frames, %zu targets -> %s\n", frames.size(), targets, out->string().c_str());
+        std::fprintf(stderr, "r4d predict: %zu frames, %zu targets -> %s\n", in.frames.size(), targets,
+                     out->string().c_str());
     }
-    if (targets == 0 || !all_known) {
-        std::cout << "no metrics: " << (targets == 0 ? "no target" : "targets without ground truth") << "\n";
+    // The metrics over the targets with ground truth (every label target; the detections that
+    // overlap one).
+    std::size_t unknown = 0;
+    for (Frame& f : in.frames) {
+        const auto n = f.targets.size();
+        std::erase_if(f.targets, [](const Target& t) { return !t.distance; });
+        unknown += n - f.targets.size();
+    }
+    std::size_t known = 0;
+    for (const Frame& f : in.frames) known += f.targets.size();
+    if (known == 0) {
+        std::cout << "no metrics: no target with a ground-truth distance\n";
         require(predict, root.string(), "evaluate needs targets with ground-truth distances in split '", split, "'");
         return 0;
     }
-    const eval::Evaluation e = eval::evaluate(est, frames, 8, range_bins);
+    const eval::Evaluation e = eval::evaluate(est, in.frames, 8, range_bins);
     std::cout << metrics_markdown(title, e) << std::flush;
+    if (unknown > 0) std::cout << unknown << " target(s) without ground truth are not in the metrics\n";
     if (out) write_metrics(*out, title, e, m);
     return 0;
 }

@@ -5,6 +5,10 @@
 
 #include "tool.hpp"
 
+#include <unistd.h>
+
+#include <algorithm>
+
 #include <charconv>
 #include <cstdio>
 #include <cstdlib>
@@ -95,10 +99,14 @@ int generate(int argc, char** argv) {
         return 0;
     }
     tool::require_output_folder(o.out);
+    // On a terminal one line redrawn in place, in a log one line per tenth of the frames.
+    const bool terminal = isatty(STDERR_FILENO);
+    const int every = terminal ? 100 : std::max(1, o.frames / 10);
     r4d::sim::write_dataset(o.out, o.cfg, o.seed, o.frames, o.val_fraction, [&](int done) {
-        if (done % 100 == 0 || done == o.frames) std::fprintf(stderr, "\rr4d-sim: %d / %d frames", done, o.frames);
+        if (done % every == 0 || done == o.frames)
+            std::fprintf(stderr, terminal ? "\rr4d-sim: %d / %d frames" : "r4d-sim: %d / %d frames\n", done, o.frames);
     });
-    std::fprintf(stderr, "\n");
+    if (terminal) std::fprintf(stderr, "\n");
     return 0;
 }
 

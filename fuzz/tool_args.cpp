@@ -1,5 +1,5 @@
 // fuzz_tool_args: the tools' argument vectors. The first byte picks the tool (r4d-kitti, r4d-sim,
-// r4d-reproduce), the rest splits at '\0' into argv[1..]. A parser may accept the vector or throw
+// r4d-reproduce, r4d), the rest splits at '\0' into argv[1..]. A parser may accept the vector or throw
 // tool::UsageError or r4d::Error (the tool then exits 2 or 1 with one line); nothing else may
 // escape, and no vector may crash or hang it. Parsing writes nothing.
 #include <string>
@@ -11,6 +11,7 @@
 void parse_r4d_kitti_args(int argc, char** argv);
 void parse_r4d_sim_args(int argc, char** argv);
 void parse_r4d_reproduce_args(int argc, char** argv);
+void parse_r4d_args(int argc, char** argv);
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
     if (size == 0 || size > 4096) return 0;
@@ -31,10 +32,11 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     const int argc = static_cast<int>(args.size());
     r4d::fuzz::guard([&] {
         try {
-            switch (data[0] % 3) {
+            switch (data[0] % 4) {
                 case 0: parse_r4d_kitti_args(argc, argv.data()); break;
                 case 1: parse_r4d_sim_args(argc, argv.data()); break;
-                default: parse_r4d_reproduce_args(argc, argv.data()); break;
+                case 2: parse_r4d_reproduce_args(argc, argv.data()); break;
+                default: parse_r4d_args(argc, argv.data()); break;
             }
         } catch (const tool::UsageError&) {  // the expected answer to a bad vector
         }

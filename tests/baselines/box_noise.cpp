@@ -97,17 +97,17 @@ TEST_CASE("box noise: edge offsets have the asked spread, relative to the box's 
 
 TEST_CASE("IoU of hand-made boxes") {
     const Box2D a(0, 0, 10, 10);
-    CHECK(baselines::iou(a, a) == 1.0);
-    CHECK(baselines::iou(a, Box2D(5, 0, 15, 10)) == doctest::Approx(50.0 / 150.0));  // half shifted
-    CHECK(baselines::iou(a, Box2D(2, 2, 7, 6)) == doctest::Approx(20.0 / 100.0));    // inside
-    CHECK(baselines::iou(Box2D(2, 2, 7, 6), a) == doctest::Approx(20.0 / 100.0));    // symmetric
-    CHECK(baselines::iou(a, Box2D(5, 5, 20, 15)) == doctest::Approx(25.0 / 225.0));  // corner overlap
-    CHECK(baselines::iou(a, Box2D(10, 0, 20, 10)) == 0.0);                          // touching
-    CHECK(baselines::iou(a, Box2D(30, 30, 40, 40)) == 0.0);                         // disjoint
+    CHECK(r4d::iou(a, a) == 1.0);
+    CHECK(r4d::iou(a, Box2D(5, 0, 15, 10)) == doctest::Approx(50.0 / 150.0));  // half shifted
+    CHECK(r4d::iou(a, Box2D(2, 2, 7, 6)) == doctest::Approx(20.0 / 100.0));    // inside
+    CHECK(r4d::iou(Box2D(2, 2, 7, 6), a) == doctest::Approx(20.0 / 100.0));    // symmetric
+    CHECK(r4d::iou(a, Box2D(5, 5, 20, 15)) == doctest::Approx(25.0 / 225.0));  // corner overlap
+    CHECK(r4d::iou(a, Box2D(10, 0, 20, 10)) == 0.0);                          // touching
+    CHECK(r4d::iou(a, Box2D(30, 30, 40, 40)) == 0.0);                         // disjoint
     const Box2D line(3, 3, 3, 8);                                                   // zero width
-    CHECK(baselines::iou(line, line) == 1.0);
-    CHECK(baselines::iou(line, a) == 0.0);
-    CHECK(baselines::iou(line, Box2D(4, 4, 4, 9)) == 0.0);
+    CHECK(r4d::iou(line, line) == 1.0);
+    CHECK(r4d::iou(line, a) == 0.0);
+    CHECK(r4d::iou(line, Box2D(4, 4, 4, 9)) == 0.0);
 }
 
 namespace {

@@ -27,6 +27,9 @@ using GeoRelative = Estimator<backbone::None, nodes<BoxEmbedding<16>>, edges<Sha
 using GeoTargetOnly = Estimator<backbone::None, nodes<BoxEmbedding<16>>, edges<>, fusion::Mean, heads<AbsoluteHead>>;
 using RatioR4D = Estimator<backbone::None, nodes<BoxEmbedding<16>>, edges<SharedReference, GeoRatio<16>>,
                            fusion::Attention<2, 16>, heads<BasicAbsoluteHead<32>, BasicRelativeHead<32>>>;
+using TrustR4D = Estimator<backbone::None, nodes<BoxEmbedding<16>>,
+                           edges<SharedReference, GeoRatio<16>, ReferenceConfidence<8>>, fusion::Attention<2, 16>,
+                           heads<BasicAbsoluteHead<32>, BasicRelativeHead<32>>>;
 
 // A head kind the library does not have, written against the DistanceHead contract alone: it
 // predicts log(distance / scale) from the head input and takes an L2 loss in log space. Composing
@@ -115,6 +118,10 @@ TEST_CASE("every geometry-only composition passes the gradient check end to end"
     }
     SUBCASE("ratio geo-distance features (GeoRatio), both heads") {
         RatioR4D est;
+        check_estimator_gradients(est, frames, offsets);
+    }
+    SUBCASE("with the references' confidence and kind (ReferenceConfidence)") {
+        TrustR4D est;
         check_estimator_gradients(est, frames, offsets);
     }
 }
@@ -285,6 +292,14 @@ TEST_CASE("invalid frames are clear errors") {
         const Frame* p = &f;
         CHECK_THROWS_WITH_AS(est.train_step(std::span<const Frame* const>(&p, 1)), doctest::Contains("ground-truth"),
                              r4d::Error);
+    }
+    SUBCASE("training on a negative or zero ground truth") {
+        const Frame* p = &f;
+        for (double d : {-12.0, 0.0}) {
+            f.targets[0].distance = d;
+            CHECK_THROWS_WITH_AS(est.train_step(std::span<const Frame* const>(&p, 1)),
+                                 doctest::Contains("needs a finite positive ground-truth distance"), r4d::Error);
+        }
     }
 }
 

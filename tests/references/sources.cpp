@@ -2,6 +2,7 @@
 // boxes against hand computations; culling; Combined's order and kinds; invalid input.
 #include <doctest/doctest.h>
 
+#include <r4d/graph/features.hpp>
 #include <r4d/graph/graph.hpp>
 #include <r4d/references/references.hpp>
 
@@ -346,4 +347,73 @@ TEST_CASE("Combined merges its sources in order, each reference with its kind an
         CHECK(refs[i].box == expected[i].box);
     }
     CHECK(all.source<1>().options().noise_absolute == 0.3);
+}
+
+namespace {
+// A user's sensor with a kind of its own, its class kept, and a source whose output breaks the
+// contract (a NaN distance) to be caught where it is collected.
+struct V2VReference {
+    Box2D box;
+    double distance = 0;
+    ReferenceKind kind = reference_kind("v2v");
+    double confidence = 0.7;
+    std::string type = "Van";
+};
+struct V2VSource {
+    double distance = 30;
+    std::vector<V2VReference> references(const SceneRecord&, Rng&) const { return {V2VReference{Box2D(10, 10, 30, 25), distance}}; }
+};
+}  // namespace
+
+TEST_CASE("a user's reference kind is named, kept with its class and confidence, and told apart by ReferenceConfidence") {
+    const ReferenceKind v2v = reference_kind("v2v");
+    CHECK(static_cast<int>(v2v) >= reference_kind_count);
+    CHECK(reference_kind("v2v") == v2v);
+    CHECK(reference_kind("radar") == ReferenceKind::radar);
+    CHECK(to_string(v2v) == "v2v");
+    CHECK(is_known(v2v));
+    CHECK_THROWS_WITH_AS(reference_kind(""), doctest::Contains("needs a name"), Error);
+
+    Rng rng(1);
+    const auto refs = collect_references(V2VSource{}, scene(), rng);
+    REQUIRE(refs.size() == 1);
+    CHECK(refs[0].kind == v2v);
+    CHECK(refs[0].type == "Van");
+    CHECK(refs[0].confidence == 0.7);
+
+    // The geometric pair features give every kind from `other` up one slot; ReferenceConfidence
+    // has a slot per kind and the confidence.
+    Frame frame;
+    frame.id = "v2v";
+    frame.camera = Camera::pinhole(f, f, cx, cy);
+    frame.width = 640, frame.height = 192;
+    frame.targets = {Target{Box2D(300, 90, 310, 98), "Car", 80.0}};
+    frame.references = {refs[0], Reference{Box2D(50, 60, 90, 90), 20, ReferenceKind::map, 0.25, "Pole"}};
+    graph::Graph g;
+    const Frame* p = &frame;
+    graph::build(std::span<const Frame* const>(&p, 1), {}, {}, g);
+    REQUIRE(g.pairs() == 2);
+    const Matrix ratio = graph::geo_ratio_features(g);
+    const Matrix trust = graph::reference_confidence_features(g);
+    const int kinds_at = 9 + graph::object_class_count;
+    for (int q = 0; q < g.pairs(); ++q) {
+        const bool user = g.pair_ref[q] == 0;  // the v2v reference, else the map one
+        CAPTURE(q);
+        CHECK(ratio(q, kinds_at + (user ? 3 : 2)) == 1.0f);  // v2v shares `other`'s slot
+        CHECK(ratio.row(q).segment(kinds_at, reference_kind_count).sum() == 1.0f);
+        CHECK(trust(q, 0) == doctest::Approx(user ? 0.7 : 0.25));
+        CHECK(trust(q, 1 + static_cast<int>(user ? v2v : ReferenceKind::map)) == 1.0f);
+        CHECK(trust.row(q).sum() == doctest::Approx(user ? 1.7 : 1.25));
+    }
+}
+
+TEST_CASE("collect_references checks a source's output and names the source") {
+    Rng rng(1);
+    CHECK_THROWS_WITH_AS(collect_references(V2VSource{not_a_number}, scene(), rng),
+                         doctest::Contains("V2VSource (scene 'hand') reference 0: distance must be finite and positive, got nan"),
+                         Error);
+    CHECK_THROWS_WITH_AS(collect_references(V2VSource{-4}, scene(), rng), doctest::Contains("got -4"), Error);
+    // Inside Combined the failing source is named, not the combination.
+    CHECK_THROWS_WITH_AS(Combined(MapSource(), V2VSource{not_a_number}).references(scene(), rng),
+                         doctest::Contains("V2VSource (scene 'hand') reference 0"), Error);
 }

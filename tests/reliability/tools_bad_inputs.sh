@@ -113,6 +113,19 @@ expect "r4d-reproduce: unknown scale" 2 "--scale is quick, standard or full" "$b
 expect "r4d-sim: a frame count that is not a number" 2 "--frames: not a number" "$bin/r4d-sim" --out "$work/w2" --frames many --seed 1 --lighting day
 expect "r4d-kitti: unknown command" 2 "unknown command 'statz'" "$bin/r4d-kitti" statz
 
+# The r4d command: model files that are not models, numbers out of range, a model that needs images.
+expect "r4d: no command" 2 "missing command" "$bin/r4d"
+expect "r4d: a flag of another command" 2 "unknown argument '--draw' for train" "$bin/r4d" train --draw x
+expect "r4d: a cutoff that is not a number" 2 "--cutoff needs a number" \
+    "$bin/r4d" train --root "$src/data/kitti_sample" --split sample --model geometry --out "$work/m.safetensors" --cutoff far
+expect "r4d: no such model file or name" 1 "--model nope.safetensors: not found" \
+    "$bin/r4d" evaluate --model nope.safetensors --root "$src/data/kitti_sample" --split sample
+printf 'not a model' > "$work/garbage.safetensors"
+expect "r4d: a model file that is not safetensors" 1 "garbage.safetensors" \
+    "$bin/r4d" evaluate --model "$work/garbage.safetensors" --root "$src/data/kitti_sample" --split sample
+expect "r4d: an image model on a root without images" 1 "has no image in image_2/" \
+    "$bin/r4d" train --root "$src/data/kitti_sample" --split sample --model zhu --out "$work/zhu.safetensors" --epochs 1
+
 if [ $failures -gt 0 ]; then
     echo "$failures case(s) failed"
     exit 1

@@ -34,6 +34,15 @@ grep -q "unknown model 'no-such-model'" "$work/err.txt" || fail "the error does 
 "$r4d" evaluate --model "$work/tiny.safetensors" --root "$root" --split sample --out "$work/eval" > "$work/eval.md"
 grep -q "Abs Rel" "$work/eval.md" || fail "evaluate printed no metrics"
 
+# A detector's boxes as the targets: here the labels themselves with a score, so every vehicle no
+# LiDAR reference covers is a target, and the far ones match their labels' ground truth.
+mkdir -p "$work/detections"
+for f in "$root"/label_2/*.txt; do
+    grep -v '^DontCare' "$f" | sed 's/$/ 0.90/' > "$work/detections/$(basename "$f")"
+done
+"$r4d" evaluate --model "$work/tiny.safetensors" --root "$root" --split sample --targets "$work/detections" \
+    --out "$work/eval_detections" > "$work/eval_detections.md"
+
 "$py" - "$root" "$work" <<'PY'
 import json, math, os, sys
 root, work = sys.argv[1], sys.argv[2]
@@ -62,5 +71,7 @@ p = json.load(open(os.path.join(work, "pred", "metrics.json")))
 assert m["count"] == targets == p["count"] and targets > 0, (m["count"], targets)
 for k in ("lt5", "lt10", "lt15", "abs_rel", "sq_rel", "rmse", "rmse_log"):
     assert math.isfinite(m[k]) and m[k] == p[k], k
-print("r4d command: %d frames, %d targets, Abs Rel %.3f" % (len(ids), targets, m["abs_rel"]))
+d = json.load(open(os.path.join(work, "eval_detections", "metrics.json")))
+assert d["count"] == targets and abs(d["abs_rel"] - m["abs_rel"]) < 1e-9, (d["count"], targets)
+print("r4d command: %d frames, %d targets, Abs Rel %.3f; from detections the same" % (len(ids), targets, m["abs_rel"]))
 PY

@@ -58,4 +58,13 @@ private:
     double x1_ = 0, y1_ = 0, x2_ = 0, y2_ = 0;
 };
 
+// Intersection over union. Identical boxes give 1, even degenerate ones (a label box of zero
+// width left untouched is still the label box); two different boxes without area give 0.
+inline double iou(const Box2D& a, const Box2D& b) {
+    if (a == b) return 1.0;
+    const double inter = a.intersection_area(b);
+    const double uni = a.area() + b.area() - inter;
+    return uni > 0 ? inter / uni : 0.0;
+}
+
 }  // namespace r4d

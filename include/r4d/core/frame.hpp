@@ -1,6 +1,7 @@
 #pragma once
 // Target, Reference and Frame: what an estimator consumes. A target is a box whose distance is
 // wanted; a reference is a box whose distance is known (LiDAR, radar, map, ...).
+#include <mutex>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -8,21 +9,58 @@
 
 #include "r4d/core/box.hpp"
 #include "r4d/core/camera.hpp"
+#include "r4d/core/error.hpp"
 #include "r4d/core/tensor.hpp"
 
 namespace r4d {
 
+// Where a reference's distance came from. The library's sources give lidar, radar and map; a
+// user's own sensor gets a kind of its own by name, reference_kind("v2v"), a number from 4 up
+// to max_reference_kinds - 1 that is the same for one name throughout the process. The pair
+// features' kind one-hot (GeoDistance, GeoRatio) has reference_kind_count slots: every kind from
+// `other` up shares the last; ReferenceConfidence (features/geometry.hpp) tells all kinds apart.
 enum class ReferenceKind : int { lidar = 0, radar = 1, map = 2, other = 3 };
 inline constexpr int reference_kind_count = 4;
+inline constexpr int max_reference_kinds = 16;
 
-inline std::string_view to_string(ReferenceKind k) {
-    switch (k) {
-        case ReferenceKind::lidar: return "lidar";
-        case ReferenceKind::radar: return "radar";
-        case ReferenceKind::map: return "map";
-        case ReferenceKind::other: return "other";
-    }
-    return "other";
+namespace detail {
+struct ReferenceKindNames {
+    std::mutex mutex;
+    std::vector<std::string> names{"lidar", "radar", "map", "other"};
+};
+inline ReferenceKindNames& reference_kind_names() {
+    static ReferenceKindNames names;
+    return names;
+}
+}  // namespace detail
+
+// The kind named `name`: a built-in one, or a user kind, registered on first use.
+inline ReferenceKind reference_kind(std::string_view name) {
+    require(!name.empty(), "r4d::reference_kind", "a reference kind needs a name");
+    auto& registry = detail::reference_kind_names();
+    const std::lock_guard lock(registry.mutex);
+    for (std::size_t k = 0; k < registry.names.size(); ++k)
+        if (registry.names[k] == name) return static_cast<ReferenceKind>(k);
+    require(registry.names.size() < static_cast<std::size_t>(max_reference_kinds), "r4d::reference_kind",
+            "cannot add kind '", name, "': all ", max_reference_kinds, " kinds are taken");
+    registry.names.emplace_back(name);
+    return static_cast<ReferenceKind>(registry.names.size() - 1);
+}
+
+// Whether k is a kind of this process (built-in or registered).
+inline bool is_known(ReferenceKind k) {
+    auto& registry = detail::reference_kind_names();
+    const std::lock_guard lock(registry.mutex);
+    const int i = static_cast<int>(k);
+    return i >= 0 && static_cast<std::size_t>(i) < registry.names.size();
+}
+
+inline std::string to_string(ReferenceKind k) {
+    auto& registry = detail::reference_kind_names();
+    const std::lock_guard lock(registry.mutex);
+    const int i = static_cast<int>(k);
+    if (i >= 0 && static_cast<std::size_t>(i) < registry.names.size()) return registry.names[static_cast<std::size_t>(i)];
+    return "kind " + std::to_string(i);
 }
 
 struct Target {

@@ -2,7 +2,9 @@
 // Extractors that read box geometry only: GeoDistance<D> (the paper's geo-distance embedding of a
 // pair), GeoRatio<D> (the same cues in ratios, logs and camera angles: what generalises across
 // KITTI's drives, docs/results.md) and BoxEmbedding<D> (a box's size and class, the node feature
-// of the geometry-only estimator used on KITTI labels, which come without images). BoxEmbedding
+// of the geometry-only estimator used on KITTI labels, which come without images);
+// ReferenceConfidence<D> (a reference's confidence and kind, for sources that grade their
+// references or kinds of a user's own). BoxEmbedding
 // reads the frame's focal length, GeoRatio also its principal point.
 #include <span>
 #include <string>
@@ -78,6 +80,18 @@ template <int D>
 class GeoRatio : public detail::PairFeatureMlp<D, graph::geo_ratio_feature_count, graph::geo_ratio_features, false> {
 public:
     static std::string signature() { return "GeoRatio<" + std::to_string(D) + ">"; }
+};
+
+// EdgeExtractor: three Linear + ReLU layers on graph::reference_confidence_features (the
+// reference's confidence and its kind among all max_reference_kinds): a source's own trust in a
+// reference, and a user's own kinds told apart. Add it beside the geometric pair features:
+// edges<SharedReference, GeoRatio<64>, ReferenceConfidence<16>>.
+template <int D>
+class ReferenceConfidence
+    : public detail::PairFeatureMlp<D, graph::reference_confidence_feature_count, graph::reference_confidence_features,
+                                    false> {
+public:
+    static std::string signature() { return "ReferenceConfidence<" + std::to_string(D) + ">"; }
 };
 
 // NodeExtractor: two Linear + ReLU layers on graph::box_features (no LayerNorm, as GeoRatio).

@@ -1,6 +1,7 @@
 #pragma once
 // Geometric inputs of the pair and node extractors, in normalised image coordinates (divided by
 // the frame's width and height) so that the image size does not matter.
+#include <algorithm>
 #include <cmath>
 #include <span>
 #include <vector>
@@ -12,6 +13,10 @@ namespace r4d::graph {
 
 // Distances enter networks divided by this scale (metres) and leave them multiplied by it.
 inline constexpr double default_distance_scale = 100.0;
+
+// A kind's slot in the pair features' one-hot: lidar, radar, map, and one for `other` and every
+// user kind (core/frame.hpp).
+inline int kind_slot(ReferenceKind k) { return std::min(static_cast<int>(k), static_cast<int>(ReferenceKind::other)); }
 
 // Per pair: target centre (2), reference centre (2), shift (2), target size (2), reference size
 // (2), relative scale log(h_t / h_r), log(w_t / w_r) (2), reference distance / scale (1), the
@@ -39,8 +44,8 @@ inline Matrix geo_features(const Graph& g, double distance_scale = default_dista
                               std::log(t.width() / r.width()),
                               g.pair_ref_distance[p] / distance_scale};
         for (int k = 0; k < 13; ++k) x(p, k) = static_cast<float>(v[k]);
-        for (int k = 0; k < reference_kind_count; ++k)
-            x(p, 13 + k) = static_cast<int>(g.ref_kind[g.pair_ref[p]]) == k ? 1.0f : 0.0f;
+        const int kind = kind_slot(g.ref_kind[g.pair_ref[p]]);
+        for (int k = 0; k < reference_kind_count; ++k) x(p, 13 + k) = kind == k ? 1.0f : 0.0f;
     }
     return x;
 }
@@ -103,8 +108,22 @@ inline Matrix geo_ratio_features(const Graph& g, double distance_scale = default
                              (t.center_x() - r.center_x()) / f};
         for (int k = 0; k < 9; ++k) x(p, k) = static_cast<float>(v[k]);
         for (int k = 0; k < object_class_count; ++k) x(p, 9 + k) = g.ref_class[ri] == k ? 1.0f : 0.0f;
-        for (int k = 0; k < reference_kind_count; ++k)
-            x(p, 9 + object_class_count + k) = static_cast<int>(g.ref_kind[ri]) == k ? 1.0f : 0.0f;
+        const int kind = kind_slot(g.ref_kind[ri]);
+        for (int k = 0; k < reference_kind_count; ++k) x(p, 9 + object_class_count + k) = kind == k ? 1.0f : 0.0f;
+    }
+    return x;
+}
+
+// Per pair, what the reference's source says of it (ReferenceConfidence): its confidence and its
+// kind, one-hot over every kind a process can have (max_reference_kinds: user kinds included).
+inline constexpr int reference_confidence_feature_count = 1 + max_reference_kinds;
+
+inline Matrix reference_confidence_features(const Graph& g, double /*distance_scale*/ = default_distance_scale) {
+    Matrix x = Matrix::Zero(g.pairs(), reference_confidence_feature_count);
+    for (int p = 0; p < g.pairs(); ++p) {
+        const int r = g.pair_ref[p];
+        x(p, 0) = static_cast<float>(g.ref_confidence[r]);
+        x(p, 1 + static_cast<int>(g.ref_kind[r])) = 1.0f;
     }
     return x;
 }

@@ -85,6 +85,9 @@ inline void check_reference(const Frame& f, std::size_t i) {
     check_frame(r.distance <= 1e5, f, "reference", i, "reference distance ", r.distance, " m is beyond 100 km");
     check_frame(std::isfinite(r.confidence) && r.confidence >= 0 && r.confidence <= 1, f, "reference", i,
                 "reference confidence must be in [0, 1], got ", r.confidence);
+    check_frame(static_cast<int>(r.kind) >= 0 && static_cast<int>(r.kind) < max_reference_kinds, f, "reference", i,
+                "reference kind ", static_cast<int>(r.kind), " is not a kind (0 to ", max_reference_kinds - 1,
+                ": r4d::reference_kind names one)");
 }
 }  // namespace detail
 

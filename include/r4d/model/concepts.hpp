@@ -138,8 +138,11 @@ concept ReferenceLike = requires(const R r) {
     { r.confidence } -> std::convertible_to<double>;
 };
 
+// A ReferenceLike value as the library's Reference; a `type` member (the class name) is kept.
 inline Reference to_reference(const ReferenceLike auto& r) {
-    return Reference{r.box, static_cast<double>(r.distance), r.kind, static_cast<double>(r.confidence), {}};
+    Reference out{r.box, static_cast<double>(r.distance), r.kind, static_cast<double>(r.confidence), {}};
+    if constexpr (requires { std::string(r.type); }) out.type = std::string(r.type);
+    return out;
 }
 
 }  // namespace r4d

@@ -25,8 +25,8 @@ public:
 
     std::vector<Reference> references(const SceneRecord& scene, Rng& rng) const {
         std::vector<Reference> out;
-        const auto append = [&](const auto& s) {
-            for (const auto& r : s.references(scene, rng)) out.push_back(as_reference(r));
+        const auto append = [&](const auto& s) {  // each source's references checked under its own name
+            for (Reference& r : collect_references(s, scene, rng)) out.push_back(std::move(r));
         };
         std::apply([&](const auto&... s) { (append(s), ...); }, sources_);  // a fold runs left to right
         return out;

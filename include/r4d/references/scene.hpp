@@ -84,11 +84,52 @@ Reference as_reference(const R& r) {
     else return to_reference(r);
 }
 
-// Every reference a source gives for a scene, as Reference values, in the source's order.
+// A source's name in errors: its name() when it has one, else its type's name.
+template <class S>
+std::string source_name(const S& source) {
+    if constexpr (requires { std::string(source.name()); }) {
+        return std::string(source.name());
+    } else {
+        const std::string_view f = __PRETTY_FUNCTION__;  // "... [with S = r4d::LidarSource; ...]" (GCC, Clang)
+        const std::size_t b = f.find("S = ");
+        if (b == std::string_view::npos) return "reference source";
+        const std::size_t e = f.find_first_of(";]", b + 4);
+        return std::string(f.substr(b + 4, e == std::string_view::npos ? std::string_view::npos : e - b - 4));
+    }
+}
+
+// Checks one reference a source gave against the contract above (what graph::validate will ask
+// of the frame), naming the source, the scene and the reference.
+template <class S>
+void check_source_reference(const Reference& r, const SceneRecord& scene, std::size_t i, const S& source) {
+    const auto where = [&] {  // spelled out only on failure
+        return "reference source " + source_name(source) + " (scene '" + scene.id + "') reference " + std::to_string(i);
+    };
+    const Box2D& b = r.box;
+    if (!(std::isfinite(b.x1()) && std::isfinite(b.y1()) && std::isfinite(b.x2()) && std::isfinite(b.y2()) &&
+          b.width() > 0 && b.height() > 0))
+        throw Error(where(), detail::concat("box (", b.x1(), ", ", b.y1(), ", ", b.x2(), ", ", b.y2(),
+                                            ") needs finite corners and a positive area"));
+    if (scene.width > 0 && !(b.x2() > 0 && b.y2() > 0 && b.x1() < scene.width && b.y1() < scene.height))
+        throw Error(where(), detail::concat("box (", b.x1(), ", ", b.y1(), ", ", b.x2(), ", ", b.y2(),
+                                            ") lies outside the ", scene.width, " x ", scene.height, " image"));
+    if (!(std::isfinite(r.distance) && r.distance > 0))
+        throw Error(where(), detail::concat("distance must be finite and positive, got ", r.distance));
+    if (!(std::isfinite(r.confidence) && r.confidence >= 0 && r.confidence <= 1))
+        throw Error(where(), detail::concat("confidence must be in [0, 1], got ", r.confidence));
+    if (!(static_cast<int>(r.kind) >= 0 && static_cast<int>(r.kind) < max_reference_kinds))
+        throw Error(where(), detail::concat("kind ", static_cast<int>(r.kind), " is not a reference kind"));
+}
+
+// Every reference a source gives for a scene, as Reference values, in the source's order, each
+// checked against the contract: a bad one is an error naming the source, not a surprise at predict.
 template <ReferenceSource S>
 std::vector<Reference> collect_references(const S& source, const SceneRecord& scene, Rng& rng) {
     std::vector<Reference> out;
-    for (const auto& r : source.references(scene, rng)) out.push_back(as_reference(r));
+    for (const auto& r : source.references(scene, rng)) {
+        out.push_back(as_reference(r));
+        check_source_reference(out.back(), scene, out.size() - 1, source);
+    }
     return out;
 }
 
