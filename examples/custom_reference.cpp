@@ -22,12 +22,15 @@
 namespace v2v {
 
 // A ReferenceLike type of the user's: box, distance, kind and confidence, plus what it likes.
+// Its kind is its own (named "v2v", told apart from LiDAR's by ReferenceConfidence), and its
+// `type` (the sender's class) is kept as the reference's class.
 struct Message {
     r4d::Box2D box;
     double distance = 0;                              // metres along the optical axis, from GPS
-    r4d::ReferenceKind kind = r4d::ReferenceKind::other;
+    r4d::ReferenceKind kind = r4d::reference_kind("v2v");
     double confidence = 1;                            // from the GPS fix quality
     std::string sender;
+    std::string type = "Car";                         // the sender's class, from its message
 };
 
 using Inbox = std::vector<Message>;
@@ -45,7 +48,7 @@ struct Source {
             if (box.empty()) continue;
             m.box = box;
             m.distance += gps_sigma * rng.normal();
-            m.confidence = 1.0 / (1.0 + gps_sigma);
+            m.confidence = 1.0 / (1.0 + gps_sigma);  // enters the model through ReferenceConfidence
             out.push_back(m);
         }
         return out;
@@ -58,7 +61,7 @@ static_assert(r4d::ReferenceLike<v2v::Message>);
 static_assert(r4d::ReferenceSource<v2v::Source>);
 
 using GeometryR4D = r4d::Estimator<r4d::backbone::None, r4d::nodes<r4d::BoxEmbedding<16>>,
-                                   r4d::edges<r4d::SharedReference, r4d::GeoDistance<16>>,
+                                   r4d::edges<r4d::SharedReference, r4d::GeoDistance<16>, r4d::ReferenceConfidence<8>>,
                                    r4d::fusion::Attention<2, 16>, r4d::heads<r4d::AbsoluteHead>>;
 
 int main() {
@@ -75,8 +78,9 @@ int main() {
         car.height = 1.5, car.width = 1.8, car.length = 4.2;
         car.location = {-1.5, 1.65, 25};
         scene.detections = {car};
-        scene.extra["v2v"] = v2v::Inbox{{r4d::Box2D(352, 92, 362, 99), 95, r4d::ReferenceKind::other, 1, "truck-17"},
-                                        {r4d::Box2D(700, 90, 760, 120), 30, r4d::ReferenceKind::other, 1, "car-3"}};
+        const r4d::ReferenceKind v2v_kind = r4d::reference_kind("v2v");
+        scene.extra["v2v"] = v2v::Inbox{{r4d::Box2D(352, 92, 362, 99), 95, v2v_kind, 1, "truck-17", "Truck"},
+                                        {r4d::Box2D(700, 90, 760, 120), 30, v2v_kind, 1, "car-3", "Car"}};
 
         const r4d::Combined sources{r4d::LidarSource(), v2v::Source{}};
         r4d::Rng rng(2022);
@@ -95,8 +99,8 @@ int main() {
             std::printf("target %zu: predicted distance %.2f m; attention weights:\n", t, p.distance);
             for (std::size_t k = 0; k < p.references.size(); ++k) {
                 const r4d::Reference& r = frame.references[static_cast<std::size_t>(p.references[k])];
-                std::printf("  reference %d (%s, %.1f m, confidence %.2f): %.4f\n", p.references[k],
-                            std::string(r4d::to_string(r.kind)).c_str(), r.distance, r.confidence, p.weights[k]);
+                std::printf("  reference %d (%s %s, %.1f m, confidence %.2f): %.4f\n", p.references[k],
+                            r4d::to_string(r.kind).c_str(), r.type.c_str(), r.distance, r.confidence, p.weights[k]);
             }
         }
         return 0;

@@ -291,7 +291,7 @@ Inputs load_inputs(const fs::path& root, const std::string& split, const models:
                     f.targets.size(), " target lines, found ", lines.size());
         } else {
             std::vector<Target> targets;
-            for (const Object3D& o : kitti::read_labels(*detections / (f.id + ".txt"))) {
+            for (const Object3D& o : kitti::read_detections(*detections / (f.id + ".txt"))) {
                 const Box2D box = o.box.clipped(f.width, f.height);
                 if (!is_target_class(o.type) || box.empty()) continue;
                 if (std::any_of(f.references.begin(), f.references.end(),

@@ -116,6 +116,20 @@ TEST_CASE("DontCare lines are kept as DontCare objects with KITTI's placeholders
               .find("inverted box") != std::string::npos);
 }
 
+TEST_CASE("a detector's 2D results: unknown 3D fields pass as detections, not as labels") {
+    const std::string line = "Car -1 -1 -10 100.00 120.00 180.00 170.00 -1 -1 -1 -1000 -1000 -1000 -10 0.87";
+    const Object3D d = kitti::parse_label_line(line, "det.txt:1", kitti::object_classes, true);
+    CHECK(d.box == Box2D(100, 120, 180, 170));
+    CHECK(d.score == doctest::Approx(0.87));
+    CHECK(d.height == -1);
+    CHECK(d.location.z() == -1000);
+    CHECK_THROWS_WITH_AS(kitti::parse_label_line(line, "label.txt:1"), doctest::Contains("truncation must lie in [0, 1]"),
+                         Error);
+    // Only the placeholders pass: another negative size is still refused.
+    CHECK_THROWS_WITH_AS(kitti::parse_label_line("Car 0 0 0 1 2 3 4 -2 1 1 1 1 30 0 0.5", "det.txt:1", kitti::object_classes, true),
+                         doctest::Contains("negative size -2"), Error);
+}
+
 TEST_CASE("label parser errors name file, line, field and value") {
     const std::string good = std::string(car_line) + "\n";
     SUBCASE("too few and too many fields") {

@@ -34,11 +34,13 @@ grep -q "unknown model 'no-such-model'" "$work/err.txt" || fail "the error does 
 "$r4d" evaluate --model "$work/tiny.safetensors" --root "$root" --split sample --out "$work/eval" > "$work/eval.md"
 grep -q "Abs Rel" "$work/eval.md" || fail "evaluate printed no metrics"
 
-# A detector's boxes as the targets: here the labels themselves with a score, so every vehicle no
-# LiDAR reference covers is a target, and the far ones match their labels' ground truth.
+# A detector's boxes as the targets, written as KITTI's 2D results are (3D fields unknown: -1,
+# -1000, -10; a score): here the label boxes, so every vehicle no LiDAR reference covers is a
+# target, and the far ones match their labels' ground truth.
 mkdir -p "$work/detections"
 for f in "$root"/label_2/*.txt; do
-    grep -v '^DontCare' "$f" | sed 's/$/ 0.90/' > "$work/detections/$(basename "$f")"
+    awk '$1 != "DontCare" { print $1, -1, -1, -10, $5, $6, $7, $8, -1, -1, -1, -1000, -1000, -1000, -10, 0.9 }' "$f" \
+        > "$work/detections/$(basename "$f")"
 done
 "$r4d" evaluate --model "$work/tiny.safetensors" --root "$root" --split sample --targets "$work/detections" \
     --out "$work/eval_detections" > "$work/eval_detections.md"

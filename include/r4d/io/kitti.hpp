@@ -155,8 +155,11 @@ inline constexpr double max_label_coordinate = 1000.0, max_label_size = 100.0;
 
 // Parses one label line. DontCare lines carry placeholders (-1, -10, -1000) in every field but
 // the box, so only the box and number syntax are checked for them.
+// A detector's output in the label format (`detection` true) may leave its 3D fields unknown,
+// as KITTI's 2D results do: sizes -1, location -1000, rotation and alpha -10, truncation and
+// occlusion -1 pass unchecked (and stay as written).
 inline Object3D parse_label_line(std::string_view line, std::string_view where,
-                                 std::span<const std::string_view> classes = object_classes) {
+                                 std::span<const std::string_view> classes = object_classes, bool detection = false) {
     const auto tokens = detail::split_tokens(line);
     require(!tokens.empty(), where, "empty line");
     require(tokens.size() == 15 || tokens.size() == 16, where, "expected 15 fields (16 with score), got ",
@@ -187,19 +190,21 @@ inline Object3D parse_label_line(std::string_view line, std::string_view where,
     if (tokens.size() == 16) o.score = number(15);
 
     if (!dont_care) {
-        require(o.truncated >= 0 && o.truncated <= 1, where, field(1), ": truncation must lie in [0, 1], got ",
-                tokens[1]);
-        require(o.occluded >= 0 && o.occluded <= 3, where, field(2), ": occlusion must be 0, 1, 2 or 3, got ",
-                tokens[2]);
+        require((detection && o.truncated == -1) || (o.truncated >= 0 && o.truncated <= 1), where, field(1),
+                ": truncation must lie in [0, 1], got ", tokens[1]);
+        require((detection && o.occluded == -1) || (o.occluded >= 0 && o.occluded <= 3), where, field(2),
+                ": occlusion must be 0, 1, 2 or 3, got ", tokens[2]);
         const double sizes[] = {o.height, o.width, o.length};
         for (std::size_t i = 8; i <= 10; ++i) {
+            if (detection && sizes[i - 8] == -1) continue;
             require(sizes[i - 8] >= 0, where, field(i), ": negative size ", tokens[i]);
             require(sizes[i - 8] <= max_label_size, where, field(i), ": size ", tokens[i], " m is over ",
                     max_label_size, " m");
         }
         for (std::size_t i = 11; i <= 13; ++i)
-            require(std::abs(o.location[static_cast<Eigen::Index>(i - 11)]) <= max_label_coordinate, where, field(i),
-                    ": ", tokens[i], " m is beyond ", max_label_coordinate, " m");
+            require((detection && o.location[static_cast<Eigen::Index>(i - 11)] == -1000) ||
+                        std::abs(o.location[static_cast<Eigen::Index>(i - 11)]) <= max_label_coordinate,
+                    where, field(i), ": ", tokens[i], " m is beyond ", max_label_coordinate, " m");
     }
     return o;
 }
@@ -219,6 +224,17 @@ inline std::vector<Object3D> parse_labels(std::string_view text, std::string_vie
 
 inline std::vector<Object3D> read_labels(const fs::path& path, std::span<const std::string_view> classes = object_classes) {
     return parse_labels(io::read_file(path, "label file"), path.string(), classes);
+}
+
+// A detector's boxes in the label format (KITTI's object results: 16 fields with a score, 3D
+// fields possibly unknown, see parse_label_line).
+inline std::vector<Object3D> read_detections(const fs::path& path) {
+    const std::string text = io::read_file(path, "detection file");
+    std::vector<Object3D> objects;
+    const auto lines = detail::split_lines(text);
+    for (std::size_t i = 0; i < lines.size(); ++i)
+        objects.push_back(parse_label_line(lines[i], detail::location(path.string(), i + 1), object_classes, true));
+    return objects;
 }
 
 inline std::string format_label_line(const Object3D& o) {
