@@ -432,3 +432,27 @@ TEST_CASE("the trainer trains every frame once per epoch, in batches of one imag
     REQUIRE(est.seen.size() == 3 * frames.size());
     for (const Frame& f : frames) CHECK(std::count(est.seen.begin(), est.seen.end(), f.id) == 3);
 }
+
+TEST_CASE("distance augmentation leaves the targets of a frame without references at their label") {
+    Rng rng(4);
+    std::vector<Frame> frames{test::toy_frame(rng, 0, 3), test::toy_frame(rng, 1, 2), test::toy_frame(rng, 2, 2)};
+    frames[1].references.clear();
+    const auto batch = pointers(frames);
+    for (const bool per_frame : {false, true}) {
+        CAPTURE(per_frame);
+        Rng a(11), b(11);
+        const auto offsets = train::draw_offsets(batch, train::Augmentation{200, per_frame}, a);
+        REQUIRE(offsets.size() == frames[0].targets.size() + frames[1].targets.size() + frames[2].targets.size());
+        // The same draws as with references everywhere, zero for the reference-less frame.
+        std::vector<Frame> with_refs = frames;
+        with_refs[1].references = frames[0].references;
+        const auto expected = train::draw_offsets(pointers(with_refs), train::Augmentation{200, per_frame}, b);
+        std::size_t i = 0;
+        for (std::size_t f = 0; f < frames.size(); ++f)
+            for (std::size_t t = 0; t < frames[f].targets.size(); ++t, ++i) {
+                if (f == 1) CHECK(offsets[i] == 0.0);
+                else CHECK(offsets[i] == expected[i]);
+                if (f != 1) CHECK(offsets[i] != 0.0);
+            }
+    }
+}

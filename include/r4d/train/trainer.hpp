@@ -117,15 +117,21 @@ inline std::string frames_digest(std::span<const Frame* const> frames) {
     return digest(os.str());
 }
 
-// Draws the augmentation offsets of one batch: one per target, in batch order.
+// Draws the augmentation offsets of one batch: one per target, in batch order. A target of a
+// frame without references (none given, or all dropped from this batch) keeps its label: with no
+// reference to shift along, an offset would only be noise on the label, and the model would learn
+// to answer such targets with a guess (a 4000-frame world's reference-less targets came out at 1
+// to 800 m). Its draw is still made, so the other targets' offsets do not move.
 inline std::vector<double> draw_offsets(std::span<const Frame* const> batch, const std::optional<Augmentation>& aug,
                                         Rng& rng) {
     std::vector<double> offsets;
     if (!aug) return offsets;
     for (const Frame* f : batch) {
         const double frame_offset = aug->per_frame ? rng.normal(0.0, aug->sigma) : 0.0;
-        for (std::size_t t = 0; t < f->targets.size(); ++t)
-            offsets.push_back(aug->per_frame ? frame_offset : rng.normal(0.0, aug->sigma));
+        for (std::size_t t = 0; t < f->targets.size(); ++t) {
+            const double o = aug->per_frame ? frame_offset : rng.normal(0.0, aug->sigma);
+            offsets.push_back(f->references.empty() ? 0.0 : o);
+        }
     }
     return offsets;
 }
