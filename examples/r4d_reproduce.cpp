@@ -1,7 +1,8 @@
 // r4d-reproduce: the paper's tables, by training, on the synthetic world and on real KITTI labels.
 //
 //   r4d-reproduce demo [--out DIR] [--quick] [--resume]
-//   r4d-reproduce sim [--root DIR] --table NAME --out DIR [--scale quick|standard|full] [--resume]
+//   r4d-reproduce sim [--root DIR] --table NAME --out DIR [--scale quick|standard|full]
+//       [--reference-dropout P] [--box-noise F] [--resume]
 //   r4d-reproduce kitti --root DIR [--folds DIR | --train-split A --eval-split B] --out DIR [--quick]
 //       [--box-noise F] [--baseline-training long-range|all-distances] [--svr tuned|libsvm-defaults]
 //       [--methods SVR,DisNet,R4D-NA,R4D]
@@ -44,10 +45,13 @@ namespace {
 constexpr const char* usage =
     "usage: r4d-reproduce demo [--out DIR] [--quick] [--resume]\n"
     "       r4d-reproduce sim [--root DIR] --table main|sources|learning|embeddings|relative|refs|ood|sigma|camera|\n"
-    "                         per-range|attention|all (or a comma-separated list) --out DIR\n"
-    "                         [--scale quick|standard|full] [--resume]\n"
+    "                         per-range|attention|dropout|all (or a comma-separated list) --out DIR\n"
+    "                         [--scale quick|standard|full] [--reference-dropout P] [--box-noise F] [--resume]\n"
     "         --scale: quick (CI), standard (the world of --root, 14 epochs), full (docs/results.md:\n"
     "                  its own world in DIR/world unless --root, longer schedules)\n"
+    "         --table dropout: the reference dropout candidates (choose on a development world)\n"
+    "         --reference-dropout P: drop each reference of a training batch with probability P\n"
+    "                                (default: the scale's)\n"
     "         --resume: continue an interrupted run of the same command from its training states in\n"
     "                   DIR/state (finished models are not trained again); without it they are cleared\n"
     "       r4d-reproduce kitti --root DIR [--folds DIR | --train-split A --eval-split B] --out DIR [--quick]\n"
@@ -56,7 +60,8 @@ constexpr const char* usage =
     "         --folds DIR: cross-validation over DIR/fold_0.txt, fold_1.txt, ... (default tools/kitti_splits,\n"
     "                      the drive-disjoint folds of r4d-kitti splits): mean +- sd over the folds\n"
     "         --train-split A --eval-split B: one run instead (e.g. train -> val, the paper's protocol)\n"
-    "         --box-noise F: detector-like jitter of every box edge, F x the box side (0 = exact labels)\n";
+    "         --box-noise F (sim and kitti): detector-like jitter of every box edge, F x the box side\n"
+    "                                       (0 = exact labels)\n";
 
 using tool::UsageError;
 
@@ -101,6 +106,7 @@ struct Scale {
     int frames = 600;         // worlds the command writes itself (ood, camera; full: the main world)
     int width = 320, height = 96;
     double sigma = 200;       // distance augmentation (the world spans 5-250 m like the paper's set)
+    double reference_dropout = 0;  // each training batch's references dropped with this probability
     fs::path states;          // one training state per model (resumable); empty: none
     std::string table;        // the table being run (shown in the progress line)
 
@@ -119,8 +125,12 @@ Scale scale_named(const std::string& name) {
         s.frames = 150;  // a smaller world, the same training schedule
         s.warmup = 5;
     } else if (name == "full") {
-        s.frames = 2000;
+        // 4000 frames: the 2000-frame learning curve had not flattened for the image models.
+        // Reference dropout 0.5: chosen on a development world (docs/results.md), so that a frame
+        // without references (every vehicle beyond LiDAR's range) is answered from the box.
+        s.frames = 4000;
         s.epochs = 20;
+        s.reference_dropout = 0.5;
     } else if (name != "standard") {
         throw UsageError{"--scale is quick, standard or full, got '" + name + "'"};
     }
@@ -246,7 +256,7 @@ const std::vector<double> world_bins{0, 40, 60, 80, 100, 150, std::numeric_limit
 
 // ---- training runs --------------------------------------------------------------------------
 train::TrainerOptions trainer_options(const Scale& s, const std::string& label, std::optional<double> sigma) {
-    train::TrainerOptions t = models::world_image_recipe(s.epochs, sigma.value_or(0));
+    train::TrainerOptions t = models::world_image_recipe(s.epochs, sigma.value_or(0), s.reference_dropout);
     t.warmup_iters = s.warmup;
     t.label = s.table.empty() ? label : s.table + ": " + label;
     return t;
@@ -283,6 +293,7 @@ std::unique_ptr<Est> train_model(const std::string& name, const std::vector<Fram
         for (const Frame& f : train) frames.push_back(&f);
         const json configuration = {{"model", est->signature()},  {"max_refs", o.max_refs},
                                     {"freeze", o.freeze_trunk},    {"sigma", o.sigma ? *o.sigma : -1.0},
+                                    {"reference_dropout", t.reference_dropout},
                                     {"epochs", t.epochs},          {"warmup", t.warmup_iters},
                                     {"seed", seed},                {"frames", train.size()},
                                     {"data", train::frames_digest(frames)}, {"val", val.size()}};
@@ -529,6 +540,39 @@ void table_sigma(const Split& d, const Scale& all, Report& rep) {
     rep.add("sigma", "Augmentation sigma (paper Table 6)", rows);
 }
 
+// Reference dropout (the full scale's recipe): chosen on a development world, never on a reported
+// one. Each row also gives the Abs Rel of the validation targets with their frames' references
+// removed: a frame whose every vehicle is beyond LiDAR's range has none, and few worlds have
+// enough such frames to measure.
+void table_dropout(const Split& d, const Scale& all, Report& rep) {
+    std::vector<Frame> without = d.val;
+    for (Frame& f : without) f.references.clear();
+    std::vector<Row> rows;
+    const auto add = [&]<class Est>(const std::string& name) {
+        for (double p : {0.0, 0.25, 0.5}) {
+            Scale s = all.in("dropout");
+            s.reference_dropout = p;
+            const std::string of = ", reference dropout " + std::to_string(p).substr(0, 4);
+            train::TrainReport report;
+            auto est = train_model<Est>(name + of, d.train, s, {.sigma = s.sigma}, 1, report);
+            Row r = evaluate_row(name + of, *est, d, {}, report.seconds);
+            r.extra["reference_dropout"] = p;
+            const eval::Metrics& m = eval::evaluate(*est, without, 8, world_bins).metrics;
+            r.extra["without_references"] = {{"lt10", m.lt10}, {"abs_rel", m.abs_rel}, {"rmse", m.rmse}};
+            const eval::Metrics& v = r.ev.metrics;
+            std::fprintf(stderr,
+                         "dropout: %s: < 10 %% %.1f, Abs Rel %.1f %%, RMSE %.2f m; references removed: < 10 %% %.1f, "
+                         "Abs Rel %.1f %%, RMSE %.2f m\n",
+                         (name + of).c_str(), 100 * v.lt10, 100 * v.abs_rel, v.rmse, 100 * m.lt10, 100 * m.abs_rel, m.rmse);
+            rows.push_back(std::move(r));
+        }
+    };
+    add.template operator()<R4D_Geometry>("R4D, geometry only (ratio pairs)");
+    add.template operator()<R4D_GeometryGeo>("R4D, geometry only (paper pairs)");
+    add.template operator()<R4D>("R4D");
+    rep.add("dropout", "Reference dropout", rows);
+}
+
 void table_per_range(const Split& d, const Scale& all, Report& rep, const fs::path& out) {
     const Scale s = all.in("per-range");
     std::vector<Row> rows;
@@ -619,11 +663,27 @@ struct Args {
         if (fallback) return *fallback;
         throw UsageError{command + " needs " + flag};
     }
+    // A flag's number, or `fallback` when the flag is absent.
+    double number(const std::string& flag, double fallback) const {
+        if (!values.count(flag)) return fallback;
+        const std::string& text = values.at(flag);
+        std::size_t used = 0;
+        double v = 0;
+        try {
+            v = std::stod(text, &used);
+        } catch (const std::exception&) {
+        }
+        if (used == 0 || used != text.size()) throw UsageError{flag + " needs a number, got '" + text + "'"};
+        return v;
+    }
     // The run's scale and, under --out, its training states: kept from an interrupted run with
     // --resume, otherwise cleared first (a fresh run never reads an older run's models).
     Scale scale(const fs::path& out, const std::string& fallback = "standard") const {
         Scale s = scale_named(quick ? "quick" : get("--scale", fallback));
         s.states = out / "state";
+        s.reference_dropout = number("--reference-dropout", s.reference_dropout);
+        if (!(s.reference_dropout >= 0 && s.reference_dropout < 1))
+            throw UsageError{"--reference-dropout must lie in [0, 1), got " + std::to_string(s.reference_dropout)};
         if (!resume) fs::remove_all(s.states);
         return s;
     }
@@ -643,7 +703,7 @@ Args parse(int argc, char** argv) {
             a.resume = true;
         } else if (f == "--out" || f == "--root" || f == "--table" || f == "--train-split" || f == "--eval-split" ||
                    f == "--box-noise" || f == "--baseline-training" || f == "--svr" || f == "--methods" ||
-                   f == "--folds" || f == "--scale") {
+                   f == "--folds" || f == "--scale" || f == "--reference-dropout") {
             if (i + 1 >= argc) throw UsageError{f + " needs a value"};
             a.values[f] = argv[++i];
         } else {
@@ -682,14 +742,14 @@ int sim_tables(const Args& a) {
     fs::path root;
     if (s.name == "full" && !a.values.count("--root")) {
         root = out / "world";
-        ensure_world(root, world_settings(s, sim::Lighting::mixed), 2, s.frames);
+        ensure_world(root, world_settings(s, sim::Lighting::mixed), 6, s.frames);
     } else {
         root = a.get("--root");
     }
     // One table, a comma-separated list of tables, or all.
     const std::string table = a.get("--table");
     static const std::vector<std::string> names{"main", "sources", "learning", "embeddings", "relative", "refs",
-                                                "ood", "sigma", "camera", "per-range", "attention"};
+                                                "ood", "sigma", "camera", "per-range", "attention", "dropout"};
     std::vector<std::string> chosen;
     for (std::size_t b = 0; b <= table.size();) {
         const std::size_t e = std::min(table.find(',', b), table.size());
@@ -705,9 +765,18 @@ int sim_tables(const Args& a) {
     };
     Report rep{out};
     rep.fields["scale"] = {{"name", s.name}, {"epochs", s.epochs}, {"world", root.string()}};
+    // --box-noise: detector-like boxes, every target and reference box of both splits jittered
+    // once (core/box_noise.hpp), as in the KITTI run.
+    const double box_noise = a.number("--box-noise", 0);
+    check_box_noise_fraction(box_noise);
+    rep.fields["box_noise"] = box_noise;
     std::optional<Split> d;
     const auto data = [&]() -> const Split& {
-        if (!d) d = load_world(root);
+        if (!d) {
+            d = load_world(root);
+            apply_box_noise(d->train, box_noise, 0xb0c5ULL);
+            apply_box_noise(d->val, box_noise, 0xe7a1ULL);
+        }
         return *d;
     };
     const auto t0 = std::chrono::steady_clock::now();
@@ -718,6 +787,7 @@ int sim_tables(const Args& a) {
     if (wants("relative")) table_relative(data(), s, rep);
     if (wants("refs")) table_refs(data(), s, rep);
     if (wants("sigma")) table_sigma(data(), s, rep);
+    if (wants("dropout")) table_dropout(data(), s, rep);
     if (wants("per-range")) table_per_range(data(), s, rep, out);
     if (wants("attention")) table_attention(data(), s, rep, out);
     if (wants("ood")) table_ood(out / "worlds", s, rep);
@@ -775,13 +845,7 @@ int kitti_table(const Args& a) {
     }
     opt.quick = a.quick || a.get("--scale", "standard") == "quick";
     opt.log = [](const std::string& line) { std::fprintf(stderr, "kitti: %s\n", line.c_str()); };
-    const std::string noise = a.get("--box-noise", "0");
-    std::size_t used = 0;
-    try {
-        opt.box_noise = std::stod(noise, &used);
-    } catch (const std::exception&) {
-    }
-    if (used == 0 || used != noise.size()) throw UsageError{"--box-noise needs a number, got '" + noise + "'"};
+    opt.box_noise = a.number("--box-noise", 0);
     if (const std::string v = a.get("--baseline-training", "long-range"); v == "all-distances")
         opt.baseline_training = baselines::BaselineTraining::all_distances;
     else if (v != "long-range")

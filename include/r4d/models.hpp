@@ -74,13 +74,16 @@ inline train::TrainerOptions kitti_geometry_recipe(double sigma = 0) {
 // The synthetic world's image recipe (docs/results.md's tables): batches of 8 frames, AdamW at
 // 2e-3, 40 warm-up iterations, cosine decay over `epochs` (14 at the standard scale, 20 at the
 // full one), the paper's distance augmentation (sigma 200 m) for models with references.
-inline train::TrainerOptions world_image_recipe(int epochs = 14, double sigma = 200) {
+// `reference_dropout` drops each reference of a training batch with that probability, so the
+// model also sees frames with few or no references (the full scale's recipe, docs/results.md).
+inline train::TrainerOptions world_image_recipe(int epochs = 14, double sigma = 200, double reference_dropout = 0) {
     train::TrainerOptions t;
     t.epochs = epochs;
     t.batch_frames = 8;
     t.lr = 2e-3;
     t.warmup_iters = 40;
     if (sigma > 0) t.augmentation = train::Augmentation{sigma};
+    t.reference_dropout = reference_dropout;
     return t;
 }
 
@@ -121,10 +124,10 @@ bool with_model(std::string_view name, Fn&& f) {
 }
 
 // The recipe a model trains with by default: KITTI's for the geometry models, the world's for
-// the image models.
+// the image models, with the full scale's reference dropout (a user's frames can lack references).
 inline train::TrainerOptions default_recipe(const ModelInfo& m) {
     if (!m.images) return kitti_geometry_recipe();
-    return world_image_recipe(14, m.references ? 200 : 0);
+    return m.references ? world_image_recipe(14, 200, 0.5) : world_image_recipe(14, 0);
 }
 
 }  // namespace r4d::models

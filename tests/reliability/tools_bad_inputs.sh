@@ -110,6 +110,8 @@ expect "r4d-reproduce: no command" 2 "missing command" "$bin/r4d-reproduce"
 expect "r4d-reproduce: unknown flag" 2 "unknown argument '--nope'" "$bin/r4d-reproduce" demo --nope
 expect "r4d-reproduce: a flag without its value" 2 "--out needs a value" "$bin/r4d-reproduce" sim --out
 expect "r4d-reproduce: unknown scale" 2 "--scale is quick, standard or full" "$bin/r4d-reproduce" sim --root "$work/world" --table main --out "$work/out" --scale huge
+expect "r4d-reproduce: a dropout that is not a number" 2 "--reference-dropout needs a number, got 'half'" "$bin/r4d-reproduce" sim --root "$work/world" --table main --out "$work/out" --reference-dropout half
+expect "r4d-reproduce: a dropout of 1" 2 "--reference-dropout must lie in \\[0, 1\\)" "$bin/r4d-reproduce" sim --root "$work/world" --table main --out "$work/out" --reference-dropout 1
 expect "r4d-sim: a frame count that is not a number" 2 "--frames: not a number" "$bin/r4d-sim" --out "$work/w2" --frames many --seed 1 --lighting day
 expect "r4d-kitti: unknown command" 2 "unknown command 'statz'" "$bin/r4d-kitti" statz
 
