@@ -683,7 +683,7 @@ struct Args {
         s.states = out / "state";
         s.reference_dropout = number("--reference-dropout", s.reference_dropout);
         if (!(s.reference_dropout >= 0 && s.reference_dropout < 1))
-            throw UsageError{"--reference-dropout must lie in [0, 1), got " + std::to_string(s.reference_dropout)};
+            throw UsageError{r4d::detail::concat("--reference-dropout must lie in [0, 1), got ", s.reference_dropout)};
         if (!resume) fs::remove_all(s.states);
         return s;
     }
