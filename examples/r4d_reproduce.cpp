@@ -22,6 +22,7 @@
 #include "figures.hpp"
 #include "tool.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -126,11 +127,9 @@ Scale scale_named(const std::string& name) {
         s.warmup = 5;
     } else if (name == "full") {
         // 4000 frames: the 2000-frame learning curve had not flattened for the image models.
-        // Reference dropout 0.5: chosen on a development world (docs/results.md), so that a frame
-        // without references (every vehicle beyond LiDAR's range) is answered from the box.
         s.frames = 4000;
         s.epochs = 20;
-        s.reference_dropout = 0.5;
+        s.reference_dropout = models::world_reference_dropout;
     } else if (name != "standard") {
         throw UsageError{"--scale is quick, standard or full, got '" + name + "'"};
     }
@@ -169,7 +168,18 @@ std::vector<Frame> load(const fs::path& root, const std::string& split) {
     return data::load_frames(root, split, opt);
 }
 
-Split load_world(const fs::path& root) { return {load(root, "train"), load(root, "val")}; }
+// Loads both splits and says how many of their frames with targets have no reference.
+Split load_world(const fs::path& root) {
+    Split d{load(root, "train"), load(root, "val")};
+    const auto without_references = [](const std::vector<Frame>& frames) {
+        return std::count_if(frames.begin(), frames.end(),
+                             [](const Frame& f) { return !f.targets.empty() && f.references.empty(); });
+    };
+    std::fprintf(stderr, "world %s: %zu train frames (%td with targets and no reference), %zu val frames (%td)\n",
+                 root.string().c_str(), d.train.size(), without_references(d.train), d.val.size(),
+                 without_references(d.val));
+    return d;
+}
 
 // ---- results --------------------------------------------------------------------------------
 struct Row {
@@ -541,9 +551,9 @@ void table_sigma(const Split& d, const Scale& all, Report& rep) {
 }
 
 // Reference dropout (the full scale's recipe): chosen on a development world, never on a reported
-// one. Each row also gives the Abs Rel of the validation targets with their frames' references
-// removed: a frame whose every vehicle is beyond LiDAR's range has none, and few worlds have
-// enough such frames to measure.
+// one. Each row also gives < 10 %, Abs Rel and RMSE of the validation targets with their frames'
+// references removed: a frame whose every vehicle is beyond LiDAR's range has none, and few
+// worlds have enough such frames to measure.
 void table_dropout(const Split& d, const Scale& all, Report& rep) {
     std::vector<Frame> without = d.val;
     for (Frame& f : without) f.references.clear();

@@ -71,11 +71,15 @@ inline train::TrainerOptions kitti_geometry_recipe(double sigma = 0) {
     return t;
 }
 
+// The reference dropout of the world's full scale and of `r4d train`'s image models, chosen on a
+// development world (docs/results.md): a frame without references is then answered from its boxes.
+inline constexpr double world_reference_dropout = 0.5;
+
 // The synthetic world's image recipe (docs/results.md's tables): batches of 8 frames, AdamW at
 // 2e-3, 40 warm-up iterations, cosine decay over `epochs` (14 at the standard scale, 20 at the
 // full one), the paper's distance augmentation (sigma 200 m) for models with references.
 // `reference_dropout` drops each reference of a training batch with that probability, so the
-// model also sees frames with few or no references (the full scale's recipe, docs/results.md).
+// model also sees frames with few or no references (the full scale: world_reference_dropout).
 inline train::TrainerOptions world_image_recipe(int epochs = 14, double sigma = 200, double reference_dropout = 0) {
     train::TrainerOptions t;
     t.epochs = epochs;
@@ -127,7 +131,7 @@ bool with_model(std::string_view name, Fn&& f) {
 // the image models, with the full scale's reference dropout (a user's frames can lack references).
 inline train::TrainerOptions default_recipe(const ModelInfo& m) {
     if (!m.images) return kitti_geometry_recipe();
-    return m.references ? world_image_recipe(14, 200, 0.5) : world_image_recipe(14, 0);
+    return m.references ? world_image_recipe(14, 200, world_reference_dropout) : world_image_recipe(14, 0);
 }
 
 }  // namespace r4d::models
