@@ -1,9 +1,10 @@
 // Parity with the PyTorch mirror (tools/torch/r4d_mirror.py): the mirror's weights, loaded with
 // Estimator::load, give the mirror's distances, reference choices, fusion weights and relative
 // distances on the committed frames (tests/fixtures/parity, made by make_parity_fixtures.py), for
-// R4D, R4D-NA and the target-only estimator, with 0, 1, 7 and 60 references (max_refs 50).
-// Tolerances: distances 1e-4 relative; relative distances 1e-4 relative to max(|d|, 1 m);
-// fusion weights 1e-5 absolute.
+// R4D, R4D-NA, the target-only estimator and R4D with LaplaceHead (its spreads too), with 0, 1, 7
+// and 60 references (max_refs 50). Every mirror export carries a parity sample, which load checks.
+// Tolerances: distances and spreads 1e-4 relative; relative distances 1e-4 relative to
+// max(|d|, 1 m); fusion weights 1e-5 absolute.
 //
 // With R4D_PARITY_EXPORT=<dir> the test also saves r4d-initialised estimators and their
 // predictions there, for make_parity_fixtures.py --check-r4d (the r4d -> PyTorch direction).
@@ -29,6 +30,8 @@ using Edges = edges<SharedReference, UnionEmbedding<16>, GeoDistance<16>>;
 using R4D = Estimator<Trunk, nodes<RoiEmbedding<16>>, Edges, fusion::Attention<2, 16>, Heads>;
 using R4D_NA = Estimator<Trunk, nodes<RoiEmbedding<16>>, Edges, fusion::Mean, Heads>;
 using TargetOnly = Estimator<Trunk, nodes<RoiEmbedding<16>>, edges<>, fusion::Mean, heads<BasicAbsoluteHead<16>>>;
+using R4DLaplace = Estimator<Trunk, nodes<RoiEmbedding<16>>, Edges, fusion::Attention<2, 16>,
+                             heads<BasicLaplaceHead<16>, BasicRelativeHead<16>>>;
 
 std::filesystem::path fixtures() { return test::source_dir() / "tests" / "fixtures" / "parity"; }
 
@@ -96,6 +99,9 @@ void check_against(Est& est, const json& want, double& worst_distance, double& w
             const double dd = relative_difference(got[t].distance, w["distance"].get<double>());
             CHECK(dd <= 1e-4);
             worst_distance = std::max(worst_distance, dd);
+            const double spread = w["spread"].get<double>();
+            CHECK((spread > 0) == (got[t].spread > 0));
+            if (spread > 0) CHECK(relative_difference(got[t].spread, spread) <= 1e-4);
             const auto weights = w["weights"].get<std::vector<double>>();
             const auto relative = w["relative"].get<std::vector<double>>();
             REQUIRE(got[t].weights.size() == weights.size());
@@ -117,7 +123,7 @@ json predictions_json(const std::vector<std::vector<TargetPrediction>>& all) {
         json f = json::array();
         for (const auto& p : frame)
             f.push_back({{"distance", p.distance}, {"references", p.references}, {"weights", p.weights},
-                         {"relative", p.relative}});
+                         {"relative", p.relative}, {"spread", p.spread}});
         out.push_back(f);
     }
     return out;
@@ -128,7 +134,9 @@ void check_model(const std::string& name) {
     Est est({}, tiny_trunk());
     const json& model = fixture().doc["models"][name];
     CHECK(est.signature() == model["signature"].get<std::string>());
-    est.load(fixtures() / (name + ".safetensors"));
+    const auto report = est.load(fixtures() / (name + ".safetensors"));
+    CHECK_MESSAGE(report.sample_checked, report.note);  // the mirror's own sample, re-run in C++
+    MESSAGE(name << ": the mirror's parity sample differs by " << report.sample_difference << " of its tolerance");
     double worst_distance = 0, worst_weight = 0;
     check_against(est, model["predictions"], worst_distance, worst_weight);
     MESSAGE(name << ": max relative distance difference " << worst_distance << ", max weight difference "
@@ -150,6 +158,9 @@ void check_model(const std::string& name) {
 TEST_CASE("parity with the PyTorch mirror: R4D (attention)") { check_model<R4D>("r4d"); }
 TEST_CASE("parity with the PyTorch mirror: R4D-NA (mean)") { check_model<R4D_NA>("r4d_na"); }
 TEST_CASE("parity with the PyTorch mirror: target only") { check_model<TargetOnly>("target_only"); }
+TEST_CASE("parity with the PyTorch mirror: R4D with LaplaceHead (distance and spread)") {
+    check_model<R4DLaplace>("r4d_laplace");
+}
 
 TEST_CASE("the fixtures cover zero, one and many references, and selection beyond max_refs") {
     std::vector<std::size_t> counts;

@@ -6,13 +6,14 @@
     /usr/bin/python3 tools/torch/make_parity_fixtures.py --check-r4d DIR   (files r4d_test_parity exported)
 
 Writes, for the tiny compositions of r4d_mirror.py (ResNet-18 trunk, width 1/16, to layer2;
-D = 16): R4D (Attention<2,16>), R4D-NA (Mean) and target-only:
+D = 16): R4D (Attention<2,16>), R4D-NA (Mean), target-only and R4D with LaplaceHead:
   <name>.safetensors   the mirror's weights under r4d's names, with r4d.signature metadata
-                       (BatchNorm statistics and affine randomised so that they matter)
+                       (BatchNorm statistics and affine randomised so that they matter) and the
+                       parity sample r4d's load checks
   frames.safetensors   the frames' images, U8 {H, W, 3} (the image is value / 255)
   parity.json          the frames' boxes and references (0, 1, 7 and 60 references, max_refs 50)
                        and each composition's predictions: distance (m), references, fusion
-                       weights, relative distances (m)
+                       weights, relative distances (m), spreads (m)
 --check regenerates into a temporary folder and compares with the given folder (weights bit for
 bit, predictions to 1e-5 relative: the BLAS torch runs on, netlib or OpenBLAS, moves them by
 ~1e-6): the committed fixtures are what this script makes.
@@ -31,7 +32,8 @@ import torch
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import r4d_mirror as m  # noqa: E402
 
-MODELS = {"r4d": "tiny-r4d", "r4d_na": "tiny-r4d-na", "target_only": "tiny-target-only"}
+MODELS = {"r4d": "tiny-r4d", "r4d_na": "tiny-r4d-na", "target_only": "tiny-target-only",
+          "r4d_laplace": "tiny-r4d-laplace"}
 WIDTH, HEIGHT = 160, 64
 REFERENCE_COUNTS = (0, 1, 7, 60)
 KIND_NAMES = ["lidar", "radar", "map", "other"]
@@ -71,8 +73,13 @@ def make_model(preset, seed):
         # Attention scores spread enough that the weights differ visibly from uniform.
         if isinstance(model.fusion, m.Attention):
             model.fusion.score.weight.mul_(8.0)
-        # Distances of tens of metres rather than values under the 1 m clamp.
-        model.heads["absolute"].mlp.layers[-1].linear.bias.fill_(0.5)
+        # Distances of tens of metres rather than values under the 1 m clamp; spreads of metres and a
+        # calibration that is not 1.
+        first = model.heads["laplace" if "laplace" in model.heads else "absolute"]
+        first.mlp.layers[-1].linear.bias.fill_(0.5)
+        if "laplace" in model.heads:
+            first.spread.layers[-1].linear.bias.fill_(-3.0)
+            first.calibration.fill_(1.25)
     return model.eval()
 
 
@@ -139,6 +146,7 @@ def compare_predictions(got, want, what, rel_distance, abs_weight):
             worst[0] = max(worst[0], close([a["distance"]], [b["distance"]], rel_distance, where + " distance"))
             # d_target - d_ref passes through 0: relative to at least 1 m.
             close(a["relative"], b["relative"], rel_distance, where + " relative", floor=1.0)
+            close([a.get("spread", 0.0)], [b.get("spread", 0.0)], rel_distance, where + " spread")
             dw = np.max(np.abs(np.subtract(a["weights"], b["weights"]))) if a["weights"] else 0.0
             if dw > abs_weight:
                 raise SystemExit(f"{where}: fusion weights differ by {dw:.3g} > {abs_weight}")

@@ -8,11 +8,15 @@ r4d::Estimator (include/r4d/estimator/estimator.hpp) for the compositions of the
                  fusion::Attention<2, H>, heads<AbsoluteHead, RelativeHead>
     R4D-NA       the same with fusion::Mean
     target-only  nodes<RoiEmbedding<D>>, edges<>, fusion::Mean, heads<AbsoluteHead>
+    R4D-Laplace  R4D with heads<LaplaceHead, RelativeHead>: the distance and its spread
 
 with EXACTLY r4d's parameter names (backbone.*, nodes.<i>.*, edges.<i>.* -- SharedReference takes
 an index without parameters --, fusion.*, heads.absolute.* / heads.relative.*), so that
 `export_safetensors(model, path)` writes a file r4d's Estimator::load accepts (the metadata
-carries r4d's signature string) and `load_safetensors(model, path)` reads one r4d saved.
+carries r4d's signature string) and `load_safetensors(model, path)` reads one r4d saved. The
+export also writes the parity sample (include/r4d/estimator/parity_sample.hpp): a small frame and
+the mirror's predictions for it, which r4d's load re-runs, so a model trained here checks itself
+when C++ loads it.
 
 Written as a PyTorch user would: the frames of a batch go through the backbone together, every
 box of the batch through torchvision.ops.roi_align in one call, the ROI FCs as one matmul per
@@ -71,6 +75,7 @@ class Config:
     min_distance: float = 1.0
     max_refs: int = 50
     relative_inference: bool = False  # heads<RelativeHead, AbsoluteHead>: the relative head predicts
+    laplace: bool = False           # the absolute head is LaplaceHead<absolute_hidden> (a spread too)
     depth_scale: float = 80.0       # ResNetConfig::depth_scale (4-channel input)
 
     def signature(self):
@@ -86,7 +91,8 @@ class Config:
                 edges.append(f"GeoDistance<{e[1]}>")
         fusion = {"mean": "Mean", "nearest": "Nearest"}.get(self.fusion[0]) or \
             f"Attention<{self.fusion[1]},{self.fusion[2]}>"
-        heads = ([f"AbsoluteHead<{self.absolute_hidden}>"] if self.absolute_hidden else []) + \
+        first = "LaplaceHead" if self.laplace else "AbsoluteHead"
+        heads = ([f"{first}<{self.absolute_hidden}>"] if self.absolute_hidden else []) + \
                 ([f"RelativeHead<{self.relative_hidden}>"] if self.relative_hidden else [])
         if self.relative_inference:  # the first head of heads<...> predicts the distance
             heads.reverse()
@@ -110,6 +116,7 @@ def preset(name):
         "tiny-r4d": tiny,
         "tiny-r4d-na": dataclasses.replace(tiny, fusion=("mean",)),
         "tiny-target-only": dataclasses.replace(tiny, edges=(), fusion=("mean",), relative_hidden=0),
+        "tiny-r4d-laplace": dataclasses.replace(tiny, laplace=True),
     }
     if name not in table:
         raise ValueError(f"unknown preset '{name}'; known: {', '.join(table)}")
@@ -326,6 +333,25 @@ class HeadMlp(nn.Module):
         return self.mlp(x).squeeze(-1)
 
 
+class LaplaceHead(nn.Module):
+    """LaplaceHead: the distance (as HeadMlp) and s, the Laplace scale b = exp(clamp(s, -15, 15)) + 1e-3
+    (network units), times the calibration buffer."""
+    MIN_SCALE = 1e-3
+
+    def __init__(self, width, hidden):
+        super().__init__()
+        self.mlp = MLP([width, hidden, hidden, 1], last_bare=True)
+        self.spread = MLP([width, hidden, hidden, 1], last_bare=True)
+        self.register_buffer("calibration", torch.ones(1, 1))
+
+    def forward(self, x):
+        return self.mlp(x).squeeze(-1)
+
+    def scale(self, x):
+        """b of every row (network units, before the calibration)."""
+        return torch.exp(self.spread(x).squeeze(-1).clamp(-15, 15)) + self.MIN_SCALE
+
+
 # ---- the estimator ------------------------------------------------------------------------------
 class Estimator(nn.Module):
     def __init__(self, cfg):
@@ -352,7 +378,8 @@ class Estimator(nn.Module):
             else FixedFusion(cfg.fusion[0])
         heads = {}
         if cfg.absolute_hidden:
-            heads["absolute"] = HeadMlp(width, cfg.absolute_hidden)
+            heads["laplace" if cfg.laplace else "absolute"] = (LaplaceHead if cfg.laplace else HeadMlp)(
+                width, cfg.absolute_hidden)
         if cfg.relative_hidden:
             heads["relative"] = HeadMlp(width, cfg.relative_hidden)
         self.heads = nn.ModuleDict(heads)
@@ -409,13 +436,16 @@ class Estimator(nn.Module):
             out["weights"] = target.new_zeros(0)
         if "absolute" in self.heads:
             out["absolute"] = self.heads["absolute"](head_in)
+        if "laplace" in self.heads:
+            out["absolute"] = self.heads["laplace"](head_in)
+            out["scale"] = self.heads["laplace"].scale(head_in.detach())  # the spread moves no embedding
         if "relative" in self.heads:
             out["relative"] = self.heads["relative"](pairs)
         return out
 
     @torch.no_grad()
     def predict(self, frames):
-        """Estimator::predict: per frame, per target {distance (m), references, weights, relative (m)}."""
+        """Estimator::predict: per frame, per target {distance (m), references, weights, relative (m), spread (m)}."""
         was = self.training
         self.eval()
         out = self(frames)
@@ -434,9 +464,11 @@ class Estimator(nn.Module):
                 if not rel:
                     raise ValueError(f"target {t}: a relative-distance estimator needs at least one reference")
                 d = sum(wi * (g["ref_distance"][g["pair_ref"][i]] + ri) for wi, i, ri in zip(w, q, rel))
+            spread = float(out["scale"][t]) * scale * float(self.heads["laplace"].calibration) \
+                if "scale" in out else 0.0
             result[fi].append({"distance": max(self.cfg.min_distance, d),
                                "references": [g["pair_ref"][i] - int(ref_base[fi]) for i in q],
-                               "weights": w, "relative": rel})
+                               "weights": w, "relative": rel, "spread": spread})
         return result
 
 
@@ -451,13 +483,17 @@ def smooth_l1(x, y, beta):
 
 
 def loss_of(model, frames, beta=0.05):
-    """Estimator::train_step's loss: SmoothL1 (beta in network units) on absolute and relative outputs."""
+    """Estimator::train_step's loss: SmoothL1 (beta in network units) on absolute and relative outputs,
+    and LaplaceHead's likelihood of the residual, |y - mu| / b + ln b, with mu and the head input detached."""
     out = model(frames)
     g, scale = out["graph"], getattr(model, "module", model).cfg.distance_scale  # model may be a DDP wrapper
     label = torch.tensor([d for f in frames for _, d in f.targets], dtype=torch.float32) / scale
     loss = 0
     if "absolute" in out:
         loss = loss + smooth_l1(out["absolute"], label, beta)
+    if "scale" in out:
+        b = out["scale"]
+        loss = loss + ((label - out["absolute"].detach()).abs() / b + b.log()).mean()
     if "relative" in out and g["pair_target"]:
         rel = label[torch.tensor(g["pair_target"])] - torch.tensor(
             [g["ref_distance"][r] for r in g["pair_ref"]], dtype=torch.float32) / scale
@@ -507,9 +543,50 @@ def r4d_state(model):
     return {k: v.detach().cpu().numpy() for k, v in model.state_dict().items() if not k.endswith("num_batches_tracked")}
 
 
+SAMPLE_CAMERA = [200.0, 0.0, 96.0, 0.0, 0.0, 200.0, 32.0, 0.0, 0.0, 0.0, 1.0, 0.0]
+
+
+def sample_frame(cfg, seed=5):
+    """The parity sample's frame: 3 far targets, 6 nearer references, a noise image (and depth for
+    4 channels) on 192 x 64. Any frame will do: the file stores it (r4d's own is make_sample_frame)."""
+    rng = np.random.default_rng(seed)
+    W, H = 192, 64
+
+    def box(lo, hi):
+        w = float(rng.uniform(lo, hi))
+        h = w * float(rng.uniform(0.6, 0.9))
+        x, y = float(rng.uniform(0, W - w)), float(rng.uniform(20, H - h))
+        return (x, y, x + w, y + h)
+    targets = [(box(6, 16), None) for _ in range(3)]
+    references = [(box(18, 40), float(rng.uniform(15, 70)), ["lidar", "radar", "map"][i % 3],
+                   float(rng.uniform(0.5, 1.0))) for i in range(6)]
+    image = rng.random((H, W, 3), dtype=np.float32)
+    depth = None
+    if cfg.in_channels == 4:
+        depth = np.where(rng.random((H, W)) < 0.05, rng.uniform(5, 80, (H, W)), 0).astype(np.float32)
+    return Frame(W, H, image, targets, references, "r4d.sample", depth)
+
+
+def sample_entries(model):
+    """The parity sample as r4d stores it: metadata "r4d.sample" (JSON) and the image tensors."""
+    f = sample_frame(model.cfg)
+    frame = {"id": f.id, "width": f.width, "height": f.height, "camera": SAMPLE_CAMERA,
+             "targets": [{"box": list(b), "type": "Car"} for b, _ in f.targets],
+             "references": [{"box": list(b), "distance": d, "kind": k, "confidence": c, "type": "Car"}
+                            for b, d, k, c in f.references]}
+    doc = {"version": 1, "frame": frame, "predictions": model.predict([f])[0]}
+    tensors = {"r4d.sample.image": f.image}
+    if f.depth is not None:
+        tensors["r4d.sample.depth"] = f.depth.reshape(f.height, f.width, 1)
+    return json.dumps(doc), tensors
+
+
 def export_safetensors(model, path):
-    """A file r4d's Estimator::load reads: every parameter and BatchNorm statistic, plus the signature."""
-    write_safetensors(path, r4d_state(model), {"r4d.signature": model.cfg.signature(), "r4d.format": "1"})
+    """A file r4d's Estimator::load reads: every parameter and BatchNorm statistic, the signature, and
+    the parity sample (r4d's load predicts it again and refuses the file if it comes out otherwise)."""
+    sample, images = sample_entries(model)
+    write_safetensors(path, {**r4d_state(model), **images},
+                      {"r4d.signature": model.cfg.signature(), "r4d.format": "1", "r4d.sample": sample})
 
 
 def load_safetensors(model, path):
@@ -519,6 +596,7 @@ def load_safetensors(model, path):
         raise ValueError(f"{path}: weights of '{meta.get('r4d.signature')}', model is '{model.cfg.signature()}'")
     state = model.state_dict()
     want = set(r4d_state(model))
+    tensors = {k: v for k, v in tensors.items() if not k.startswith("r4d.sample.")}  # the parity sample's
     missing, unexpected = sorted(want - set(tensors)), sorted(set(tensors) - want)
     if missing or unexpected:
         raise ValueError(f"{path}: missing {missing}, unexpected {unexpected}")

@@ -34,6 +34,7 @@
 #include <utility>
 #include <vector>
 
+#include "r4d/estimator/parity_sample.hpp"
 #include "r4d/graph/graph.hpp"
 #include "r4d/io/weights.hpp"
 #include "r4d/model/concepts.hpp"
@@ -207,6 +208,18 @@ public:
         return any ? nn::Precision::bf16 : nn::Precision::fp32;
     }
 
+    // Multiplies the spread of every head that predicts one (LaplaceHead) by `factor`: the
+    // post-hoc calibration (eval::fit_spread_scale). Returns false when no head has a spread.
+    bool scale_spread(double factor) {
+        bool any = false;
+        std::apply([&](auto&... h) {
+            ([&] {
+                if constexpr (requires { h.scale_spread(factor); }) h.scale_spread(factor), any = true;
+            }(), ...);
+        }, heads_);
+        return any;
+    }
+
     void train(bool on) {
         training_ = on;
         backbone_.train(on);
@@ -331,18 +344,63 @@ public:
 
     // ---- weight files ----------------------------------------------------------------------
     // `metadata`: the caller's own string entries (the `r4d` command records the model's name,
-    // its data options and provenance); "r4d.signature" is the estimator's.
+    // its data options and provenance); "r4d.signature" is the estimator's. The file also holds
+    // the parity sample (estimator/parity_sample.hpp): a small frame and this estimator's
+    // predictions for it, which load checks.
     void save(const std::filesystem::path& path, std::map<std::string, std::string> metadata = {}) {
         metadata["r4d.signature"] = signature();
-        io::save_weights(*this, path, std::move(metadata));
+        io::SafeTensors file = io::collect_weights(*this);
+        const Frame f = sample::make_sample_frame(B::has_features, B::has_features && backbone_.in_channels() == 4);
+        sample::store(file, f, predict(f));
+        io::write_weight_file(std::move(file), path, std::move(metadata));
     }
-    void load(const std::filesystem::path& path) {
+
+    // Loads a file `save` (or the PyTorch mirror's export) wrote: the signature must be this
+    // estimator's, every parameter must fit (io::load_weights), and, unless `check` is off, the
+    // file's parity sample must come out as it did when the file was written (tolerances in
+    // parity_sample.hpp). A refused file leaves the estimator as it was. A file without a sample
+    // (written before r4d stored one) loads, with a note in the report. Turning the check off
+    // saves one small predict and a copy of the weights (kept to undo a refused file).
+    struct LoadReport {
+        bool sample_checked = false;
+        double sample_difference = 0;  // the sample's largest difference, as a fraction of its tolerance
+        std::string note;              // why the sample was not checked; empty when it was
+    };
+    enum class SampleCheck { on, off };
+    LoadReport load(const std::filesystem::path& path, SampleCheck check = SampleCheck::on) {
         const auto file = io::read_safetensors(path);
         const auto it = file.metadata.find("r4d.signature");
         require(it != file.metadata.end(), path.string(), "not an r4d estimator file (no r4d.signature metadata)");
         require(it->second == signature(), path.string(), "weights of another composition: the file holds ", it->second,
                 ", this estimator is ", signature());
-        io::load_weights(*this, file, {}, path.string());
+        const io::LoadOptions options{.prefix = "", .ignore = io::names_matching({std::string(sample::image_key),
+                                                                    std::string(sample::depth_key)})};
+        if (check == SampleCheck::off) {
+            io::load_weights(*this, file, options, path.string());
+            return {false, 0, "the parity sample was not checked (SampleCheck::off)"};
+        }
+        const auto stored = sample::read(file);
+        if (!stored) {
+            io::load_weights(*this, file, options, path.string());
+            return {false, 0, path.string() + " has no parity sample (written before r4d stored one): its outputs were not checked"};
+        }
+        require(!B::has_features || stored->frame.image, path.string(), "the parity sample has no image, but this estimator's backbone needs one");
+        const io::SafeTensors before = io::collect_weights(*this);
+        io::load_weights(*this, file, options, path.string());
+        sample::Difference d;
+        try {
+            d = sample::compare(predict(stored->frame), stored->predictions);
+        } catch (const Error& e) {
+            io::load_weights(*this, before, {}, "the estimator's weights before loading");
+            throw Error(path.string(), std::string("the parity sample could not be run: ") + e.what());
+        }
+        if (!(d.ratio <= 1)) {
+            io::load_weights(*this, before, {}, "the estimator's weights before loading");
+            throw Error(path.string(), r4d::detail::concat(
+                "the weights do not reproduce the file's parity sample: the largest difference is ", d.value, " in ", d.where,
+                " (tolerance ", sample::tolerance, "); the file's values are not those it was saved with, or this build computes differently"));
+        }
+        return {true, d.ratio, ""};
     }
 
 private:

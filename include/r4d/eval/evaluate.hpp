@@ -1,11 +1,15 @@
 #pragma once
 // Evaluation of any predictor over frames with ground truth: the paper's metrics, overall and by
-// distance, and the mean latency per target.
+// distance, the intervals' coverage and width when the predictor gives a spread (an estimator
+// with an uncertainty head), and the mean latency per target.
+#include <algorithm>
 #include <chrono>
+#include <optional>
 #include <span>
 #include <vector>
 
 #include "r4d/core/frame.hpp"
+#include "r4d/eval/intervals.hpp"
 #include "r4d/eval/metrics.hpp"
 
 namespace r4d::eval {
@@ -14,6 +18,8 @@ struct Evaluation {
     Metrics metrics;
     std::vector<DistanceBin> by_distance;
     std::vector<double> predictions, ground_truths;  // per target, in frame order
+    std::vector<double> spreads;  // per target, metres, when every prediction has one; else empty
+    std::optional<IntervalMetrics> intervals;  // with spreads
     double seconds_per_target = 0;
 };
 
@@ -41,6 +47,7 @@ Evaluation evaluate(Predictor& predictor, std::span<const Frame> frames, int bat
                         "' has no ground truth");
                 e.predictions.push_back(out[f][t].distance);
                 e.ground_truths.push_back(*gt);
+                if constexpr (requires { out[f][t].spread; }) e.spreads.push_back(out[f][t].spread);
             }
         }
         chunk.clear();
@@ -55,8 +62,22 @@ Evaluation evaluate(Predictor& predictor, std::span<const Frame> frames, int bat
     flush();
     e.metrics = compute_metrics(e.predictions, e.ground_truths);
     e.by_distance = metrics_by_distance(e.predictions, e.ground_truths, bin_edges);
+    if (std::any_of(e.spreads.begin(), e.spreads.end(), [](double s) { return !(s > 0); })) e.spreads.clear();
+    if (!e.spreads.empty()) e.intervals = interval_metrics(e.predictions, e.ground_truths, e.spreads);
     e.seconds_per_target = seconds / static_cast<double>(e.predictions.size());
     return e;
+}
+
+// Post-hoc calibration of an estimator's spread on held-out frames (never the frames it reports):
+// multiplies it by fit_spread_scale's factor, so that the `coverage` intervals cover that share of
+// `frames`. Returns the factor.
+template <class Est>
+double calibrate_spread(Est& est, std::span<const Frame> frames, double coverage = 0.9) {
+    const Evaluation e = evaluate(est, frames);
+    require(!e.spreads.empty(), "eval::calibrate_spread", "the estimator predicts no spread (no uncertainty head)");
+    const double factor = fit_spread_scale(e.predictions, e.ground_truths, e.spreads, coverage);
+    est.scale_spread(factor);
+    return factor;
 }
 
 }  // namespace r4d::eval

@@ -7,8 +7,12 @@
 //                 the distance, sum_p w_p (d_ref_p + relative_p) (R4D-Relative:
 //                 heads<RelativeHead, AbsoluteHead>); after another head it is auxiliary
 //                 supervision only (R4D: heads<AbsoluteHead, RelativeHead>).
+//   LaplaceHead   the absolute head with an uncertainty: the distance, and the scale of a
+//                 Laplace distribution of its error (TargetPrediction::spread, ::interval).
 // Both take SmoothL1 losses; the absolute head weighs its loss by LossWeights::absolute, the
 // relative head by LossWeights::relative.
+#include <algorithm>
+#include <cmath>
 #include <string>
 #include <string_view>
 
@@ -115,7 +119,96 @@ private:
     Matrix label_;
 };
 
+// AbsoluteHead with an uncertainty. The distance mu is the absolute head's, predicted and trained
+// as it is (SmoothL1, weight LossWeights::absolute). A second MLP on the same input predicts s,
+// and b = exp(s) + b_min is the scale of a Laplace distribution of the distance's error; b trains
+// by the Laplace negative log-likelihood of the residual, |y - mu| / b + ln b (weight
+// LossWeights::spread), with mu and the head input held fixed: the spread learns how far off
+// the distance is and cannot move it. In linear, not log, distance: distance augmentation
+// shifts labels by N(0, sigma^2) and leaves some at or below 0.
+// Predictions carry spread = b x calibration (metres). `calibration` is a buffer (saved, never
+// trained), 1 until scale_spread multiplies it by a factor fitted on held-out frames
+// (eval::fit_spread_scale).
+template <int Hidden = 256>
+class BasicLaplaceHead : public detail::HeadMlp<Hidden> {
+    using Base = detail::HeadMlp<Hidden>;
+
+public:
+    struct Scratch : Base::Scratch {
+        nn::MLP<>::Scratch spread_mlp;
+        const Matrix* spread = nullptr;
+    };
+    static constexpr std::string_view name = "laplace";
+    static std::string signature() { return "LaplaceHead<" + std::to_string(Hidden) + ">"; }
+    static constexpr float min_scale = 1e-3f;  // network units (0.1 m at the default scale)
+
+    void setup(const SetupInfo& info, Rng& rng) {
+        Base::setup(info, rng);
+        spread_ = nn::MLP<>({info.pair_width, Hidden, Hidden, 1}, rng, {.last_activation = false});
+        // Start near 5 m, not exp(0) = 100 m: the likelihood then starts in its working range.
+        spread_.blocks().back().linear.bias.value.setConstant(std::log(0.05f));
+        calibration_ = nn::Parameter(1, 1, true);
+        calibration_.value(0, 0) = 1.0f;
+    }
+    template <class F>
+    void visit_parameters(F&& f, const std::string& prefix = "") {
+        Base::visit_parameters(f, prefix);
+        spread_.visit_parameters(f, nn::join(prefix, "spread"));
+        f(nn::join(prefix, "calibration"), calibration_);
+    }
+
+    void forward(const HeadInput& in) {
+        out_ = &this->mlp_.forward(in.targets);
+        s_ = &spread_.forward(in.targets);
+    }
+    void infer(const HeadInput& in, Scratch& s) const {
+        s.out = &this->mlp_.infer(in.targets, s.mlp);
+        s.spread = &spread_.infer(in.targets, s.spread_mlp);
+    }
+    double distance(const HeadInput& in, int t, const Scratch& s) const { return (*s.out)(t, 0) * in.distance_scale; }
+    void describe(const HeadInput& in, int t, TargetPrediction& p, const Scratch& s) const {
+        p.spread = static_cast<double>(scale((*s.spread)(t, 0))) * in.distance_scale * calibration_.value(0, 0);
+    }
+    HeadLoss loss(const HeadInput&, const Matrix& labels, const LossWeights& w, HeadGrads& d) {
+        nn::SmoothL1Loss smooth(static_cast<float>(w.beta));
+        const double distance_loss = smooth.forward(*out_, labels);
+        d.targets += this->mlp_.backward(smooth.grad() * static_cast<float>(w.absolute));
+        const Eigen::Index T = labels.rows();
+        ds_.resize(T, 1);
+        double nll = 0;
+        for (Eigen::Index t = 0; t < T; ++t) {
+            const float b = scale((*s_)(t, 0)), db = scale_derivative((*s_)(t, 0));
+            const float r = std::abs(labels(t, 0) - (*out_)(t, 0));
+            nll += static_cast<double>(r / b + std::log(b));
+            ds_(t, 0) = (1.0f / b - r / (b * b)) * db * static_cast<float>(w.spread / static_cast<double>(T));
+        }
+        nll /= static_cast<double>(T);
+        spread_.backward(ds_);  // the input's gradient is dropped: the head input is held fixed
+        return {w.absolute * distance_loss + w.spread * nll, 1.0};  // weighted inside: two losses
+    }
+
+    // Multiplies the predicted spread by `factor` (post-hoc calibration).
+    void scale_spread(double factor) {
+        require(std::isfinite(factor) && factor > 0, "LaplaceHead::scale_spread", "the factor must be positive, got ",
+                factor);
+        calibration_.value(0, 0) = static_cast<float>(calibration_.value(0, 0) * factor);
+    }
+    double spread_calibration() const { return calibration_.value(0, 0); }
+
+private:
+    // b = exp(s) + min_scale, s clamped to [-15, 15] (where the derivative is 0).
+    static float scale(float s) { return std::exp(std::clamp(s, -15.0f, 15.0f)) + min_scale; }
+    static float scale_derivative(float s) { return std::abs(s) < 15.0f ? std::exp(s) : 0.0f; }
+
+    nn::MLP<> spread_;
+    nn::Parameter calibration_;
+    const Matrix* out_ = nullptr;  // [targets x 1], the distance MLP's buffer
+    const Matrix* s_ = nullptr;    // [targets x 1], the spread MLP's buffer
+    Matrix ds_;
+};
+
 using AbsoluteHead = BasicAbsoluteHead<>;
 using RelativeHead = BasicRelativeHead<>;
+using LaplaceHead = BasicLaplaceHead<>;
 
 }  // namespace r4d

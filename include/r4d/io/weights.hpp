@@ -137,13 +137,19 @@ SafeTensors collect_weights(Component& component, const std::string& prefix = ""
     return st;
 }
 
+// Writes a weight file: `st` (collect_weights' tensors and anything the caller adds) with the
+// metadata given plus "r4d.format".
+inline void write_weight_file(SafeTensors st, const std::filesystem::path& path,
+                              std::map<std::string, std::string> metadata = {}) {
+    st.metadata.merge(metadata);
+    st.metadata.emplace("r4d.format", weights_format_version);
+    write_safetensors(path, st);
+}
+
 template <class Component>
 void save_weights(Component& component, const std::filesystem::path& path,
                   std::map<std::string, std::string> metadata = {}) {
-    SafeTensors st = collect_weights(component);
-    st.metadata = std::move(metadata);
-    st.metadata.emplace("r4d.format", weights_format_version);
-    write_safetensors(path, st);
+    write_weight_file(collect_weights(component), path, std::move(metadata));
 }
 
 }  // namespace r4d::io

@@ -1,7 +1,8 @@
 #pragma once
 // What a training step takes and gives: the weights of the losses and the losses of one batch
 // (Estimator::train_step; train::Trainer reads both). Each head picks its weight: heads that
-// supervise a target's distance take `absolute`, heads that supervise pairs take `relative`.
+// supervise a target's distance take `absolute`, heads that supervise pairs take `relative`,
+// heads that predict a spread take `spread` for its likelihood.
 #include <string_view>
 #include <utility>
 #include <vector>
@@ -11,6 +12,7 @@ namespace r4d {
 struct LossWeights {
     double absolute = 1.0;
     double relative = 1.0;
+    double spread = 1.0;
     double beta = 0.05;  // SmoothL1 beta in network units (5 m at the default scale)
 };
 

@@ -1,0 +1,78 @@
+#pragma once
+// How well predicted intervals hold the truth: the coverage of the central 80 % and 90 %
+// intervals (share of targets whose true distance lies inside), their mean width relative to
+// the true distance, and the calibration curve (expected against observed coverage). And the
+// post-hoc calibration: one factor for every spread, fitted on held-out frames so that the 90 %
+// interval covers 90 % of them. Intervals are Laplace(distance, spread) (model/heads.hpp).
+#include <algorithm>
+#include <cmath>
+#include <span>
+#include <vector>
+
+#include "r4d/core/error.hpp"
+#include "r4d/model/heads.hpp"
+
+namespace r4d::eval {
+
+struct CoveragePoint {
+    double expected = 0, observed = 0;
+};
+
+struct IntervalMetrics {
+    std::size_t count = 0;
+    double coverage80 = 0, coverage90 = 0;  // fractions
+    double width80 = 0, width90 = 0;        // mean (high - low) / true distance
+    std::vector<CoveragePoint> curve;       // expected 0.05, 0.10, ..., 0.95
+};
+
+namespace detail {
+inline void check_interval_inputs(std::span<const double> predictions, std::span<const double> truths,
+                                  std::span<const double> spreads, const char* where) {
+    require(predictions.size() == truths.size() && spreads.size() == truths.size(), where, "sizes differ: ",
+            predictions.size(), " predictions, ", truths.size(), " truths, ", spreads.size(), " spreads");
+    require(!truths.empty(), where, "no target to evaluate");
+    for (std::size_t i = 0; i < truths.size(); ++i)
+        require(std::isfinite(predictions[i]) && std::isfinite(truths[i]) && truths[i] > 0 &&
+                    std::isfinite(spreads[i]) && spreads[i] > 0,
+                where, "target ", i, " needs a finite prediction, a positive truth and a positive spread (got ",
+                predictions[i], ", ", truths[i], ", ", spreads[i], ")");
+}
+}  // namespace detail
+
+inline IntervalMetrics interval_metrics(std::span<const double> predictions, std::span<const double> truths,
+                                        std::span<const double> spreads) {
+    detail::check_interval_inputs(predictions, truths, spreads, "eval::interval_metrics");
+    IntervalMetrics m;
+    m.count = truths.size();
+    const double n = static_cast<double>(m.count);
+    const auto covered = [&](double coverage, double* width) {
+        double inside = 0, w = 0;
+        for (std::size_t i = 0; i < truths.size(); ++i) {
+            const Interval iv = laplace_interval(predictions[i], spreads[i], coverage);
+            inside += iv.low <= truths[i] && truths[i] <= iv.high;
+            w += (iv.high - iv.low) / truths[i];
+        }
+        if (width) *width = w / n;
+        return inside / n;
+    };
+    m.coverage80 = covered(0.8, &m.width80);
+    m.coverage90 = covered(0.9, &m.width90);
+    for (int k = 1; k <= 19; ++k) m.curve.push_back({k * 0.05, covered(k * 0.05, nullptr)});
+    return m;
+}
+
+// The factor f that makes the `coverage` intervals of spread f x spreads cover exactly that share
+// of these targets: the `coverage` quantile of |prediction - truth| / (spread k), k the
+// interval's half-width in spreads (the smallest f with at least that share inside).
+inline double fit_spread_scale(std::span<const double> predictions, std::span<const double> truths,
+                               std::span<const double> spreads, double coverage = 0.9) {
+    detail::check_interval_inputs(predictions, truths, spreads, "eval::fit_spread_scale");
+    const double k = laplace_half_width(coverage);
+    std::vector<double> z(truths.size());
+    for (std::size_t i = 0; i < z.size(); ++i) z[i] = std::abs(predictions[i] - truths[i]) / (spreads[i] * k);
+    const auto at = static_cast<std::size_t>(std::ceil(coverage * static_cast<double>(z.size()))) - 1;
+    std::nth_element(z.begin(), z.begin() + static_cast<std::ptrdiff_t>(at), z.end());
+    return std::max(z[at], 1e-6);  // all residuals 0: keep the spread positive
+}
+
+}  // namespace r4d::eval

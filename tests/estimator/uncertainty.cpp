@@ -1,0 +1,246 @@
+// The uncertainty head (LaplaceHead), the interval metrics and their calibration, and the parity
+// sample every weight file carries.
+#include <doctest/doctest.h>
+
+#include <r4d/estimator.hpp>
+#include <r4d/eval/evaluate.hpp>
+#include <r4d/train/trainer.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <map>
+#include <numeric>
+#include <span>
+
+#include "toy.hpp"
+
+using namespace r4d;
+
+namespace {
+
+using GeoLaplace = Estimator<backbone::None, nodes<BoxEmbedding<16>>, edges<SharedReference, GeoRatio<16>>,
+                             fusion::Attention<2, 16>, heads<BasicLaplaceHead<32>, BasicRelativeHead<32>>>;
+using GeoPoint = Estimator<backbone::None, nodes<BoxEmbedding<16>>, edges<SharedReference, GeoRatio<16>>,
+                           fusion::Attention<2, 16>, heads<BasicAbsoluteHead<32>, BasicRelativeHead<32>>>;
+
+std::vector<const Frame*> pointers(const std::vector<Frame>& frames) {
+    std::vector<const Frame*> p;
+    for (const Frame& f : frames) p.push_back(&f);
+    return p;
+}
+
+std::filesystem::path temp_file(const std::string& name) {
+    const auto dir = std::filesystem::temp_directory_path() / "r4d_test_uncertainty";
+    std::filesystem::create_directories(dir);
+    return dir / name;
+}
+
+train::TrainerOptions toy_recipe() {
+    train::TrainerOptions opt{.epochs = 16, .batch_frames = 8, .lr = 3e-3, .warmup_iters = 20};
+    opt.reference_dropout = 0.5;
+    opt.progress = train::TrainerOptions::Progress::never;
+    return opt;
+}
+
+// A Laplace-head estimator trained on the toy world (once per test run).
+GeoLaplace& trained() {
+    static GeoLaplace est = [] {
+        GeoLaplace e({.seed = 3});
+        train::Trainer<GeoLaplace>(toy_recipe()).fit(e, test::toy_frames(200, 61));
+        return e;
+    }();
+    return est;
+}
+
+}  // namespace
+
+TEST_CASE("LaplaceHead passes the gradient check end to end (distance, spread, through the estimator)") {
+    auto frames = test::toy_frames(3, 11);
+    frames[0].references.clear();
+    const std::vector<double> offsets{30.0, -20.0, 5.0, 0.0, 12.0, -7.0};
+    const auto batch = pointers(frames);
+    GeoLaplace est;
+    const auto names = nn::parameter_names(est);
+    CHECK(std::find(names.begin(), names.end(), "heads.laplace.calibration") != names.end());
+    CHECK(std::find(names.begin(), names.end(), "heads.laplace.spread.layers.2.linear.bias") != names.end());
+    // The spread's likelihood holds the distance and the head input fixed (a stop-gradient), so
+    // it is checked on its own: with only its weight on, against the spread MLP's parameters
+    // (the others frozen); with its weight off, everything else.
+    const auto check = [&](const LossWeights& w, bool spread_only) {
+        est.visit_parameters([&](const std::string& n, nn::Parameter& p) {
+            if (n != "heads.laplace.calibration") p.frozen = spread_only != n.starts_with("heads.laplace.spread.");
+        });
+        auto loss = [&] { return est.train_step(batch, offsets, w).total; };
+        auto backward = [&](double dy) {
+            nn::zero_grad(est);
+            est.train_step(batch, offsets, w);
+            est.visit_parameters([&](const std::string&, nn::Parameter& p) { p.grad *= static_cast<float>(dy); });
+        };
+        nn::GradCheckOptions opt;
+        opt.max_entries_per_tensor = 24;
+        opt.step = 1e-3;
+        const auto report = nn::gradcheck(est, loss, backward, {}, opt);
+        CHECK_MESSAGE(report.passed, report.summary());
+        CHECK(report.checked > 0);
+    };
+    SUBCASE("the spread's likelihood") { check({.absolute = 0, .relative = 0, .spread = 1}, true); }
+    SUBCASE("the distance and the relative head") { check({.absolute = 1, .relative = 1, .spread = 0}, false); }
+}
+
+TEST_CASE("LaplaceHead's spread cannot move the distance: it trains as AbsoluteHead's") {
+    // Same seed, same data: the distance MLP and everything below it get the same gradients
+    // as with AbsoluteHead (the spread's gradient stops at the head input), so one step moves
+    // the shared parameters identically.
+    const auto frames = test::toy_frames(4, 12);
+    const auto batch = pointers(frames);
+    GeoLaplace a;
+    GeoPoint b;
+    // Give both the same weights where they share names (mlp.*, nodes, edges, fusion, relative).
+    std::map<std::string, Matrix> shared;
+    a.visit_parameters([&](const std::string& n, nn::Parameter& p) {
+        std::string key = n;
+        if (key.starts_with("heads.laplace.mlp.")) key.replace(0, 13, "heads.absolute");
+        shared[key] = p.value;
+    });
+    b.visit_parameters([&](const std::string& n, nn::Parameter& p) {
+        REQUIRE(shared.count(n));
+        p.value = shared[n];
+    });
+    nn::zero_grad(a);
+    nn::zero_grad(b);
+    const auto la = a.train_step(batch), lb = b.train_step(batch);
+    CHECK(la.of("laplace") != lb.of("absolute"));  // the likelihood is in it
+    std::map<std::string, Matrix> grads;
+    a.visit_parameters([&](const std::string& n, nn::Parameter& p) {
+        if (!n.starts_with("heads.laplace.spread") && !n.starts_with("heads.laplace.calibration"))
+            grads[n.starts_with("heads.laplace.mlp.") ? "heads.absolute" + n.substr(13) : n] = p.grad;
+    });
+    b.visit_parameters([&](const std::string& n, nn::Parameter& p) {
+        CAPTURE(n);
+        CHECK((grads.at(n).array() == p.grad.array()).all());
+    });
+    CHECK(a.predict(frames[0])[0].distance == b.predict(frames[0])[0].distance);
+    CHECK(a.predict(frames[0])[0].spread > 0);
+    CHECK(b.predict(frames[0])[0].spread == 0);
+}
+
+TEST_CASE("LaplaceHead learns wider intervals without references; calibrated 90 % intervals cover ~90 %") {
+    GeoLaplace& est = trained();
+    // The toy world: a target's box leaves its distance ambiguous, any reference fixes it.
+    auto with = test::toy_frames(150, 62), without = test::toy_frames(150, 63);
+    for (Frame& f : without) f.references.clear();
+    const auto e_with = eval::evaluate(est, with), e_without = eval::evaluate(est, without);
+    REQUIRE(e_with.intervals);
+    REQUIRE(e_without.intervals);
+    const auto mean = [](const std::vector<double>& v) { return std::accumulate(v.begin(), v.end(), 0.0) / v.size(); };
+    MESSAGE("mean spread with references " << mean(e_with.spreads) << " m, without " << mean(e_without.spreads)
+                                           << " m; raw 90 % coverage " << e_with.intervals->coverage90 << " / "
+                                           << e_without.intervals->coverage90);
+    CHECK(mean(e_without.spreads) > 2 * mean(e_with.spreads));
+    CHECK(e_without.metrics.abs_rel > 2 * e_with.metrics.abs_rel);
+
+    // Post-hoc calibration on held-out frames, checked on others.
+    GeoLaplace copy = est;
+    const auto calibration = test::toy_frames(150, 64), test_frames = test::toy_frames(300, 65);
+    const double f = eval::calibrate_spread(copy, std::span<const Frame>(calibration));
+    CHECK(f > 0);
+    const auto after = eval::evaluate(copy, test_frames);
+    MESSAGE("calibration factor " << f << ": 90 % coverage " << after.intervals->coverage90 << ", 80 % "
+                                  << after.intervals->coverage80 << ", width90 " << after.intervals->width90);
+    CHECK(after.intervals->coverage90 >= 0.82);
+    CHECK(after.intervals->coverage90 <= 0.97);
+    CHECK(after.predictions == eval::evaluate(est, test_frames).predictions);  // the distance is untouched
+    // The factor is a buffer of the weight file: a saved and loaded copy gives the same spreads.
+    const auto path = temp_file("calibrated.safetensors");
+    copy.save(path);
+    GeoLaplace loaded;
+    CHECK(loaded.load(path).sample_checked);
+    CHECK(eval::evaluate(loaded, test_frames).spreads == after.spreads);
+}
+
+TEST_CASE("LaplaceHead training is deterministic") {
+    GeoLaplace again({.seed = 3});
+    train::Trainer<GeoLaplace>(toy_recipe()).fit(again, test::toy_frames(200, 61));
+    const auto frames = test::toy_frames(20, 66);
+    const auto a = eval::evaluate(trained(), frames), b = eval::evaluate(again, frames);
+    CHECK(a.predictions == b.predictions);
+    CHECK(a.spreads == b.spreads);
+}
+
+TEST_CASE("interval metrics and the spread's calibration factor") {
+    // Truth 100 m everywhere; predictions off by 0, 1, ..., 9 m, spread 1 m. The 90 % interval
+    // is +-2.303 m, the 80 % one +-1.609 m.
+    std::vector<double> pred, truth(10, 100.0), spread(10, 1.0);
+    for (int i = 0; i < 10; ++i) pred.push_back(100.0 + i);
+    const auto m = eval::interval_metrics(pred, truth, spread);
+    CHECK(m.count == 10);
+    CHECK(m.coverage90 == doctest::Approx(0.3));  // errors 0, 1, 2
+    CHECK(m.coverage80 == doctest::Approx(0.2));  // errors 0, 1
+    CHECK(m.width90 == doctest::Approx(2 * std::log(10.0) / 100));
+    REQUIRE(m.curve.size() == 19);
+    CHECK(m.curve[17].expected == doctest::Approx(0.9));
+    CHECK(m.curve[17].observed == doctest::Approx(m.coverage90));
+    for (std::size_t k = 1; k < m.curve.size(); ++k) CHECK(m.curve[k].observed >= m.curve[k - 1].observed);
+    // The factor that makes 9 of 10 fall inside the 90 % interval: error 8 at the edge.
+    const double f = eval::fit_spread_scale(pred, truth, spread, 0.9);
+    CHECK(f == doctest::Approx(8.0 / std::log(10.0)));
+    for (double& s : spread) s *= f;
+    CHECK(eval::interval_metrics(pred, truth, spread).coverage90 == doctest::Approx(0.9));
+    // Bad input is an error, never a NaN.
+    spread[3] = 0;
+    CHECK_THROWS_WITH_AS(eval::interval_metrics(pred, truth, spread), doctest::Contains("target 3"), r4d::Error);
+    CHECK_THROWS_WITH_AS(laplace_interval(100, 1, 1.0), doctest::Contains("coverage must be in (0, 1)"), r4d::Error);
+    TargetPrediction no_spread;
+    CHECK_THROWS_WITH_AS(no_spread.interval(0.9), doctest::Contains("no uncertainty head"), r4d::Error);
+}
+
+TEST_CASE("weight files carry a parity sample: load re-runs it and refuses altered weights") {
+    GeoLaplace& est = trained();
+    const auto path = temp_file("sample.safetensors");
+    est.save(path);
+    const auto file = io::read_safetensors(path);
+    REQUIRE(file.metadata.count(sample::metadata_key));
+    {
+        GeoLaplace fresh({.seed = 9});
+        const auto report = fresh.load(path);
+        CHECK(report.sample_checked);
+        CHECK(report.note.empty());
+        CHECK(report.sample_difference == 0);  // the same build: bit for bit
+    }
+    SUBCASE("one altered value is refused, naming the largest difference; the estimator keeps its weights") {
+        auto bad = file;
+        bad.tensors.at("heads.laplace.mlp.layers.2.linear.bias").values[0] += 0.05f;  // 5 m
+        const auto bad_path = temp_file("altered.safetensors");
+        io::write_safetensors(bad_path, bad);
+        GeoLaplace victim({.seed = 9});
+        const Frame f = test::toy_frames(1, 70)[0];
+        const double before = victim.predict(f)[0].distance;
+        CHECK_THROWS_WITH_AS(victim.load(bad_path), doctest::Contains("largest difference is"), r4d::Error);
+        CHECK_THROWS_WITH_AS(victim.load(bad_path), doctest::Contains("the distance of target"), r4d::Error);
+        CHECK(victim.predict(f)[0].distance == before);
+        // The check can be turned off (very large models): the file then loads as it is.
+        const auto report = victim.load(bad_path, GeoLaplace::SampleCheck::off);
+        CHECK(!report.sample_checked);
+        CHECK(!report.note.empty());
+        CHECK(victim.predict(f)[0].distance != before);
+    }
+    SUBCASE("a file without a sample (older) loads, with a note") {
+        auto old = file;
+        old.metadata.erase(sample::metadata_key);
+        const auto old_path = temp_file("old.safetensors");
+        io::write_safetensors(old_path, old);
+        GeoLaplace fresh;
+        const auto report = fresh.load(old_path);
+        CHECK(!report.sample_checked);
+        CHECK(report.note.find("no parity sample") != std::string::npos);
+    }
+    SUBCASE("a malformed sample is a clear error") {
+        auto broken = file;
+        broken.metadata[sample::metadata_key] = "{\"version\": 1, \"frame\": 3}";
+        const auto broken_path = temp_file("broken.safetensors");
+        io::write_safetensors(broken_path, broken);
+        GeoLaplace fresh;
+        CHECK_THROWS_WITH_AS(fresh.load(broken_path), doctest::Contains("malformed parity sample"), r4d::Error);
+    }
+}
