@@ -1,6 +1,7 @@
 #pragma once
-// The pictures of r4d-reproduce and r4d predict --draw: the attention picture (the paper's Figure 8, PNG through Cairo)
-// and the per-range chart (Figure 5, SVG). Kept apart from the tool's tables and command line.
+// The pictures of r4d-reproduce and r4d predict --draw: the attention picture (the paper's Figure 8, PNG through Cairo),
+// the per-range chart (Figure 5, SVG) and the intervals' calibration chart (SVG). Kept apart from the tool's tables
+// and command line.
 #include <cairo.h>
 
 #include <algorithm>
@@ -13,6 +14,7 @@
 #include <vector>
 
 #include <r4d/core/frame.hpp>
+#include <r4d/eval/intervals.hpp>
 #include <r4d/eval/metrics.hpp>
 #include <r4d/io/atomic_file.hpp>
 #include <r4d/model/heads.hpp>
@@ -166,6 +168,46 @@ inline void per_range_chart(const std::vector<RangeSeries>& rows, const fs::path
         for (std::size_t i = 0; i < rows[m].bins.size(); ++i)
             if (const auto& b = rows[m].bins[i]; b.metrics) svg << X(i) << "," << Y(b.metrics->abs_rel) << " ";
         svg << "'/>\n<text x='" << W - right + 10 << "' y='" << top + 16 * (m + 1) << "' fill='" << c << "'>"
+            << rows[m].name << "</text>\n";
+    }
+    svg << "</svg>\n";
+    io::write_text_atomically(path, svg.str());
+}
+
+// One line of the calibration chart: a model's observed coverage at each expected coverage.
+struct CoverageSeries {
+    std::string name;
+    std::vector<r4d::eval::CoveragePoint> curve;
+};
+
+// Expected against observed coverage of the central intervals, one line per model, and the
+// diagonal a calibrated model lies on; as SVG.
+inline void calibration_chart(const std::vector<CoverageSeries>& rows, const fs::path& path) {
+    const double W = 420, H = 360, left = 55, bottom = 45, top = 20, right = 20, legend = 60;
+    const double side = std::min(W - left - right, H - bottom - top - legend);
+    const auto X = [&](double v) { return left + side * v; };
+    const auto Y = [&](double v) { return top + side * (1 - v); };
+    std::ostringstream svg;
+    svg << "<svg xmlns='http://www.w3.org/2000/svg' width='" << W << "' height='" << H
+        << "' font-family='sans-serif' font-size='11'>\n<rect width='100%' height='100%' fill='white'/>\n"
+        << "<rect x='" << X(0) << "' y='" << Y(1) << "' width='" << side << "' height='" << side
+        << "' fill='none' stroke='black'/>\n"
+        << "<line x1='" << X(0) << "' y1='" << Y(0) << "' x2='" << X(1) << "' y2='" << Y(1)
+        << "' stroke='grey' stroke-dasharray='4 3'/>\n";
+    for (int k = 0; k <= 4; ++k) {
+        const double v = k / 4.0;
+        svg << "<text x='" << X(0) - 6 << "' y='" << Y(v) + 4 << "' text-anchor='end'>" << 25 * k << "%</text>\n"
+            << "<text x='" << X(v) << "' y='" << Y(0) + 15 << "' text-anchor='middle'>" << 25 * k << "%</text>\n";
+    }
+    svg << "<text x='" << X(0.5) << "' y='" << Y(0) + 32 << "' text-anchor='middle'>expected coverage (interval)</text>\n"
+        << "<text x='14' y='" << Y(0.5) << "' transform='rotate(-90 14 " << Y(0.5)
+        << ")' text-anchor='middle'>observed coverage</text>\n";
+    const char* colours[] = {"#1f77b4", "#ff7f0e", "#d62728", "#2ca02c", "#9467bd"};
+    for (std::size_t m = 0; m < rows.size(); ++m) {
+        const char* c = colours[m % 5];
+        svg << "<polyline fill='none' stroke='" << c << "' stroke-width='2' points='" << X(0) << "," << Y(0) << " ";
+        for (const auto& p : rows[m].curve) svg << X(p.expected) << "," << Y(p.observed) << " ";
+        svg << "'/>\n<text x='" << X(0) << "' y='" << Y(0) + 48 + 14 * double(m) << "' fill='" << c << "'>"
             << rows[m].name << "</text>\n";
     }
     svg << "</svg>\n";

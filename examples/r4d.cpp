@@ -54,18 +54,27 @@ constexpr const char* usage =
     "usage: r4d models\n"
     "       r4d train --root DIR --split S [--val-split S] --model NAME --out FILE\n"
     "                 [--epochs N] [--sigma METRES] [--seed N] [--cutoff METRES] [--radar] [--map] [--resume]\n"
+    "                 [--calibration-split S]\n"
     "       r4d predict --model FILE|NAME --root DIR --split S --out DIR [--draw DIR] [--targets DIR]\n"
-    "       r4d evaluate --model FILE|NAME --root DIR --split S [--out DIR] [--targets DIR]\n"
+    "                   [--no-sample-check]\n"
+    "       r4d evaluate --model FILE|NAME --root DIR --split S [--out DIR] [--targets DIR] [--no-sample-check]\n"
     "\n"
     "  models    the compositions train knows, what each needs, and the bundled trained models\n"
     "  train     trains NAME with its recipe (models.hpp) on the split's pseudo long-range targets and\n"
     "            writes FILE (safetensors); the training state is written after every epoch to\n"
     "            FILE.state, and --resume continues an interrupted run from it (without --resume an\n"
-    "            old state is discarded); --val-split reports validation metrics after every epoch\n"
+    "            old state is discarded); --val-split reports validation metrics after every epoch;\n"
+    "            --calibration-split (models with an uncertainty head, *-laplace): after training, scales\n"
+    "            the spread so that 90 % intervals cover 90 % of that split's targets (frames the model\n"
+    "            did not train on, and not those you report)\n"
     "  predict   writes DIR/<id>.txt (KITTI label lines of the targets, the predicted distance as the\n"
-    "            location's z) and DIR/<id>.json (references used, fusion weights) per frame, and\n"
-    "            with ground truth DIR/metrics.json and metrics.md; --draw writes attention pictures\n"
-    "  evaluate  prints the seven metrics and per-range bins; --out writes metrics.json and metrics.md\n"
+    "            location's z) and DIR/<id>.json (references used, fusion weights; with an uncertainty\n"
+    "            head the spread and the 80 % and 90 % intervals) per frame, and with ground truth\n"
+    "            DIR/metrics.json and metrics.md; --draw writes attention pictures\n"
+    "  evaluate  prints the seven metrics and per-range bins (with an uncertainty head also the\n"
+    "            intervals' coverage and width); --out writes metrics.json and metrics.md\n"
+    "  --no-sample-check  loads the model without re-running its parity sample (a check that the\n"
+    "            file's weights compute what they computed when saved; it costs one small prediction)\n"
     "  --model   a file, or the name of a bundled model (r4d models lists them)\n"
     "  --cutoff  the pseudo long-range rule: targets at z >= METRES, LiDAR references nearer (40)\n"
     "  --targets a detector's boxes as the targets: DIR/<id>.txt in KITTI format; those of Car, Van, Truck\n"
@@ -103,14 +112,14 @@ Args parse(int argc, char** argv) {
     static const std::map<std::string, std::set<std::string>> allowed{
         {"models", {}},
         {"train", {"--root", "--split", "--val-split", "--model", "--out", "--epochs", "--sigma", "--seed", "--cutoff",
-                   "--radar", "--map", "--resume"}},
-        {"predict", {"--model", "--root", "--split", "--out", "--draw", "--targets"}},
-        {"evaluate", {"--model", "--root", "--split", "--out", "--targets"}},
+                   "--radar", "--map", "--resume", "--calibration-split"}},
+        {"predict", {"--model", "--root", "--split", "--out", "--draw", "--targets", "--no-sample-check"}},
+        {"evaluate", {"--model", "--root", "--split", "--out", "--targets", "--no-sample-check"}},
         {"--help", {}},
         {"-h", {}}};
     const auto cmd = allowed.find(a.command);
     if (cmd == allowed.end()) throw UsageError{"unknown command '" + a.command + "'"};
-    const std::set<std::string> booleans{"--radar", "--map", "--resume"};
+    const std::set<std::string> booleans{"--radar", "--map", "--resume", "--no-sample-check"};
     for (int i = 2; i < argc; ++i) {
         const std::string f = argv[i];
         if (!cmd->second.count(f)) throw UsageError{"unknown argument '" + f + "' for " + a.command};
@@ -240,12 +249,21 @@ std::string metrics_markdown(const std::string& title, const eval::Evaluation& e
         if (b.metrics) os << b.metrics->count << " | " << percent(b.metrics->lt10) << " | " << percent(b.metrics->abs_rel) << " |\n";
         else os << "0 | | |\n";
     }
+    if (e.intervals) {
+        const eval::IntervalMetrics& iv = *e.intervals;
+        os << "\nIntervals (uncertainty head): 80 % interval covers " << percent(iv.coverage80)
+           << " % of the targets (mean width " << percent(iv.width80) << " % of the distance), 90 % covers "
+           << percent(iv.coverage90) << " % (width " << percent(iv.width90) << " %)\n";
+    }
     os << "\n(shares and Abs Rel in %)\n";
     return os.str();
 }
 
 void write_metrics(const fs::path& dir, const std::string& title, const eval::Evaluation& e, const ModelFile& m) {
     json j = json::parse(eval::metrics_json(e.metrics, e.by_distance).dump());
+    if (e.intervals)
+        j["intervals"] = {{"coverage80", e.intervals->coverage80}, {"coverage90", e.intervals->coverage90},
+                          {"width80", e.intervals->width80}, {"width90", e.intervals->width90}};
     j["model"] = m.name;
     j["model_file"] = m.path.filename().string();
     io::write_text_atomically(dir / "metrics.json", j.dump(2) + "\n");
@@ -356,8 +374,21 @@ int train_command(const Args& a, const models::ModelInfo& info) {
     std::fprintf(stderr, "r4d train: %s on %zu frames (%zu targets) of %s, split %s, %d epochs\n", t.label.c_str(),
                  frames.size(), targets, root.string().c_str(), split.c_str(), t.epochs);
 
+    std::vector<Frame> calibration;
+    if (const auto c = a.find("--calibration-split")) {
+        require(info.name.ends_with("-laplace"), "--calibration-split", "model '", info.name,
+                "' has no uncertainty head (the *-laplace models have one)");
+        calibration = data::load_frames(root, *c, fo);
+        require(!calibration.empty(), root.string(), "calibration split '", *c, "' has no target");
+    }
+
     Est est = models::make<Est>({.seed = seed});
     const train::TrainReport report = train::Trainer<Est>(t).fit(est, frames, val);
+    double spread_factor = 1;
+    if (!calibration.empty()) {
+        spread_factor = eval::calibrate_spread(est, std::span<const Frame>(calibration));
+        std::fprintf(stderr, "r4d train: spread calibrated on %zu frames: x %.3f\n", calibration.size(), spread_factor);
+    }
     const json provenance = {{"root", root.lexically_normal().string()},
                              {"split", split},
                              {"frames", frames.size()},
@@ -370,6 +401,7 @@ int train_command(const Args& a, const models::ModelInfo& info) {
                              {"epochs", t.epochs},
                              {"sigma", t.augmentation ? t.augmentation->sigma : 0.0},
                              {"seed", seed},
+                             {"spread_calibration", spread_factor},
                              {"train_seconds", report.seconds}};
     est.save(out, {{"r4d.model", std::string(info.name)}, {"r4d.data", to_json(d).dump()},
                    {"r4d.trained_on", provenance.dump()}});
@@ -395,7 +427,8 @@ int predict_or_evaluate(const Args& a, const ModelFile& m, bool predict) {
     if (draw) tool::require_output_folder(*draw, "--draw");
 
     Est est = models::make<Est>();
-    est.load(m.path);
+    const auto loaded = est.load(m.path, a.flags.count("--no-sample-check") ? Est::SampleCheck::off : Est::SampleCheck::on);
+    if (!loaded.note.empty()) std::fprintf(stderr, "r4d: note: %s\n", loaded.note.c_str());
     Inputs in = load_inputs(root, split, info, m.data, predict, detections);
     const std::string title = std::string(info.name) + " (" + m.path.filename().string() + ") on " + root.string() +
                               " / " + split + (detections ? ", targets from " + detections->string() : "");
@@ -424,12 +457,19 @@ int predict_or_evaluate(const Args& a, const ModelFile& m, bool predict) {
                     refs.push_back(std::move(e));
                 }
                 const Target& target = f.targets[t];
-                targets_json.push_back({{"index", t},
-                                        {"type", target.type},
-                                        {"box", {target.box.x1(), target.box.y1(), target.box.x2(), target.box.y2()}},
-                                        {"distance", p.distance},
-                                        {"true_distance", target.distance ? json(*target.distance) : json(nullptr)},
-                                        {"references", std::move(refs)}});
+                json tj = {{"index", t},
+                           {"type", target.type},
+                           {"box", {target.box.x1(), target.box.y1(), target.box.x2(), target.box.y2()}},
+                           {"distance", p.distance},
+                           {"true_distance", target.distance ? json(*target.distance) : json(nullptr)}};
+                if (p.spread > 0) {
+                    const Interval i80 = p.interval(0.8), i90 = p.interval(0.9);
+                    tj["spread"] = p.spread;
+                    tj["interval80"] = {i80.low, i80.high};
+                    tj["interval90"] = {i90.low, i90.high};
+                }
+                tj["references"] = std::move(refs);
+                targets_json.push_back(std::move(tj));
             }
             kitti::write_labels(*out / (f.id + ".txt"), lines);
             io::write_text_atomically(*out / (f.id + ".json"),

@@ -5,7 +5,7 @@
 //       [--reference-dropout P] [--box-noise F] [--resume]
 //   r4d-reproduce kitti --root DIR [--folds DIR | --train-split A --eval-split B] --out DIR [--quick]
 //       [--box-noise F] [--baseline-training long-range|all-distances] [--svr tuned|libsvm-defaults]
-//       [--methods SVR,DisNet,R4D-NA,R4D]
+//       [--methods SVR,DisNet,R4D-NA,R4D,R4D-Laplace]
 //
 // Every run writes results.json (one entry per method: name, lt5, lt10, lt15, abs_rel, sq_rel,
 // rmse, rmse_log, targets, train_seconds, latency_ms_per_target) and results.md into --out.
@@ -31,6 +31,7 @@
 #include <iostream>
 #include <map>
 #include <memory>
+#include <numeric>
 #include <optional>
 #include <sstream>
 #include <string>
@@ -46,18 +47,19 @@ namespace {
 constexpr const char* usage =
     "usage: r4d-reproduce demo [--out DIR] [--quick] [--resume]\n"
     "       r4d-reproduce sim [--root DIR] --table main|sources|learning|embeddings|relative|refs|ood|sigma|camera|\n"
-    "                         per-range|attention|dropout|all (or a comma-separated list) --out DIR\n"
+    "                         per-range|attention|dropout|uncertainty|all (or a comma-separated list) --out DIR\n"
     "                         [--scale quick|standard|full] [--reference-dropout P] [--box-noise F] [--resume]\n"
     "         --scale: quick (CI), standard (the world of --root, 14 epochs), full (docs/results.md:\n"
     "                  its own world in DIR/world unless --root, longer schedules)\n"
     "         --table dropout: the reference dropout candidates (choose on a development world)\n"
+    "         --table uncertainty: the uncertainty head's intervals per condition (and calibration.svg)\n"
     "         --reference-dropout P: drop each reference of a training batch with probability P\n"
     "                                (default: the scale's)\n"
     "         --resume: continue an interrupted run of the same command from its training states in\n"
     "                   DIR/state (finished models are not trained again); without it they are cleared\n"
     "       r4d-reproduce kitti --root DIR [--folds DIR | --train-split A --eval-split B] --out DIR [--quick]\n"
     "                           [--box-noise F] [--baseline-training long-range|all-distances]\n"
-    "                           [--svr tuned|libsvm-defaults] [--methods SVR,DisNet,R4D-NA,R4D]\n"
+    "                           [--svr tuned|libsvm-defaults] [--methods SVR,DisNet,R4D-NA,R4D,R4D-Laplace]\n"
     "         --folds DIR: cross-validation over DIR/fold_0.txt, fold_1.txt, ... (default tools/kitti_splits,\n"
     "                      the drive-disjoint folds of r4d-kitti splits): mean +- sd over the folds\n"
     "         --train-split A --eval-split B: one run instead (e.g. train -> val, the paper's protocol)\n"
@@ -203,6 +205,9 @@ json row_json(const Row& r) {
               {"train_seconds", r.train_seconds},
               {"latency_ms_per_target", r.ev.seconds_per_target * 1e3}};
     j["by_distance"] = r.ev.by_distance;
+    if (r.ev.intervals)
+        j["intervals"] = {{"coverage80", r.ev.intervals->coverage80}, {"coverage90", r.ev.intervals->coverage90},
+                          {"width80", r.ev.intervals->width80}, {"width90", r.ev.intervals->width90}};
     for (auto& [k, v] : r.extra.items()) j[k] = v;
     return j;
 }
@@ -263,6 +268,84 @@ struct Report {
 
 // Distance bins of the per-range breakdown: the world's targets reach 250 m.
 const std::vector<double> world_bins{0, 40, 60, 80, 100, 150, std::numeric_limits<double>::infinity()};
+
+// ---- intervals (the uncertainty head) ---------------------------------------------------------
+// One line of an interval table: a model's intervals on one condition (or distance bin), as
+// reported (calibrated) and before the calibration factor.
+struct IntervalLine {
+    std::string model, condition;
+    double abs_rel = 0;
+    eval::IntervalMetrics calibrated, raw;
+    double factor = 1;  // the calibration: calibrated spread = factor x raw spread
+};
+
+std::string bin_label(double lo, double hi) {
+    char s[64];
+    if (std::isinf(hi)) std::snprintf(s, sizeof s, "%g+ m", lo);
+    else std::snprintf(s, sizeof s, "%g-%g m", lo, hi);
+    return s;
+}
+
+// The lines of per-target results: `condition` over all of them, or one line per distance bin.
+std::vector<IntervalLine> interval_lines(const std::string& model, const std::string& condition,
+                                         std::span<const double> pred, std::span<const double> truth,
+                                         std::span<const double> spread, double factor,
+                                         const std::vector<double>& bins = {}) {
+    std::vector<IntervalLine> lines;
+    const auto add = [&](const std::string& cond, const std::vector<std::size_t>& idx) {
+        if (idx.empty()) return;
+        std::vector<double> p, t, sp, raw;
+        for (std::size_t i : idx) p.push_back(pred[i]), t.push_back(truth[i]), sp.push_back(spread[i]), raw.push_back(spread[i] / factor);
+        lines.push_back({model, cond, eval::compute_metrics(p, t).abs_rel, eval::interval_metrics(p, t, sp),
+                         eval::interval_metrics(p, t, raw), factor});
+    };
+    if (bins.empty()) {
+        std::vector<std::size_t> all(pred.size());
+        std::iota(all.begin(), all.end(), 0);
+        add(condition, all);
+    }
+    for (std::size_t b = 0; b + 1 < bins.size(); ++b) {
+        std::vector<std::size_t> idx;
+        for (std::size_t i = 0; i < truth.size(); ++i)
+            if (truth[i] >= bins[b] && truth[i] < bins[b + 1]) idx.push_back(i);
+        add(bin_label(bins[b], bins[b + 1]), idx);
+    }
+    return lines;
+}
+
+json interval_lines_json(const std::vector<IntervalLine>& lines) {
+    json out = json::array();
+    const auto m = [](const eval::IntervalMetrics& iv) {
+        json curve = json::array();
+        for (const auto& c : iv.curve) curve.push_back({c.expected, c.observed});
+        return json{{"targets", iv.count},      {"coverage80", iv.coverage80}, {"coverage90", iv.coverage90},
+                    {"width80", iv.width80},     {"width90", iv.width90},       {"metres90", iv.metres90},
+                    {"curve", curve}};
+    };
+    for (const IntervalLine& l : lines)
+        out.push_back({{"model", l.model}, {"condition", l.condition}, {"abs_rel", l.abs_rel}, {"factor", l.factor},
+                       {"calibrated", m(l.calibrated)}, {"raw", m(l.raw)}});
+    return out;
+}
+
+std::string interval_markdown(const std::string& title, const std::vector<IntervalLine>& lines) {
+    std::ostringstream os;
+    os.setf(std::ios::fixed);
+    os.precision(1);
+    os << "### " << title << "\n\n| model | condition | targets | Abs Rel | 80 % covers | 90 % covers | 90 % width | "
+       << "90 % width (m) | 90 % covers, uncalibrated | factor |\n|---|---|---|---|---|---|---|---|---|---|\n";
+    for (const IntervalLine& l : lines) {
+        os << "| " << l.model << " | " << l.condition << " | " << l.calibrated.count << " | " << 100 * l.abs_rel << " | "
+           << 100 * l.calibrated.coverage80 << " | " << 100 * l.calibrated.coverage90 << " | "
+           << 100 * l.calibrated.width90 << " | " << l.calibrated.metres90 << " | " << 100 * l.raw.coverage90 << " | ";
+        os.precision(2);
+        os << l.factor << " |\n";
+        os.precision(1);
+    }
+    os << "\n(shares, Abs Rel and widths in %; a width is the interval's length over the true distance; the factor "
+          "multiplies the spread, fitted on held-out frames)\n\n";
+    return os.str();
+}
 
 // ---- training runs --------------------------------------------------------------------------
 train::TrainerOptions trainer_options(const Scale& s, const std::string& label, std::optional<double> sigma) {
@@ -643,6 +726,63 @@ void table_camera(const fs::path& worlds, const Scale& all, Report& rep) {
             {run<Zhu>("Zhu", d, s, {}), run<R4D>("R4D", d, s, {.sigma = s.sigma})});
 }
 
+// r4d's own: an uncertainty head (LaplaceHead) on image R4D and on geometry-only R4D. Each trains
+// on four fifths of the training frames; its spread is calibrated (one factor, 90 % intervals)
+// on the last fifth, which it never trained on; it is reported on the validation split as it is,
+// with every reference removed, on a night world and on a camera the world never had (longer
+// lens, higher mount), and per distance. Chart: calibration.svg (expected against observed
+// coverage).
+void table_uncertainty(const Split& d, const Scale& all, Report& rep, const fs::path& out) {
+    const Scale s = all.in("uncertainty");
+    const auto held = static_cast<std::ptrdiff_t>(d.train.size() / 5);
+    const std::vector<Frame> fit(d.train.begin(), d.train.end() - held), calibration(d.train.end() - held, d.train.end());
+    std::vector<std::pair<std::string, std::vector<Frame>>> conditions{{"validation", d.val}, {"no references", d.val}};
+    for (Frame& f : conditions[1].second) f.references.clear();
+    const fs::path night = out / "worlds" / "night", camera = out / "worlds" / "camera_new";
+    ensure_world(night, world_settings(s, sim::Lighting::night), 12, std::max(20, s.frames / 4));
+    sim::WorldSettings new_camera = world_settings(s, sim::Lighting::mixed);
+    new_camera.focal_scale = {0.70, 0.74};  // the world's cameras: 0.52-0.64
+    new_camera.camera_height = {2.1, 2.3};  // the world's: 1.3-1.9 m
+    ensure_world(camera, new_camera, 23, std::max(20, s.frames / 4));
+    conditions.emplace_back("night", load(night, "trainval"));
+    conditions.emplace_back("new camera", load(camera, "trainval"));
+
+    std::vector<Row> rows;
+    std::vector<IntervalLine> lines, by_distance;
+    std::vector<figures::CoverageSeries> series;
+    const auto add = [&]<class Est>(const std::string& name) {
+        train::TrainReport report;
+        auto est = train_model<Est>(name, fit, s, {.sigma = s.sigma}, 1, report);
+        const double factor = eval::calibrate_spread(*est, std::span<const Frame>(calibration));
+        std::fprintf(stderr, "uncertainty: %s: spread calibrated on %zu frames: x %.3f\n", name.c_str(),
+                     calibration.size(), factor);
+        for (const auto& [condition, frames] : conditions) {
+            Row r{name + ", " + condition, eval::evaluate(*est, frames, 8, world_bins), report.seconds};
+            r.extra["spread_factor"] = factor;
+            const auto& e = r.ev;
+            auto l = interval_lines(name, condition, e.predictions, e.ground_truths, e.spreads, factor);
+            lines.insert(lines.end(), l.begin(), l.end());
+            if (condition == "validation") {
+                auto b = interval_lines(name, "", e.predictions, e.ground_truths, e.spreads, factor, world_bins);
+                by_distance.insert(by_distance.end(), b.begin(), b.end());
+                series.push_back({name, e.intervals->curve});
+            }
+            rows.push_back(std::move(r));
+        }
+    };
+    add.template operator()<models::ImageR4DLaplace>("R4D + LaplaceHead");
+    add.template operator()<models::GeometryR4DLaplace>("R4D, geometry only + LaplaceHead");
+    figures::calibration_chart(series, out / "calibration.svg");
+    rep.add("uncertainty", "Uncertainty head: the metrics per condition", rows);
+    rep.fields["intervals"] = interval_lines_json(lines);
+    rep.fields["intervals_by_distance"] = interval_lines_json(by_distance);
+    const std::string md = interval_markdown("Uncertainty head: intervals per condition (calibration chart: calibration.svg)", lines) +
+                           interval_markdown("Uncertainty head: intervals per true distance (validation split)", by_distance);
+    rep.markdown += md;
+    std::cout << md << std::flush;
+    rep.write();
+}
+
 void check_sanity(const Report& rep) {
     // What CI asserts of a quick run: every metric finite and in range, and R4D not worse than Zhu.
     std::map<std::string, double> abs_rel;
@@ -759,7 +899,8 @@ int sim_tables(const Args& a) {
     // One table, a comma-separated list of tables, or all.
     const std::string table = a.get("--table");
     static const std::vector<std::string> names{"main", "sources", "learning", "embeddings", "relative", "refs",
-                                                "ood", "sigma", "camera", "per-range", "attention", "dropout"};
+                                                "ood", "sigma", "camera", "per-range", "attention", "dropout",
+                                                "uncertainty"};
     std::vector<std::string> chosen;
     for (std::size_t b = 0; b <= table.size();) {
         const std::size_t e = std::min(table.find(',', b), table.size());
@@ -802,6 +943,7 @@ int sim_tables(const Args& a) {
     if (wants("attention")) table_attention(data(), s, rep, out);
     if (wants("ood")) table_ood(out / "worlds", s, rep);
     if (wants("camera")) table_camera(out / "worlds", s, rep);
+    if (wants("uncertainty")) table_uncertainty(data(), s, rep, out);
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     rep.markdown += "Run time: " + std::to_string(int(seconds)) + " s\n";
     rep.write();
@@ -915,7 +1057,53 @@ int kitti_table(const Args& a) {
                 "Real KITTI labels, pseudo long-range, geometry only: evaluated on " + fold.eval_split, rows);
     }
     rep.fields["leak_check"] = memoriser;
-    const std::string table = kitti_summary_markdown(result);
+    std::string table = kitti_summary_markdown(result);
+    // The uncertainty head's intervals, pooled over the folds (every fold's targets once, each
+    // predicted by the model that did not train on it, its spread calibrated on that model's
+    // inner validation fold). KITTI has one camera and daylight only: no night or camera rows.
+    std::vector<IntervalLine> lines, by_distance;
+    for (std::size_t m = 0; m < opt.methods.size(); ++m) {
+        std::vector<double> p, t, sp, raw, bp, bt, bsp, braw;
+        double factor = 0;
+        int folds = 0;
+        for (const auto& fold : result.folds) {
+            const auto& r = fold.methods[m];
+            if (!r.intervals) continue;
+            factor += r.spread_factor, ++folds;
+            const auto append = [&](std::vector<double>& to, const std::vector<double>& from, double div = 1) {
+                for (double v : from) to.push_back(v / div);
+            };
+            append(p, r.predictions), append(t, r.truths), append(sp, r.spreads), append(raw, r.spreads, r.spread_factor);
+            append(bp, r.without_references->predictions), append(bt, r.without_references->ground_truths);
+            append(bsp, r.without_references->spreads), append(braw, r.without_references->spreads, r.spread_factor);
+        }
+        if (p.empty()) continue;
+        const std::string name = opt.methods[m];
+        const auto line = [&](const std::string& cond, const std::vector<double>& pp, const std::vector<double>& tt,
+                              const std::vector<double>& cal, const std::vector<double>& unc) {
+            return IntervalLine{name, cond, eval::compute_metrics(pp, tt).abs_rel, eval::interval_metrics(pp, tt, cal),
+                                eval::interval_metrics(pp, tt, unc), factor / folds};  // the folds' mean factor
+        };
+        lines.push_back(line("pseudo long-range targets", p, t, sp, raw));
+        lines.push_back(line("no references", bp, bt, bsp, braw));
+        for (std::size_t b = 0; b + 1 < eval::default_bin_edges().size(); ++b) {
+            const double lo = eval::default_bin_edges()[b], hi = eval::default_bin_edges()[b + 1];
+            std::vector<double> pp, tt, cal, unc;
+            for (std::size_t i = 0; i < t.size(); ++i)
+                if (t[i] >= lo && t[i] < hi) pp.push_back(p[i]), tt.push_back(t[i]), cal.push_back(sp[i]), unc.push_back(raw[i]);
+            if (!tt.empty())
+                by_distance.push_back(line(bin_label(lo, hi), pp, tt, cal, unc));
+        }
+    }
+    if (!lines.empty()) {
+        rep.fields["intervals"] = interval_lines_json(lines);
+        rep.fields["intervals_by_distance"] = interval_lines_json(by_distance);
+        table += interval_markdown("Uncertainty head on KITTI: intervals pooled over the folds", lines) +
+                 interval_markdown("Uncertainty head on KITTI: intervals per true distance, pooled over the folds", by_distance);
+        std::vector<figures::CoverageSeries> series;
+        series.push_back({lines.front().model, lines.front().calibrated.curve});
+        figures::calibration_chart(series, out / "calibration.svg");
+    }
     std::cout << table;
     rep.markdown += table;
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

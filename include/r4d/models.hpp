@@ -10,9 +10,12 @@
 //                geo-distance pair features, attention fusion (needs images)
 //   image-na     the same with mean fusion
 //   zhu          Zhu & Fang 2019: the target's ROI feature alone, no references (needs images)
+//   geometry-laplace, image-laplace
+//                geometry and image with an uncertainty head (LaplaceHead): the same distance,
+//                and an interval for it (TargetPrediction::spread, ::interval)
 //
-// Every composition here has both heads (absolute and relative) except zhu (no references, no
-// relative head). The image models share one small trunk (ResNet-18 at base width 8, stopped
+// Every composition here has both heads (absolute or Laplace, and relative) except zhu (no
+// references, no relative head). The image models share one small trunk (ResNet-18 at base width 8, stopped
 // after layer2: stride 8), which trains in minutes on 2 cores at 320 x 96.
 #include <array>
 #include <cstdint>
@@ -25,11 +28,14 @@ namespace r4d::models {
 
 inline constexpr int width = 64;  // node, ROI, union and pair embedding widths
 using Heads = heads<BasicAbsoluteHead<128>, BasicRelativeHead<128>>;
+using LaplaceHeads = heads<BasicLaplaceHead<128>, BasicRelativeHead<128>>;
 
 using GeometryR4D = Estimator<backbone::None, nodes<BoxEmbedding<width>>, edges<SharedReference, GeoRatio<width>>,
                               fusion::Attention<2, width>, Heads>;
 using GeometryR4DNA = Estimator<backbone::None, nodes<BoxEmbedding<width>>, edges<SharedReference, GeoRatio<width>>,
                                 fusion::Mean, Heads>;
+using GeometryR4DLaplace = Estimator<backbone::None, nodes<BoxEmbedding<width>>,
+                                     edges<SharedReference, GeoRatio<width>>, fusion::Attention<2, width>, LaplaceHeads>;
 
 using SmallTrunk = backbone::ResNet<18>;
 inline SmallTrunk small_trunk(std::uint64_t seed, int in_channels = 3) {
@@ -42,6 +48,7 @@ using ImageNode = nodes<RoiEmbedding<width>, BoxEmbedding<width>>;
 using ImagePairs = edges<SharedReference, UnionEmbedding<width>, GeoDistance<width>>;
 using ImageR4D = Estimator<SmallTrunk, ImageNode, ImagePairs, fusion::Attention<2, width>, Heads>;
 using ImageR4DNA = Estimator<SmallTrunk, ImageNode, ImagePairs, fusion::Mean, Heads>;
+using ImageR4DLaplace = Estimator<SmallTrunk, ImageNode, ImagePairs, fusion::Attention<2, width>, LaplaceHeads>;
 using ZhuFang = Estimator<SmallTrunk, nodes<RoiEmbedding<width>>, edges<>, fusion::Mean, heads<BasicAbsoluteHead<128>>>;
 
 // An estimator of a composition, its trunk (if any) seeded like its other parameters.
@@ -100,12 +107,14 @@ struct ModelInfo {
     bool references = true;        // uses references (LiDAR, radar, map)
 };
 
-inline constexpr std::array<ModelInfo, 5> catalogue{{
+inline constexpr std::array<ModelInfo, 7> catalogue{{
     {"geometry", "2D boxes (labels or a detector's) and references", "geometry-only R4D: box size and class, ratio pair cues, attention", false, true},
     {"geometry-na", "2D boxes (labels or a detector's) and references", "geometry-only R4D-NA: as geometry, mean fusion", false, true},
     {"image", "images, 2D boxes and references", "image R4D: ROI feature + box geometry, union ROI + geo-distance pairs, attention", true, true},
     {"image-na", "images, 2D boxes and references", "image R4D-NA: as image, mean fusion", true, true},
     {"zhu", "images and 2D boxes", "Zhu & Fang 2019: the target's ROI feature, no references", true, false},
+    {"geometry-laplace", "2D boxes (labels or a detector's) and references", "geometry with an uncertainty head: the distance and an interval", false, true},
+    {"image-laplace", "images, 2D boxes and references", "image with an uncertainty head: the distance and an interval", true, true},
 }};
 
 inline const ModelInfo* find_model(std::string_view name) {
@@ -124,7 +133,9 @@ bool with_model(std::string_view name, Fn&& f) {
     };
     return call.template operator()<GeometryR4D>("geometry") || call.template operator()<GeometryR4DNA>("geometry-na") ||
            call.template operator()<ImageR4D>("image") || call.template operator()<ImageR4DNA>("image-na") ||
-           call.template operator()<ZhuFang>("zhu");
+           call.template operator()<ZhuFang>("zhu") ||
+           call.template operator()<GeometryR4DLaplace>("geometry-laplace") ||
+           call.template operator()<ImageR4DLaplace>("image-laplace");
 }
 
 // The recipe a model trains with by default: KITTI's for the geometry models, the world's for

@@ -58,10 +58,10 @@ TEST_CASE("the geometry-only KITTI comparison, quick size: one fold, hyper-param
     CHECK(fold.eval_frames == 120);
     // Drive-disjoint: the memoriser stays far below its every-5th-id level (~84 %).
     CHECK(fold.memoriser_lt10 < 0.7);
-    REQUIRE(fold.methods.size() == 4);
-    REQUIRE(report.summary.size() == 4);
-    const char* names[] = {"SVR", "DisNet", "R4D-NA", "R4D"};
-    for (std::size_t i = 0; i < 4; ++i) {
+    REQUIRE(fold.methods.size() == 5);
+    REQUIRE(report.summary.size() == 5);
+    const char* names[] = {"SVR", "DisNet", "R4D-NA", "R4D", "R4D-Laplace"};
+    for (std::size_t i = 0; i < 5; ++i) {
         const auto& m = fold.methods[i];
         CAPTURE(m.name);
         MESSAGE(m.name << ": <10% " << m.metrics.lt10 << ", abs_rel " << m.metrics.abs_rel << " (" << m.setting << ")");
@@ -85,6 +85,17 @@ TEST_CASE("the geometry-only KITTI comparison, quick size: one fold, hyper-param
         // One fold: the summary is that fold, with no spread.
         CHECK(report.summary[i].mean.abs_rel == m.metrics.abs_rel);
         CHECK(report.summary[i].spread.abs_rel == 0);
+        // Only the uncertainty head gives intervals: calibrated by a factor its inner run fitted.
+        CHECK(m.intervals.has_value() == (m.name == "R4D-Laplace"));
+        if (m.intervals) {
+            CHECK(m.spread_factor > 0);
+            CHECK(m.spread_factor != 1.0);
+            CHECK(m.intervals->coverage90 > 0.5);
+            CHECK(m.intervals->coverage80 <= m.intervals->coverage90);
+            REQUIRE(m.without_references);
+            CHECK(m.without_references->predictions.size() == m.predictions.size());
+            CHECK(m.spreads.size() == m.predictions.size());
+        }
     }
 }
 

@@ -162,6 +162,21 @@ TEST_CASE("parity with the PyTorch mirror: R4D with LaplaceHead (distance and sp
     check_model<R4DLaplace>("r4d_laplace");
 }
 
+// R4D_MIRROR_TRAINED=<file>: a tiny-r4d-laplace model the mirror trained under torchrun (CTest
+// r4d_test_parity_torchrun_train); without it the case has nothing to check.
+TEST_CASE("a model trained by the mirror under torchrun loads in C++ and passes its own parity sample") {
+    const char* file = std::getenv("R4D_MIRROR_TRAINED");
+    if (!file || !*file) return;
+    R4DLaplace est({}, tiny_trunk());
+    const auto report = est.load(file);
+    CHECK_MESSAGE(report.sample_checked, report.note);
+    CHECK(report.sample_difference <= 1.0);
+    MESSAGE("the mirror-trained model's parity sample differs by " << report.sample_difference << " of its tolerance");
+    const auto p = est.predict(fixture().frames[2]);
+    REQUIRE(!p.empty());
+    CHECK(p[0].spread > 0);
+}
+
 TEST_CASE("the fixtures cover zero, one and many references, and selection beyond max_refs") {
     std::vector<std::size_t> counts;
     for (const Frame& f : fixture().frames) counts.push_back(f.references.size());

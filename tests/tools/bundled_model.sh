@@ -5,7 +5,10 @@
 set -eu
 r4d=$1 src=$2 work=$3
 rm -rf "$work" && mkdir -p "$work"
-"$r4d" predict --model kitti-geometry --root "$src/data/kitti_sample" --split sample --out "$work/pred" > "$work/predict.md"
+"$r4d" predict --model kitti-geometry --root "$src/data/kitti_sample" --split sample --out "$work/pred" > "$work/predict.md" \
+    2> "$work/predict.log"
+# The bundled file carries its parity sample: load checked it (no note that it could not).
+if grep -q "note:" "$work/predict.log"; then cat "$work/predict.log"; echo "FAIL: the bundled model was not checked"; exit 1; fi
 /usr/bin/python3 - "$src/models/kitti-geometry.sample-metrics.json" "$work/pred/metrics.json" <<'PY'
 import json, sys
 want, got = (json.load(open(p)) for p in sys.argv[1:3])

@@ -77,3 +77,59 @@ d = json.load(open(os.path.join(work, "eval_detections", "metrics.json")))
 assert d["count"] == targets and abs(d["abs_rel"] - m["abs_rel"]) < 1e-9, (d["count"], targets)
 print("r4d command: %d frames, %d targets, Abs Rel %.3f; from detections the same" % (len(ids), targets, m["abs_rel"]))
 PY
+
+# The uncertainty head: trained with a calibration split (here the training split itself: this
+# checks the mechanics, not the calibration), intervals in predict's JSON and evaluate's metrics.
+"$r4d" train --root "$root" --split sample --model geometry-laplace --calibration-split sample \
+    --out "$work/laplace.safetensors" --epochs 4 > "$work/laplace.json" 2> "$work/laplace.log" ||
+    { cat "$work/laplace.log"; fail "train geometry-laplace"; }
+grep -q "spread calibrated on" "$work/laplace.log" || fail "no calibration line"
+"$r4d" predict --model "$work/laplace.safetensors" --root "$root" --split sample --out "$work/pred_laplace" \
+    > "$work/pred_laplace.md" 2> "$work/pred_laplace.log" || { cat "$work/pred_laplace.log"; fail "predict laplace"; }
+grep -q "90 % covers" "$work/pred_laplace.md" || fail "no interval metrics printed"
+! grep -q "note:" "$work/pred_laplace.log" || fail "a freshly written model file gave a note: $(cat "$work/pred_laplace.log")"
+set +e
+"$r4d" train --root "$root" --split sample --model geometry --calibration-split sample --out "$work/x.safetensors" \
+    2> "$work/err_calibration.txt"
+status=$?
+set -e
+[ "$status" = 1 ] || fail "--calibration-split on a model without an uncertainty head gave status $status"
+grep -q "has no uncertainty head" "$work/err_calibration.txt" || fail "the error does not say why"
+
+# A model file with one altered value is refused when loaded (its parity sample no longer comes
+# out), and loads with --no-sample-check.
+"$py" - "$src/tools/torch" "$work/laplace.safetensors" "$work/altered.safetensors" <<'PY'
+import sys
+sys.path.insert(0, sys.argv[1])
+import r4d_mirror as m
+tensors, meta = m.read_safetensors(sys.argv[2])
+tensors = {k: v.copy() for k, v in tensors.items()}
+tensors["heads.laplace.mlp.layers.2.linear.bias"][0] += 0.05
+m.write_safetensors(sys.argv[3], tensors, meta)
+PY
+set +e
+"$r4d" evaluate --model "$work/altered.safetensors" --root "$root" --split sample > /dev/null 2> "$work/err_altered.txt"
+status=$?
+set -e
+[ "$status" = 1 ] || fail "an altered model file gave status $status, not 1"
+grep -q "parity sample: the largest difference is" "$work/err_altered.txt" || fail "the refusal does not name the difference: $(cat "$work/err_altered.txt")"
+"$r4d" evaluate --model "$work/altered.safetensors" --root "$root" --split sample --no-sample-check > /dev/null \
+    2> "$work/altered.log" || fail "--no-sample-check did not load the altered file"
+
+"$py" - "$root" "$work" <<'PY'
+import json, os, sys
+root, work = sys.argv[1], sys.argv[2]
+n = 0
+for name in sorted(os.listdir(os.path.join(work, "pred_laplace"))):
+    if not name.endswith(".json") or name == "metrics.json":
+        continue
+    for t in json.load(open(os.path.join(work, "pred_laplace", name)))["targets"]:
+        lo, hi = t["interval90"]
+        lo8, hi8 = t["interval80"]
+        assert t["spread"] > 0 and lo <= lo8 <= t["distance"] <= hi8 <= hi, t
+        n += 1
+m = json.load(open(os.path.join(work, "pred_laplace", "metrics.json")))
+iv = m["intervals"]
+assert 0 <= iv["coverage80"] <= iv["coverage90"] <= 1 and iv["width90"] > iv["width80"] > 0, iv
+print("r4d command, uncertainty head: %d targets with intervals; 90 %% coverage %.2f" % (n, iv["coverage90"]))
+PY

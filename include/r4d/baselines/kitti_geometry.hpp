@@ -37,6 +37,7 @@
 #include <limits>
 #include <string>
 #include <string_view>
+#include <optional>
 #include <unordered_set>
 #include <vector>
 
@@ -57,6 +58,7 @@ namespace r4d::baselines {
 // features, the geo-distance cues in ratios and logs (GeoRatio) as the pair feature.
 using KittiR4D = models::GeometryR4D;
 using KittiR4DNA = models::GeometryR4DNA;
+using KittiR4DLaplace = models::GeometryR4DLaplace;  // R4D with an uncertainty head
 
 // The pseudo long-range frames of one split of a KITTI root, sized (see the top), without images.
 inline std::vector<Frame> load_pseudo_long_range_frames(const std::filesystem::path& root, std::string_view split,
@@ -79,7 +81,7 @@ enum class SvrSetup {
 };
 
 inline const std::vector<std::string>& kitti_method_names() {
-    static const std::vector<std::string> names{"SVR", "DisNet", "R4D-NA", "R4D"};
+    static const std::vector<std::string> names{"SVR", "DisNet", "R4D-NA", "R4D", "R4D-Laplace"};
     return names;
 }
 
@@ -124,6 +126,15 @@ struct MethodResult {
     double seconds_per_target = 0;  // mean inference latency, batches of 8 frames
     std::string setting;            // the hyper-parameters chosen on the inner validation fold
     std::vector<std::pair<std::string, double>> selection;  // each candidate's inner-validation Abs Rel
+    // With an uncertainty head (R4D-Laplace): the per-target results, the intervals as reported
+    // (calibrated), the calibration factor applied (fitted on the inner validation fold by the
+    // model trained without it: never on the fold reported), and the same frames with every
+    // reference removed.
+    std::vector<double> predictions, truths, spreads;
+    std::optional<eval::IntervalMetrics> intervals;
+    double spread_factor = 1;
+    double fitted_factor = 1;  // the factor that would calibrate this run on its own eval frames
+    std::optional<eval::Evaluation> without_references;
 };
 
 // One train -> eval run: a fold of the cross-validation, or the single split.
@@ -209,19 +220,32 @@ inline std::size_t count_targets(std::span<const Frame> frames) {
 
 namespace detail {
 
+// `spread_factor`: the calibration of an uncertainty head's spread, applied after fitting.
 template <class Fit, class Predictor>
 MethodResult run_method(std::string name, Predictor& predictor, Fit&& fit, std::span<const Frame> eval_frames,
-                        const KittiGeometryOptions& o) {
+                        const KittiGeometryOptions& o, double spread_factor = 1) {
     const auto t0 = std::chrono::steady_clock::now();
     fit();
     MethodResult r;
     r.name = std::move(name);
     r.train_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    if constexpr (requires { predictor.scale_spread(spread_factor); }) predictor.scale_spread(spread_factor);
     const eval::Evaluation e = eval::evaluate(predictor, eval_frames);
     r.metrics = e.metrics;
     r.by_distance = e.by_distance;
     r.targets = e.metrics.count;
     r.seconds_per_target = e.seconds_per_target;
+    if (e.intervals) {
+        r.predictions = e.predictions;
+        r.truths = e.ground_truths;
+        r.spreads = e.spreads;
+        r.intervals = e.intervals;
+        r.spread_factor = spread_factor;
+        r.fitted_factor = eval::fit_spread_scale(e.predictions, e.ground_truths, e.spreads);
+        std::vector<Frame> bare(eval_frames.begin(), eval_frames.end());
+        for (Frame& f : bare) f.references.clear();
+        r.without_references = eval::evaluate(predictor, bare);
+    }
     if (o.log)
         o.log(r4d::detail::concat(r.name, ": <10% ", r.metrics.lt10, "  abs_rel ", r.metrics.abs_rel, "  (", r.targets,
                              " targets, trained in ", r.train_seconds, " s)"));
@@ -230,10 +254,10 @@ MethodResult run_method(std::string name, Predictor& predictor, Fit&& fit, std::
 
 template <class Est>
 MethodResult run_estimator(std::string name, const train::TrainerOptions& t, std::span<const Frame> train,
-                           std::span<const Frame> eval_frames, const KittiGeometryOptions& o) {
+                           std::span<const Frame> eval_frames, const KittiGeometryOptions& o, double spread_factor = 1) {
     Est est({.seed = o.seed});
     train::Trainer<Est> trainer(t);
-    return run_method(std::move(name), est, [&] { trainer.fit(est, train); }, eval_frames, o);
+    return run_method(std::move(name), est, [&] { trainer.fit(est, train); }, eval_frames, o, spread_factor);
 }
 
 // Frames for one method: what R4D trains on, what the target-only baselines train on (the same
@@ -243,7 +267,7 @@ struct Sides {
 };
 
 inline MethodResult run_candidate(const std::string& method, const Candidate& c, const Sides& s,
-                                  const KittiGeometryOptions& o) {
+                                  const KittiGeometryOptions& o, double spread_factor = 1) {
     if (method == "SVR") {
         SVR svr(c.svr);
         return run_method(method, svr, [&] { svr.fit(s.baseline_train); }, s.eval, o);
@@ -253,25 +277,30 @@ inline MethodResult run_candidate(const std::string& method, const Candidate& c,
         return run_method(method, disnet, [&] { disnet.fit(s.baseline_train); }, s.eval, o);
     }
     if (method == "R4D-NA") return run_estimator<KittiR4DNA>(method, c.r4d, s.train, s.eval, o);
+    if (method == "R4D-Laplace") return run_estimator<KittiR4DLaplace>(method, c.r4d, s.train, s.eval, o, spread_factor);
     return run_estimator<KittiR4D>(method, c.r4d, s.train, s.eval, o);
 }
 
 // Chooses the candidate with the lowest Abs Rel on `inner` (trained on its train sides), then
-// trains it on `outer`'s and reports it there.
+// trains it on `outer`'s and reports it there. An uncertainty head's spread is calibrated by the
+// factor that calibrates the chosen candidate's inner run on the inner validation fold.
 inline MethodResult select_and_run(const std::string& method, const Sides& inner, const Sides& outer,
                                    const KittiGeometryOptions& o) {
     const auto candidates = kitti_candidates(method, o);
     std::size_t best = 0;
     std::vector<std::pair<std::string, double>> scores;
+    std::vector<double> factors;
     if (candidates.size() > 1) {
         KittiGeometryOptions quiet = o;
         quiet.log = nullptr;
         for (std::size_t i = 0; i < candidates.size(); ++i) {
-            scores.emplace_back(candidates[i].label, run_candidate(method, candidates[i], inner, quiet).metrics.abs_rel);
+            const MethodResult inner_run = run_candidate(method, candidates[i], inner, quiet);
+            scores.emplace_back(candidates[i].label, inner_run.metrics.abs_rel);
+            factors.push_back(inner_run.fitted_factor);
             if (scores[i].second < scores[best].second) best = i;
         }
     }
-    MethodResult r = run_candidate(method, candidates[best], outer, o);
+    MethodResult r = run_candidate(method, candidates[best], outer, o, factors.empty() ? 1.0 : factors[best]);
     r.setting = candidates[best].label;
     r.selection = std::move(scores);
     return r;
@@ -289,7 +318,7 @@ inline void validate(const KittiGeometryOptions& o) {
     const auto& known = kitti_method_names();
     for (std::size_t i = 0; i < o.methods.size(); ++i) {
         require(std::find(known.begin(), known.end(), o.methods[i]) != known.end(), where, "unknown method '",
-                o.methods[i], "' (known: SVR, DisNet, R4D-NA, R4D)");
+                o.methods[i], "' (known: SVR, DisNet, R4D-NA, R4D, R4D-Laplace)");
         require(std::find(o.methods.begin(), o.methods.begin() + static_cast<std::ptrdiff_t>(i), o.methods[i]) ==
                     o.methods.begin() + static_cast<std::ptrdiff_t>(i),
                 where, "method '", o.methods[i], "' named twice");

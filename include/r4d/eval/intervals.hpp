@@ -22,6 +22,7 @@ struct IntervalMetrics {
     std::size_t count = 0;
     double coverage80 = 0, coverage90 = 0;  // fractions
     double width80 = 0, width90 = 0;        // mean (high - low) / true distance
+    double metres90 = 0;                    // mean (high - low) of the 90 % interval, metres
     std::vector<CoveragePoint> curve;       // expected 0.05, 0.10, ..., 0.95
 };
 
@@ -45,19 +46,21 @@ inline IntervalMetrics interval_metrics(std::span<const double> predictions, std
     IntervalMetrics m;
     m.count = truths.size();
     const double n = static_cast<double>(m.count);
-    const auto covered = [&](double coverage, double* width) {
-        double inside = 0, w = 0;
+    const auto covered = [&](double coverage, double* width, double* metres) {
+        double inside = 0, w = 0, length = 0;
         for (std::size_t i = 0; i < truths.size(); ++i) {
             const Interval iv = laplace_interval(predictions[i], spreads[i], coverage);
             inside += iv.low <= truths[i] && truths[i] <= iv.high;
             w += (iv.high - iv.low) / truths[i];
+            length += iv.high - iv.low;
         }
         if (width) *width = w / n;
+        if (metres) *metres = length / n;
         return inside / n;
     };
-    m.coverage80 = covered(0.8, &m.width80);
-    m.coverage90 = covered(0.9, &m.width90);
-    for (int k = 1; k <= 19; ++k) m.curve.push_back({k * 0.05, covered(k * 0.05, nullptr)});
+    m.coverage80 = covered(0.8, &m.width80, nullptr);
+    m.coverage90 = covered(0.9, &m.width90, &m.metres90);
+    for (int k = 1; k <= 19; ++k) m.curve.push_back({k * 0.05, covered(k * 0.05, nullptr, nullptr)});
     return m;
 }
 
