@@ -9,6 +9,7 @@
 #include <filesystem>
 
 #include "allocation_counter.hpp"
+#include "estimator_checks.hpp"
 #include "toy.hpp"
 
 using namespace r4d;
@@ -70,28 +71,8 @@ using GeoLog = Estimator<backbone::None, nodes<BoxEmbedding<16>>, edges<SharedRe
 using GeoR4DRelative = Estimator<backbone::None, nodes<BoxEmbedding<16>>, edges<SharedReference, GeoDistance<16>>,
                                  fusion::Attention<2, 16>, heads<RelativeHead, AbsoluteHead>>;
 
-std::vector<const Frame*> pointers(const std::vector<Frame>& frames) {
-    std::vector<const Frame*> p;
-    for (const Frame& f : frames) p.push_back(&f);
-    return p;
-}
-
-// Whole-estimator gradient check: the loss of train_step as a function of every parameter.
-template <class Est>
-void check_estimator_gradients(Est& est, const std::vector<Frame>& frames, std::span<const double> offsets = {}) {
-    const auto batch = pointers(frames);
-    auto loss = [&] { return est.train_step(batch, offsets).total; };
-    auto backward = [&](double dy) {
-        nn::zero_grad(est);
-        est.train_step(batch, offsets);
-        est.visit_parameters([&](const std::string&, nn::Parameter& p) { p.grad *= static_cast<float>(dy); });
-    };
-    nn::GradCheckOptions opt;
-    opt.max_entries_per_tensor = 24;
-    opt.step = 1e-3;
-    const auto report = nn::gradcheck(est, loss, backward, {}, opt);
-    CHECK_MESSAGE(report.passed, report.summary());
-}
+using test::check_estimator_gradients;
+using test::pointers;
 
 }  // namespace
 

@@ -13,6 +13,7 @@
 #include <numeric>
 #include <span>
 
+#include "estimator_checks.hpp"
 #include "toy.hpp"
 
 using namespace r4d;
@@ -24,11 +25,7 @@ using GeoLaplace = Estimator<backbone::None, nodes<BoxEmbedding<16>>, edges<Shar
 using GeoPoint = Estimator<backbone::None, nodes<BoxEmbedding<16>>, edges<SharedReference, GeoRatio<16>>,
                            fusion::Attention<2, 16>, heads<BasicAbsoluteHead<32>, BasicRelativeHead<32>>>;
 
-std::vector<const Frame*> pointers(const std::vector<Frame>& frames) {
-    std::vector<const Frame*> p;
-    for (const Frame& f : frames) p.push_back(&f);
-    return p;
-}
+using test::pointers;
 
 std::filesystem::path temp_file(const std::string& name) {
     const auto dir = std::filesystem::temp_directory_path() / "r4d_test_uncertainty";
@@ -59,7 +56,6 @@ TEST_CASE("LaplaceHead passes the gradient check end to end (distance, spread, t
     auto frames = test::toy_frames(3, 11);
     frames[0].references.clear();
     const std::vector<double> offsets{30.0, -20.0, 5.0, 0.0, 12.0, -7.0};
-    const auto batch = pointers(frames);
     GeoLaplace est;
     const auto names = nn::parameter_names(est);
     CHECK(std::find(names.begin(), names.end(), "heads.laplace.calibration") != names.end());
@@ -71,18 +67,7 @@ TEST_CASE("LaplaceHead passes the gradient check end to end (distance, spread, t
         est.visit_parameters([&](const std::string& n, nn::Parameter& p) {
             if (n != "heads.laplace.calibration") p.frozen = spread_only != n.starts_with("heads.laplace.spread.");
         });
-        auto loss = [&] { return est.train_step(batch, offsets, w).total; };
-        auto backward = [&](double dy) {
-            nn::zero_grad(est);
-            est.train_step(batch, offsets, w);
-            est.visit_parameters([&](const std::string&, nn::Parameter& p) { p.grad *= static_cast<float>(dy); });
-        };
-        nn::GradCheckOptions opt;
-        opt.max_entries_per_tensor = 24;
-        opt.step = 1e-3;
-        const auto report = nn::gradcheck(est, loss, backward, {}, opt);
-        CHECK_MESSAGE(report.passed, report.summary());
-        CHECK(report.checked > 0);
+        test::check_estimator_gradients(est, frames, offsets, w);
     };
     SUBCASE("the spread's likelihood") { check({.absolute = 0, .relative = 0, .spread = 1}, true); }
     SUBCASE("the distance and the relative head") { check({.absolute = 1, .relative = 1, .spread = 0}, false); }
