@@ -13,6 +13,10 @@ if(R4D_BUILD_EXAMPLES AND EXISTS ${PROJECT_SOURCE_DIR}/examples/r4d_reproduce.cp
     add_test(NAME reproduce_sim_resume_quick
              COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/resume_quick.sh $<TARGET_FILE:r4d-reproduce> ${out}/world ${out}/sim)
     set_tests_properties(reproduce_sim_resume_quick PROPERTIES FIXTURES_REQUIRED "quick_world;quick_sim")
+    # The uncertainty table: two models with LaplaceHead, calibrated, on four conditions.
+    add_test(NAME reproduce_sim_uncertainty_quick
+             COMMAND r4d-reproduce sim --root ${out}/world --table uncertainty --out ${out}/uncertainty --quick)
+    set_tests_properties(reproduce_sim_uncertainty_quick PROPERTIES FIXTURES_REQUIRED quick_world TIMEOUT 900)
     # Real KITTI labels live outside the repository (R4D_KITTI_DIR); without them the test skips.
     add_test(NAME reproduce_kitti_quick
              COMMAND ${CMAKE_COMMAND} -E env R4D_KITTI_DIR=${R4D_KITTI_DIR}
