@@ -127,6 +127,17 @@ expect "r4d: a model file that is not safetensors" 1 "garbage.safetensors" \
     "$bin/r4d" evaluate --model "$work/garbage.safetensors" --root "$src/data/kitti_sample" --split sample
 expect "r4d: an image model on a root without images" 1 "has no image in image_2/" \
     "$bin/r4d" train --root "$src/data/kitti_sample" --split sample --model zhu --out "$work/zhu.safetensors" --epochs 1
+# The bundled model with its parity sample cut short: a clear error, not a crash or a silent load.
+/usr/bin/python3 - "$src/tools/torch" "$src/models/kitti-geometry.safetensors" "$work/bad_sample.safetensors" <<'PY'
+import sys
+sys.path.insert(0, sys.argv[1])
+import r4d_mirror as m
+tensors, meta = m.read_safetensors(sys.argv[2])
+meta["r4d.sample"] = meta["r4d.sample"][: len(meta["r4d.sample"]) // 2]
+m.write_safetensors(sys.argv[3], tensors, meta)
+PY
+expect "r4d: a model file whose parity sample is cut short" 1 "r4d.sample: malformed parity sample" \
+    "$bin/r4d" evaluate --model "$work/bad_sample.safetensors" --root "$src/data/kitti_sample" --split sample
 
 if [ $failures -gt 0 ]; then
     echo "$failures case(s) failed"
