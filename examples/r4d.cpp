@@ -261,9 +261,7 @@ std::string metrics_markdown(const std::string& title, const eval::Evaluation& e
 
 void write_metrics(const fs::path& dir, const std::string& title, const eval::Evaluation& e, const ModelFile& m) {
     json j = json::parse(eval::metrics_json(e.metrics, e.by_distance).dump());
-    if (e.intervals)
-        j["intervals"] = {{"coverage80", e.intervals->coverage80}, {"coverage90", e.intervals->coverage90},
-                          {"width80", e.intervals->width80}, {"width90", e.intervals->width90}};
+    if (e.intervals) j["intervals"] = json::parse(eval::interval_json(*e.intervals).dump());
     j["model"] = m.name;
     j["model_file"] = m.path.filename().string();
     io::write_text_atomically(dir / "metrics.json", j.dump(2) + "\n");
@@ -376,7 +374,7 @@ int train_command(const Args& a, const models::ModelInfo& info) {
 
     std::vector<Frame> calibration;
     if (const auto c = a.find("--calibration-split")) {
-        require(info.name.ends_with("-laplace"), "--calibration-split", "model '", info.name,
+        require(info.spread, "--calibration-split", "model '", info.name,
                 "' has no uncertainty head (the *-laplace models have one)");
         calibration = data::load_frames(root, *c, fo);
         require(!calibration.empty(), root.string(), "calibration split '", *c, "' has no target");

@@ -205,9 +205,7 @@ json row_json(const Row& r) {
               {"train_seconds", r.train_seconds},
               {"latency_ms_per_target", r.ev.seconds_per_target * 1e3}};
     j["by_distance"] = r.ev.by_distance;
-    if (r.ev.intervals)
-        j["intervals"] = {{"coverage80", r.ev.intervals->coverage80}, {"coverage90", r.ev.intervals->coverage90},
-                          {"width80", r.ev.intervals->width80}, {"width90", r.ev.intervals->width90}};
+    if (r.ev.intervals) j["intervals"] = eval::interval_json(*r.ev.intervals);
     for (auto& [k, v] : r.extra.items()) j[k] = v;
     return j;
 }
@@ -286,18 +284,19 @@ std::string bin_label(double lo, double hi) {
     return s;
 }
 
-// The lines of per-target results: `condition` over all of them, or one line per distance bin.
+// The lines of per-target results (`spread` as reported, `raw` before the calibration `factor`):
+// `condition` over all of them, or with `bins` one line per distance bin.
 std::vector<IntervalLine> interval_lines(const std::string& model, const std::string& condition,
                                          std::span<const double> pred, std::span<const double> truth,
-                                         std::span<const double> spread, double factor,
+                                         std::span<const double> spread, std::span<const double> raw, double factor,
                                          const std::vector<double>& bins = {}) {
     std::vector<IntervalLine> lines;
     const auto add = [&](const std::string& cond, const std::vector<std::size_t>& idx) {
         if (idx.empty()) return;
-        std::vector<double> p, t, sp, raw;
-        for (std::size_t i : idx) p.push_back(pred[i]), t.push_back(truth[i]), sp.push_back(spread[i]), raw.push_back(spread[i] / factor);
+        std::vector<double> p, t, sp, unc;
+        for (std::size_t i : idx) p.push_back(pred[i]), t.push_back(truth[i]), sp.push_back(spread[i]), unc.push_back(raw[i]);
         lines.push_back({model, cond, eval::compute_metrics(p, t).abs_rel, eval::interval_metrics(p, t, sp),
-                         eval::interval_metrics(p, t, raw), factor});
+                         eval::interval_metrics(p, t, unc), factor});
     };
     if (bins.empty()) {
         std::vector<std::size_t> all(pred.size());
@@ -315,16 +314,9 @@ std::vector<IntervalLine> interval_lines(const std::string& model, const std::st
 
 json interval_lines_json(const std::vector<IntervalLine>& lines) {
     json out = json::array();
-    const auto m = [](const eval::IntervalMetrics& iv) {
-        json curve = json::array();
-        for (const auto& c : iv.curve) curve.push_back({c.expected, c.observed});
-        return json{{"targets", iv.count},      {"coverage80", iv.coverage80}, {"coverage90", iv.coverage90},
-                    {"width80", iv.width80},     {"width90", iv.width90},       {"metres90", iv.metres90},
-                    {"curve", curve}};
-    };
     for (const IntervalLine& l : lines)
         out.push_back({{"model", l.model}, {"condition", l.condition}, {"abs_rel", l.abs_rel}, {"factor", l.factor},
-                       {"calibrated", m(l.calibrated)}, {"raw", m(l.raw)}});
+                       {"calibrated", eval::interval_json(l.calibrated)}, {"raw", eval::interval_json(l.raw)}});
     return out;
 }
 
@@ -760,10 +752,12 @@ void table_uncertainty(const Split& d, const Scale& all, Report& rep, const fs::
             Row r{name + ", " + condition, eval::evaluate(*est, frames, 8, world_bins), report.seconds};
             r.extra["spread_factor"] = factor;
             const auto& e = r.ev;
-            auto l = interval_lines(name, condition, e.predictions, e.ground_truths, e.spreads, factor);
+            std::vector<double> raw;
+            for (double v : e.spreads) raw.push_back(v / factor);
+            auto l = interval_lines(name, condition, e.predictions, e.ground_truths, e.spreads, raw, factor);
             lines.insert(lines.end(), l.begin(), l.end());
             if (condition == "validation") {
-                auto b = interval_lines(name, "", e.predictions, e.ground_truths, e.spreads, factor, world_bins);
+                auto b = interval_lines(name, "", e.predictions, e.ground_truths, e.spreads, raw, factor, world_bins);
                 by_distance.insert(by_distance.end(), b.begin(), b.end());
                 series.push_back({name, e.intervals->curve});
             }
@@ -1062,38 +1056,38 @@ int kitti_table(const Args& a) {
     // predicted by the model that did not train on it, its spread calibrated on that model's
     // inner validation fold). KITTI has one camera and daylight only: no night or camera rows.
     std::vector<IntervalLine> lines, by_distance;
+    // One pool of per-target results (the uncalibrated spread: divided by its fold's factor).
+    struct Pool {
+        std::vector<double> predictions, truths, spreads, raw;
+        void add(const eval::Evaluation& e, double factor) {
+            predictions.insert(predictions.end(), e.predictions.begin(), e.predictions.end());
+            truths.insert(truths.end(), e.ground_truths.begin(), e.ground_truths.end());
+            spreads.insert(spreads.end(), e.spreads.begin(), e.spreads.end());
+            for (double v : e.spreads) raw.push_back(v / factor);
+        }
+    };
     for (std::size_t m = 0; m < opt.methods.size(); ++m) {
-        std::vector<double> p, t, sp, raw, bp, bt, bsp, braw;
+        Pool with, without;
         double factor = 0;
         int folds = 0;
         for (const auto& fold : result.folds) {
             const auto& r = fold.methods[m];
-            if (!r.intervals) continue;
+            if (!r.with_spread) continue;
             factor += r.spread_factor, ++folds;
-            const auto append = [&](std::vector<double>& to, const std::vector<double>& from, double div = 1) {
-                for (double v : from) to.push_back(v / div);
-            };
-            append(p, r.predictions), append(t, r.truths), append(sp, r.spreads), append(raw, r.spreads, r.spread_factor);
-            append(bp, r.without_references->predictions), append(bt, r.without_references->ground_truths);
-            append(bsp, r.without_references->spreads), append(braw, r.without_references->spreads, r.spread_factor);
+            with.add(*r.with_spread, r.spread_factor);
+            without.add(*r.without_references, r.spread_factor);
         }
-        if (p.empty()) continue;
-        const std::string name = opt.methods[m];
-        const auto line = [&](const std::string& cond, const std::vector<double>& pp, const std::vector<double>& tt,
-                              const std::vector<double>& cal, const std::vector<double>& unc) {
-            return IntervalLine{name, cond, eval::compute_metrics(pp, tt).abs_rel, eval::interval_metrics(pp, tt, cal),
-                                eval::interval_metrics(pp, tt, unc), factor / folds};  // the folds' mean factor
+        if (folds == 0) continue;
+        const std::string& name = opt.methods[m];
+        factor /= folds;  // shown: the folds' mean factor
+        const auto add = [&](std::vector<IntervalLine>& to, const std::string& condition, const Pool& p,
+                             const std::vector<double>& bins = {}) {
+            const auto l = interval_lines(name, condition, p.predictions, p.truths, p.spreads, p.raw, factor, bins);
+            to.insert(to.end(), l.begin(), l.end());
         };
-        lines.push_back(line("pseudo long-range targets", p, t, sp, raw));
-        lines.push_back(line("no references", bp, bt, bsp, braw));
-        for (std::size_t b = 0; b + 1 < eval::default_bin_edges().size(); ++b) {
-            const double lo = eval::default_bin_edges()[b], hi = eval::default_bin_edges()[b + 1];
-            std::vector<double> pp, tt, cal, unc;
-            for (std::size_t i = 0; i < t.size(); ++i)
-                if (t[i] >= lo && t[i] < hi) pp.push_back(p[i]), tt.push_back(t[i]), cal.push_back(sp[i]), unc.push_back(raw[i]);
-            if (!tt.empty())
-                by_distance.push_back(line(bin_label(lo, hi), pp, tt, cal, unc));
-        }
+        add(lines, "pseudo long-range targets", with);
+        add(lines, "no references", without);
+        add(by_distance, "", with, eval::default_bin_edges());
     }
     if (!lines.empty()) {
         rep.fields["intervals"] = interval_lines_json(lines);

@@ -105,6 +105,7 @@ struct ModelInfo {
     std::string_view description;
     bool images = false;           // needs image_2/
     bool references = true;        // uses references (LiDAR, radar, map)
+    bool spread = false;           // has an uncertainty head (intervals; r4d train --calibration-split)
 };
 
 inline constexpr std::array<ModelInfo, 7> catalogue{{
@@ -113,8 +114,8 @@ inline constexpr std::array<ModelInfo, 7> catalogue{{
     {"image", "images, 2D boxes and references", "image R4D: ROI feature + box geometry, union ROI + geo-distance pairs, attention", true, true},
     {"image-na", "images, 2D boxes and references", "image R4D-NA: as image, mean fusion", true, true},
     {"zhu", "images and 2D boxes", "Zhu & Fang 2019: the target's ROI feature, no references", true, false},
-    {"geometry-laplace", "2D boxes (labels or a detector's) and references", "geometry with an uncertainty head: the distance and an interval", false, true},
-    {"image-laplace", "images, 2D boxes and references", "image with an uncertainty head: the distance and an interval", true, true},
+    {"geometry-laplace", "2D boxes (labels or a detector's) and references", "geometry with an uncertainty head: the distance and an interval", false, true, true},
+    {"image-laplace", "images, 2D boxes and references", "image with an uncertainty head: the distance and an interval", true, true, true},
 }};
 
 inline const ModelInfo* find_model(std::string_view name) {

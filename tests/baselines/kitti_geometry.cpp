@@ -86,15 +86,16 @@ TEST_CASE("the geometry-only KITTI comparison, quick size: one fold, hyper-param
         CHECK(report.summary[i].mean.abs_rel == m.metrics.abs_rel);
         CHECK(report.summary[i].spread.abs_rel == 0);
         // Only the uncertainty head gives intervals: calibrated by a factor its inner run fitted.
-        CHECK(m.intervals.has_value() == (m.name == "R4D-Laplace"));
-        if (m.intervals) {
+        CHECK(m.with_spread.has_value() == (m.name == "R4D-Laplace"));
+        if (m.with_spread) {
             CHECK(m.spread_factor > 0);
             CHECK(m.spread_factor != 1.0);
-            CHECK(m.intervals->coverage90 > 0.5);
-            CHECK(m.intervals->coverage80 <= m.intervals->coverage90);
+            REQUIRE(m.with_spread->intervals);
+            CHECK(m.with_spread->intervals->coverage90 > 0.5);
+            CHECK(m.with_spread->intervals->coverage80 <= m.with_spread->intervals->coverage90);
             REQUIRE(m.without_references);
-            CHECK(m.without_references->predictions.size() == m.predictions.size());
-            CHECK(m.spreads.size() == m.predictions.size());
+            CHECK(m.without_references->predictions.size() == m.with_spread->predictions.size());
+            CHECK(m.with_spread->spreads.size() == m.with_spread->predictions.size());
         }
     }
 }

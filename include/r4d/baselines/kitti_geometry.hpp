@@ -126,15 +126,12 @@ struct MethodResult {
     double seconds_per_target = 0;  // mean inference latency, batches of 8 frames
     std::string setting;            // the hyper-parameters chosen on the inner validation fold
     std::vector<std::pair<std::string, double>> selection;  // each candidate's inner-validation Abs Rel
-    // With an uncertainty head (R4D-Laplace): the per-target results, the intervals as reported
-    // (calibrated), the calibration factor applied (fitted on the inner validation fold by the
-    // model trained without it: never on the fold reported), and the same frames with every
-    // reference removed.
-    std::vector<double> predictions, truths, spreads;
-    std::optional<eval::IntervalMetrics> intervals;
+    // With an uncertainty head (R4D-Laplace): the evaluation with its spreads and intervals,
+    // calibrated by spread_factor (fitted on the inner validation fold by the model trained
+    // without it: never on the fold reported), and the same frames with every reference removed.
+    std::optional<eval::Evaluation> with_spread, without_references;
     double spread_factor = 1;
     double fitted_factor = 1;  // the factor that would calibrate this run on its own eval frames
-    std::optional<eval::Evaluation> without_references;
 };
 
 // One train -> eval run: a fold of the cross-validation, or the single split.
@@ -236,15 +233,12 @@ MethodResult run_method(std::string name, Predictor& predictor, Fit&& fit, std::
     r.targets = e.metrics.count;
     r.seconds_per_target = e.seconds_per_target;
     if (e.intervals) {
-        r.predictions = e.predictions;
-        r.truths = e.ground_truths;
-        r.spreads = e.spreads;
-        r.intervals = e.intervals;
         r.spread_factor = spread_factor;
         r.fitted_factor = eval::fit_spread_scale(e.predictions, e.ground_truths, e.spreads);
         std::vector<Frame> bare(eval_frames.begin(), eval_frames.end());
         for (Frame& f : bare) f.references.clear();
         r.without_references = eval::evaluate(predictor, bare);
+        r.with_spread = e;
     }
     if (o.log)
         o.log(r4d::detail::concat(r.name, ": <10% ", r.metrics.lt10, "  abs_rel ", r.metrics.abs_rel, "  (", r.targets,

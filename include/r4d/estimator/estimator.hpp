@@ -388,17 +388,20 @@ public:
         const io::SafeTensors before = io::collect_weights(*this);
         io::load_weights(*this, file, options, path.string());
         sample::Difference d;
+        std::string refusal;
         try {
             d = sample::compare(predict(stored->frame), stored->predictions);
+            if (!(d.ratio <= 1))
+                refusal = r4d::detail::concat(
+                    "the weights do not reproduce the file's parity sample: the largest difference is ", d.value,
+                    d.relative ? " (relative" : " (absolute", "; tolerance ", sample::tolerance, ") in ", d.where,
+                    "; the file's values are not those it was saved with, or this build computes differently");
         } catch (const Error& e) {
-            io::load_weights(*this, before, {}, "the estimator's weights before loading");
-            throw Error(path.string(), std::string("the parity sample could not be run: ") + e.what());
+            refusal = std::string("the parity sample could not be run: ") + e.what();
         }
-        if (!(d.ratio <= 1)) {
+        if (!refusal.empty()) {  // the estimator keeps the weights it had
             io::load_weights(*this, before, {}, "the estimator's weights before loading");
-            throw Error(path.string(), r4d::detail::concat(
-                "the weights do not reproduce the file's parity sample: the largest difference is ", d.value, " in ", d.where,
-                " (tolerance ", sample::tolerance, "); the file's values are not those it was saved with, or this build computes differently"));
+            throw Error(path.string(), refusal);
         }
         return {true, d.ratio, ""};
     }

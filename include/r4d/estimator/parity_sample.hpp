@@ -168,17 +168,19 @@ inline std::optional<Stored> read(const io::SafeTensors& file) {
 // The largest difference between predictions of the sample and the stored ones, as a fraction of
 // its tolerance (> 1: refused), and where it is.
 struct Difference {
-    double ratio = 0;  // largest difference / its tolerance
-    double value = 0;  // that difference, in its own units
+    double ratio = 0;       // largest difference / its tolerance
+    double value = 0;       // that difference, relative or absolute
+    bool relative = false;  // distances and spreads are compared relatively, fusion weights absolutely
     std::string where = "none";
 };
 
 inline Difference compare(const std::vector<TargetPrediction>& got, const std::vector<TargetPrediction>& want) {
     Difference worst;
-    const auto note = [&](double diff, double tol, auto&&... where) {
+    const auto note = [&](double diff, double tol, bool relative, auto&&... where) {
         if (!(diff / tol <= worst.ratio)) {  // NaN counts as the worst
             worst.ratio = std::isfinite(diff) ? diff / tol : INFINITY;
             worst.value = diff;
+            worst.relative = relative;
             std::ostringstream os;
             (os << ... << where);
             worst.where = os.str();
@@ -190,19 +192,19 @@ inline Difference compare(const std::vector<TargetPrediction>& got, const std::v
         const TargetPrediction &a = got[t], &b = want[t];
         if (a.references != b.references || a.weights.size() != b.weights.size() ||
             a.relative.size() != b.relative.size()) {
-            note(INFINITY, 1.0, "the references chosen for target ", t);
+            note(INFINITY, 1.0, false, "the references chosen for target ", t);
             continue;
         }
-        note(std::abs(a.distance - b.distance) / std::max(std::abs(b.distance), 1e-3), tolerance,
+        note(std::abs(a.distance - b.distance) / std::max(std::abs(b.distance), 1e-3), tolerance, true,
              "the distance of target ", t, " (", a.distance, " m against ", b.distance, " m when saved)");
-        note(std::abs(a.spread - b.spread) / std::max(std::abs(b.spread), 1e-3), tolerance, "the spread of target ", t,
+        note(std::abs(a.spread - b.spread) / std::max(std::abs(b.spread), 1e-3), tolerance, true, "the spread of target ", t,
              " (", a.spread, " m against ", b.spread, " m)");
         for (std::size_t q = 0; q < a.weights.size(); ++q) {
-            note(std::abs(a.weights[q] - b.weights[q]), tolerance, "fusion weight ", q, " of target ", t, " (",
+            note(std::abs(a.weights[q] - b.weights[q]), tolerance, false, "fusion weight ", q, " of target ", t, " (",
                  a.weights[q], " against ", b.weights[q], ")");
         }
         for (std::size_t q = 0; q < a.relative.size(); ++q)
-            note(std::abs(a.relative[q] - b.relative[q]) / std::max(std::abs(b.relative[q]), 1.0), tolerance,
+            note(std::abs(a.relative[q] - b.relative[q]) / std::max(std::abs(b.relative[q]), 1.0), tolerance, true,
                  "relative distance ", q, " of target ", t, " (", a.relative[q], " m against ", b.relative[q], " m)");
     }
     return worst;

@@ -4,6 +4,8 @@
 // the true distance, and the calibration curve (expected against observed coverage). And the
 // post-hoc calibration: one factor for every spread, fitted on held-out frames so that the 90 %
 // interval covers 90 % of them. Intervals are Laplace(distance, spread) (model/heads.hpp).
+#include <nlohmann/json.hpp>
+
 #include <algorithm>
 #include <cmath>
 #include <span>
@@ -62,6 +64,16 @@ inline IntervalMetrics interval_metrics(std::span<const double> predictions, std
     m.coverage90 = covered(0.9, &m.width90, &m.metres90);
     for (int k = 1; k <= 19; ++k) m.curve.push_back({k * 0.05, covered(k * 0.05, nullptr, nullptr)});
     return m;
+}
+
+// results.json's form: coverage80, coverage90, width80, width90, metres90, targets, and the
+// curve as [expected, observed] pairs.
+inline nlohmann::json interval_json(const IntervalMetrics& m) {
+    nlohmann::json curve = nlohmann::json::array();
+    for (const CoveragePoint& c : m.curve) curve.push_back({c.expected, c.observed});
+    return {{"targets", m.count},  {"coverage80", m.coverage80}, {"coverage90", m.coverage90},
+            {"width80", m.width80}, {"width90", m.width90},       {"metres90", m.metres90},
+            {"curve", curve}};
 }
 
 // The factor f that makes the `coverage` intervals of spread f x spreads cover exactly that share
