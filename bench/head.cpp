@@ -8,6 +8,12 @@
 //   AfterFc/targets:T/refs:R              fusion (Attention<2,256>) and both heads on T x R pairs
 //   Head/targets:T/refs:R                 the whole head through Estimator::predict on a fixed map
 //   EndToEnd/refs:R                       backbone (ResNet-50 to layer3, 384 x 1248) + head, 1 target
+//   Machine/GemmOnednn/bf16:B             oneDNN's matmul at 2048^3, fp32 (B=0) or bf16 (B=1): the
+//                                         GEMM peaks of bench/compare_frame.py
+//   Trunk/depth:D/mode:M                  the trunk alone (ResNet-D to layer3, 384 x 1248), GFLOP/s
+//   Frame/depth:D/targets:T/refs:R/mode:M a KITTI-sized frame end to end (trunk + paper head)
+//     mode 0: fp32, r4d's own code (the reference); 1: fp32, oneDNN trunk; 2: bf16 (oneDNN trunk,
+//     bf16 ROI FCs); the oneDNN modes skip with a message where the build or the CPU lacks them
 //   TrainStep/targets:T/refs:R            Estimator::train_step of the head (forward + backward)
 // Backbone trunks alone are timed by bench_cnn (Trunk<18>, Trunk<50>); not repeated here.
 // Times are CPU time (the 2-core machine is shared). r4d is single-threaded unless built with
@@ -15,8 +21,10 @@
 #include <benchmark/benchmark.h>
 
 #include <cstdlib>
+#include <cstring>
 #include <ctime>
 #include <memory>
+#include <unordered_map>
 
 #include <r4d/cnn.hpp>
 #include <r4d/estimator.hpp>
@@ -213,6 +221,84 @@ void EndToEnd(benchmark::State& state) {
     for (auto _ : state) benchmark::DoNotOptimize(est->predict(f).data());
 }
 
+// The paper estimator on ResNet-<depth>, built once per depth, in inference mode `mode`
+// (see the header); false where that mode cannot run here.
+template <int Depth>
+PaperR4D<backbone::ResNet<Depth>>& paper_estimator() {
+    static auto est = std::make_unique<PaperR4D<backbone::ResNet<Depth>>>();
+    return *est;
+}
+template <class Est>
+bool set_mode(benchmark::State& state, Est& est, int mode) {
+    const nn::Precision want = mode == 2 ? nn::Precision::bf16 : nn::Precision::fp32;
+    const nn::Engine engine = mode == 0 ? nn::Engine::reference : nn::Engine::onednn;
+    const bool ok = est.set_weight_precision(want, engine) == want &&
+                    est.backbone().engine() == engine;
+    if (!ok) state.SkipWithError(mode == 2 ? "no bf16 here (oneDNN in the build, AVX512_BF16 in the CPU)"
+                                            : "r4d was built without oneDNN");
+    return ok;
+}
+
+void Machine_GemmOnednn(benchmark::State& state) {
+#ifdef R4D_HAVE_ONEDNN
+    using dt = dnnl::memory::data_type;
+    using tag = dnnl::memory::format_tag;
+    const std::int64_t n = 2048;
+    const dt t = state.range(0) ? dt::bf16 : dt::f32;
+    auto& eng = onednn::cpu_engine();
+    const dnnl::matmul::desc d(dnnl::memory::desc({n, n}, t, tag::ab), dnnl::memory::desc({n, n}, t, tag::any),
+                               dnnl::memory::desc({n, n}, dt::f32, tag::ab));
+    const dnnl::matmul::primitive_desc pd(d, eng);
+    dnnl::memory a(pd.src_desc(), eng), b(pd.weights_desc(), eng), c(pd.dst_desc(), eng);
+    std::memset(a.get_data_handle(), 0, pd.src_desc().get_size());  // zeros: the rate does not depend on values
+    std::memset(b.get_data_handle(), 0, pd.weights_desc().get_size());
+    dnnl::matmul mm(pd);
+    dnnl::stream stream(eng);
+    const std::unordered_map<int, dnnl::memory> args{{DNNL_ARG_SRC, a}, {DNNL_ARG_WEIGHTS, b}, {DNNL_ARG_DST, c}};
+    onednn::ThreadScope threads;
+    for (auto _ : state) {
+        mm.execute(stream, args);
+        stream.wait();
+    }
+    state.counters["GFLOPs"] = benchmark::Counter(2.0 * n * n * n * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
+    state.counters["threads"] = kThreads;
+    state.SetLabel(pd.impl_info_str());
+#else
+    state.SkipWithError("r4d was built without oneDNN");
+#endif
+}
+
+template <int Depth>
+void trunk_figure(benchmark::State& state) {
+    auto& est = paper_estimator<Depth>();
+    if (!set_mode(state, est, int(state.range(0)))) return;
+    const auto& trunk = std::as_const(est).backbone();
+    const Frame f = paper_frame(1, 0);
+    Tensor4 x = Tensor4::from_shape({1, std::size_t(kImageH), std::size_t(kImageW), 3});
+    std::copy(f.image->begin(), f.image->end(), x.begin());
+    typename backbone::ResNet<Depth>::Scratch s;
+    trunk.infer(x, s);  // warm-up: the plan
+    for (auto _ : state) benchmark::DoNotOptimize(trunk.infer(x, s).data());
+    // the convolutions' multiply-adds, from one reference forward of the same shapes
+    backbone::ResNet<Depth> shapes;
+    shapes.forward(x);
+    state.counters["GFLOPs"] = benchmark::Counter(shapes.last_forward_flops() * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
+    state.counters["threads"] = kThreads;
+    est.set_weight_precision(nn::Precision::fp32);
+}
+
+template <int Depth>
+void frame_figure(benchmark::State& state) {
+    auto& est = paper_estimator<Depth>();
+    if (!set_mode(state, est, int(state.range(2)))) return;
+    const Frame f = paper_frame(int(state.range(0)), int(state.range(1)));
+    est.predict(f);  // warm-up
+    for (auto _ : state) benchmark::DoNotOptimize(est.predict(f).data());
+    state.counters["fps"] = benchmark::Counter(1.0, benchmark::Counter::kIsIterationInvariantRate);
+    state.counters["threads"] = kThreads;
+    est.set_weight_precision(nn::Precision::fp32);
+}
+
 void TrainStep(benchmark::State& state) {
     auto& est = head();
     const Frame f = paper_frame(int(state.range(0)), int(state.range(1)));
@@ -237,5 +323,12 @@ BENCHMARK(AfterFc)->ArgNames({"targets", "refs"})->Args({1, 1})->Args({1, 2})->A
 BENCHMARK(Head)->ArgNames({"targets", "refs"})->Args({1, 1})->Args({1, 2})->Args({1, 5})->Args({1, 10})
     ->Args({1, 20})->Args({1, 50})->Args({8, 50})->Unit(benchmark::kMillisecond);
 BENCHMARK(EndToEnd)->ArgName("refs")->Arg(0)->Arg(10)->Arg(50)->Unit(benchmark::kMillisecond)->Iterations(2);
+BENCHMARK(Machine_GemmOnednn)->Name("Machine/GemmOnednn")->ArgName("bf16")->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
+BENCHMARK(trunk_figure<18>)->Name("Trunk/depth:18")->ArgName("mode")->DenseRange(0, 2)->Unit(benchmark::kMillisecond);
+BENCHMARK(trunk_figure<50>)->Name("Trunk/depth:50")->ArgName("mode")->DenseRange(0, 2)->Unit(benchmark::kMillisecond);
+BENCHMARK(frame_figure<18>)->Name("Frame/depth:18")->ArgNames({"targets", "refs", "mode"})
+    ->ArgsProduct({{1}, {0, 50}, {0, 1, 2}})->Args({8, 50, 0})->Args({8, 50, 1})->Args({8, 50, 2})->Unit(benchmark::kMillisecond);
+BENCHMARK(frame_figure<50>)->Name("Frame/depth:50")->ArgNames({"targets", "refs", "mode"})
+    ->ArgsProduct({{1}, {0, 50}, {0, 1, 2}})->Args({8, 50, 0})->Args({8, 50, 1})->Args({8, 50, 2})->Unit(benchmark::kMillisecond);
 BENCHMARK(TrainStep)->ArgNames({"targets", "refs"})->Args({1, 10})->Unit(benchmark::kMillisecond)->Iterations(2);
 BENCHMARK_MAIN();

@@ -36,6 +36,7 @@
 #include <sstream>
 #include <string>
 #include <type_traits>
+#include <utility>
 #include <vector>
 
 namespace fs = std::filesystem;
@@ -404,6 +405,24 @@ Row run(const std::string& name, const Split& data, const Scale& s, const RunOpt
     return evaluate_row(name, *est, data, o, report.seconds);
 }
 
+// The CNN models of the main table, each trained once and evaluated in fp32 and then in bf16
+// (oneDNN's bf16 trunk and bf16 ROI FCs, Estimator::set_weight_precision): the accuracy cost of
+// bf16 inference. Where the build or the CPU has no bf16, the bf16 rows are left out (said once).
+template <class Est>
+void run_fp32_and_bf16(std::vector<Row>& rows, const std::string& name, const Split& data, const Scale& s,
+                       const RunOptions& o) {
+    train::TrainReport report;
+    auto est = train_model<Est>(name, data.train, s, o, 1, report);
+    rows.push_back(evaluate_row(name, *est, data, o, report.seconds));
+    if (est->set_weight_precision(nn::Precision::bf16) == nn::Precision::bf16) {
+        rows.push_back(evaluate_row(name + ", bf16", *est, data, {}, report.seconds));
+    } else {
+        static bool said = false;
+        if (!std::exchange(said, true))
+            std::fprintf(stderr, "main: no bf16 inference here (oneDNN in the build, AVX512_BF16 in the CPU): the bf16 rows are left out\n");
+    }
+}
+
 template <class Model>
 Row run_baseline(const std::string& name, Model model, const Split& data) {
     const auto t0 = std::chrono::steady_clock::now();
@@ -442,8 +461,8 @@ void table_main(const Split& d, const Scale& all, Report& rep, const fs::path& o
     std::vector<Row> rows;
     rows.push_back(run_baseline("SVR", baselines::SVR{}, d));
     rows.push_back(run_baseline("DisNet", baselines::DisNet{}, d));
-    rows.push_back(run<Zhu>("Zhu", d, s, {}));
-    rows.push_back(run<Zhu>("Zhu + LiDAR", d, s, {.in_channels = 4}));
+    run_fp32_and_bf16<Zhu>(rows, "Zhu", d, s, {});
+    run_fp32_and_bf16<Zhu>(rows, "Zhu + LiDAR", d, s, {.in_channels = 4});
     rows.push_back(run<R4D_Geometry>("R4D, geometry only (KITTI's ratio pairs)", d, s, {.sigma = s.sigma}));
     rows.push_back(run<R4D_GeometryGeo>("R4D, geometry only (paper pairs)", d, s, {.sigma = s.sigma}));
     rows.push_back(run<R4D_NA>("R4D-NA", d, s, {.sigma = s.sigma}));
@@ -452,14 +471,7 @@ void table_main(const Split& d, const Scale& all, Report& rep, const fs::path& o
         o.inspect = [&](const Frame& f, const std::vector<TargetPrediction>& p, int i) {
             figures::attention_picture(f, p, out / ("attention_" + std::to_string(i) + ".png"));
         };
-    train::TrainReport report;
-    auto r4d = train_model<R4D>("R4D", d.train, s, o, 1, report);
-    rows.push_back(evaluate_row("R4D", *r4d, d, o, report.seconds));
-    // The optional bf16 path (issue 8's stretch): the same trained R4D, its ROI FCs in bf16.
-    if (r4d->set_weight_precision(nn::Precision::bf16) == nn::Precision::bf16)
-        rows.push_back(evaluate_row("R4D, bf16 ROI FCs", *r4d, d, {}, report.seconds));
-    else
-        std::fprintf(stderr, "main: no AVX512_BF16 here (build or CPU): the bf16 row is left out\n");
+    run_fp32_and_bf16<R4D>(rows, "R4D", d, s, o);
     rep.add("main", "Main comparison (paper Tables 1 and 2)", rows);
 }
 
@@ -661,8 +673,8 @@ void table_dropout(const Split& d, const Scale& all, Report& rep) {
 void table_per_range(const Split& d, const Scale& all, Report& rep, const fs::path& out) {
     const Scale s = all.in("per-range");
     std::vector<Row> rows;
-    rows.push_back(run<Zhu>("Zhu", d, s, {}));
-    rows.push_back(run<Zhu>("Zhu + LiDAR", d, s, {.in_channels = 4}));
+    run_fp32_and_bf16<Zhu>(rows, "Zhu", d, s, {});
+    run_fp32_and_bf16<Zhu>(rows, "Zhu + LiDAR", d, s, {.in_channels = 4});
     rows.push_back(run<R4D>("R4D", d, s, {.sigma = s.sigma}));
     std::vector<figures::RangeSeries> series;
     for (const Row& r : rows) series.push_back({r.name, r.ev.by_distance});

@@ -1,4 +1,4 @@
-r4d_add_test(r4d_test_cnn conv.cpp resnet.cpp roi_align.cpp safetensors.cpp npy.cpp weights.cpp)
+r4d_add_test(r4d_test_cnn conv.cpp onednn.cpp resnet.cpp roi_align.cpp safetensors.cpp npy.cpp weights.cpp)
 
 # Where Debian's torch/torchvision are importable: regenerate the CNN fixtures (the committed small
 # ones and the full ResNet-18 / ResNet-50-layer3 ones) into the build tree, then rerun the torch

@@ -158,3 +158,49 @@ TEST_CASE("a frozen backbone keeps its weights and BatchNorm statistics while th
     CHECK(values(frozen, false) != rest_before);
     CHECK(values(trained, true) != backbone_before);
 }
+
+TEST_CASE("bf16 inference (oneDNN trunk, bf16 ROI FCs): close to fp32, kept through training and loading") {
+    Rng rng(31);
+    ImageR4D est({}, tiny_backbone());
+    const Frame f = with_image(test::toy_frame(rng, 0, 6, 3), rng);
+    const auto fp32 = est.predict(f);
+    if (est.set_weight_precision(nn::Precision::bf16) != nn::Precision::bf16) {
+        MESSAGE("bf16 skipped: no oneDNN in this build or no AVX512_BF16 on this CPU");
+        return;
+    }
+    CHECK(est.backbone().weight_precision() == nn::Precision::bf16);
+    const auto close = [&](const std::vector<TargetPrediction>& p, double tolerance) {
+        REQUIRE(p.size() == fp32.size());
+        double worst = 0;
+        for (std::size_t t = 0; t < p.size(); ++t)
+            worst = std::max(worst, std::abs(p[t].distance - fp32[t].distance) / std::abs(fp32[t].distance));
+        CAPTURE(worst);
+        return worst <= tolerance && worst > 0;
+    };
+    const auto bf16 = est.predict(f);
+    CHECK(close(bf16, 0.02));
+    CHECK(est.predict(f)[0].distance == bf16[0].distance);  // deterministic
+
+    // A training step runs in fp32; train(false) converts the new weights again.
+    std::vector<const Frame*> batch{&f};
+    est.train(true);
+    CHECK(est.weight_precision() == nn::Precision::fp32);
+    nn::zero_grad(est);
+    est.train_step(batch);
+    nn::AdamW({.lr = 1e-2}).step(est);
+    est.train(false);
+    CHECK(est.weight_precision() == nn::Precision::bf16);
+    CHECK(est.predict(f)[0].distance != bf16[0].distance);
+
+    // The saved parity sample is fp32's (its tolerance is fp32's), and loading passes it and keeps bf16.
+    const auto dir = std::filesystem::temp_directory_path() / "r4d_test_image_bf16";
+    std::filesystem::create_directories(dir);
+    const auto path = dir / "bf16.safetensors";
+    est.save(path);
+    ImageR4D loaded({}, tiny_backbone());
+    loaded.set_weight_precision(nn::Precision::bf16);
+    CHECK(loaded.load(path).sample_checked);
+    CHECK(loaded.weight_precision() == nn::Precision::bf16);
+    CHECK(loaded.predict(f)[0].distance == est.predict(f)[0].distance);
+    std::filesystem::remove_all(dir);
+}

@@ -35,6 +35,9 @@ public:
     }
 
     void train(bool on) { training_ = on; }
+    int kernel() const { return k_; }
+    int stride() const { return s_; }
+    int padding() const { return p_; }
 
     const Tensor4& forward(const Tensor4& x) {
         const std::int64_t n = x.shape(0), h = x.shape(1), w = x.shape(2), c = x.shape(3);

@@ -31,6 +31,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <memory>
 #include <optional>
 #include <string>
 #include <type_traits>
@@ -42,6 +43,8 @@
 #include "r4d/core/error.hpp"
 #include "r4d/core/random.hpp"
 #include "r4d/core/tensor.hpp"
+#include "r4d/nn/linear.hpp"
+#include "r4d/nn/onednn.hpp"
 
 namespace r4d::cnn {
 
@@ -84,6 +87,25 @@ struct ConvBn {
         conv.train(on);
         bn.train(on && !frozen_bn);
     }
+
+#ifdef R4D_HAVE_ONEDNN
+    // The convolution with the BatchNorm's evaluation affine folded into weight and bias.
+    onednn::FoldedConv folded() const {
+        const Vector scale = bn.eval_scale(), shift = bn.eval_shift();
+        const auto& o = conv.options();
+        onednn::FoldedConv f{conv.in_channels(), conv.out_channels(), conv.kernel(), o.stride, o.padding, o.dilation,
+                             {}, {}};
+        const Eigen::Index depth = conv.weight.value.cols();
+        f.weight.resize(std::size_t(conv.weight.value.size()));
+        f.bias.resize(std::size_t(f.cout));
+        for (int co = 0; co < f.cout; ++co) {
+            for (Eigen::Index i = 0; i < depth; ++i)
+                f.weight[std::size_t(co * depth + i)] = conv.weight.value(co, i) * scale(co);
+            f.bias[std::size_t(co)] = (conv.has_bias() ? conv.bias.value(0, co) * scale(co) : 0.0f) + shift(co);
+        }
+        return f;
+    }
+#endif
 };
 
 // A residual block: a main path of ConvBn units (ReLU between them), an optional downsample
@@ -166,6 +188,25 @@ public:
         const Tensor4& shortcut = downsample_ ? downsample_->conv.infer(x, {}, s.downsample) : x;
         return path_.back().conv.infer(*t, {.residual = &shortcut, .relu = true}, s.path.back());
     }
+
+#ifdef R4D_HAVE_ONEDNN
+    // The block added to a oneDNN plan on value x, with its convolutions' folded weights at
+    // convs[0 ..] in for_each_unit's order; returns the output's value.
+    int plan(onednn::Plan& p, int x, const onednn::FoldedConv* convs) const {
+        int t = x;
+        for (std::size_t i = 0; i + 1 < path_.size(); ++i) {
+            const int next = p.conv(t, convs[i], true);
+            if (t != x) p.release(t);
+            t = next;
+        }
+        const int shortcut = downsample_ ? p.conv(x, convs[path_.size()], false) : x;  // x consumed when no downsample
+        const int y = p.conv(t, convs[path_.size() - 1], true, shortcut);
+        if (t != x) p.release(t);
+        if (downsample_) p.release(x);
+        return y;
+    }
+    std::size_t units() const { return path_.size() + (downsample_ ? 1 : 0); }
+#endif
 
 private:
     // BatchNorm folded into each convolution; ReLU and the residual add fused into the GEMM pass.
@@ -282,12 +323,46 @@ public:
         return *(stages_[std::size_t(s)] = t);
     }
 
+    // The engine and precision of infer(): Engine::reference in fp32 (the default and the
+    // reference), or oneDNN in fp32 or bf16 (bf16 always takes oneDNN). The oneDNN paths fold every
+    // BatchNorm into its convolution HERE, from the current weights: after changing them (loading,
+    // training) call it again, or infer keeps the old ones (the Estimator does this itself). Where
+    // the build lacks oneDNN, or the CPU bf16 (onednn::bf16_supported), the request falls back to
+    // the reference in fp32. Returns the precision now in effect; engine() tells the engine.
+    nn::Precision set_weight_precision(nn::Precision p, nn::Engine e = nn::Engine::reference) {
+        folded_.reset();
+#ifdef R4D_HAVE_ONEDNN
+        const bool bf16 = p == nn::Precision::bf16 && onednn::bf16_supported();
+        if (bf16 || (p == nn::Precision::fp32 && e == nn::Engine::onednn)) {
+            auto f = std::make_shared<Folded>();
+            f->bf16 = bf16;
+            visit_units([&](ConvBn& u) { f->convs.push_back(std::as_const(u).folded()); });
+            folded_ = std::move(f);
+        }
+#endif
+        return weight_precision();
+    }
+    nn::Precision weight_precision() const {
+#ifdef R4D_HAVE_ONEDNN
+        if (folded_ && folded_->bf16) return nn::Precision::bf16;
+#endif
+        return nn::Precision::fp32;
+    }
+    nn::Engine engine() const { return folded_ ? nn::Engine::onednn : nn::Engine::reference; }
+
     // The per-call buffers of infer: one per thread that runs the trunk.
     struct Scratch {
         std::vector<float> offset, scale;
         Tensor4 normalized, pooled;
         Conv2d::Scratch stem;
         std::vector<std::vector<ResidualBlock::Scratch>> layers;
+#ifdef R4D_HAVE_ONEDNN
+        // oneDNN: the plan for one input shape, made from one set of folded weights.
+        std::shared_ptr<onednn::Plan> plan;
+        std::shared_ptr<const void> plan_weights;
+        std::array<std::size_t, 4> plan_shape{};
+        Tensor4 out;
+#endif
     };
     // The evaluation forward (BatchNorm folded, as train(false) runs it) whatever the trunk's mode,
     // caching nothing: const, thread-safe with one Scratch per thread. Returns the final map.
@@ -295,6 +370,16 @@ public:
         require(x.shape(3) == std::size_t(cfg_.in_channels), "ResNet::forward", "input ", shape_string(x), " has ",
                 x.shape(3), " channels, the trunk expects ", cfg_.in_channels);
         normalize(x, s.normalized, s.offset, s.scale);
+#ifdef R4D_HAVE_ONEDNN
+        if (folded_) {
+            if (!s.plan || s.plan_weights != folded_ || s.plan_shape != x.shape()) {
+                s.plan = make_plan(x);
+                s.plan_weights = folded_;
+                s.plan_shape = x.shape();
+            }
+            return s.plan->run(s.normalized, s.out);
+        }
+#endif
         stem_.bn.fold_into(stem_.conv, s.stem);
         const Tensor4* t = &maxpool_.infer(stem_.conv.infer(s.normalized, {.relu = true}, s.stem), s.pooled);
         s.layers.resize(layers_.size());
@@ -336,6 +421,34 @@ public:
     }
 
 private:
+#ifdef R4D_HAVE_ONEDNN
+    // A oneDNN plan of infer for x's shape, from the folded weights of set_weight_precision.
+    std::shared_ptr<onednn::Plan> make_plan(const Tensor4& x) const {
+        auto p = std::make_shared<onednn::Plan>(std::int64_t(x.shape(0)), std::int64_t(x.shape(1)),
+                                                std::int64_t(x.shape(2)), std::int64_t(x.shape(3)), folded_->bf16);
+        const onednn::FoldedConv* conv = folded_->convs.data();
+        int t = p->conv(onednn::Plan::input, *conv++, true);
+        const int pooled = p->maxpool(t, maxpool_.kernel(), maxpool_.stride(), maxpool_.padding());
+        p->release(t);
+        t = pooled;
+        for (const auto& layer : layers_)
+            for (const auto& block : layer) {
+                t = block.plan(*p, t, conv);
+                conv += block.units();
+            }
+        p->finish(t);
+        return p;
+    }
+    // Every convolution with its BatchNorm folded, in visit_units order (oneDNN's input).
+    struct Folded {
+        bool bf16 = false;
+        std::vector<onednn::FoldedConv> convs;
+    };
+    std::shared_ptr<const Folded> folded_;
+#else
+    std::shared_ptr<const void> folded_;  // never set without oneDNN
+#endif
+
     template <class F>
     void visit_units(F&& f) {
         f(stem_);

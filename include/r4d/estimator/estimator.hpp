@@ -195,18 +195,18 @@ public:
         }, heads_);
     }
 
-    // Runs the forward products of every part that offers it (the ROI FCs: RoiEmbedding,
-    // UnionEmbedding) at precision p; bf16 needs AVX512_BF16 (built and at run time). Returns
-    // bf16 if any part took it. Call again after changing the weights; backward stays fp32.
-    nn::Precision set_weight_precision(nn::Precision p) {
-        bool any = false;
-        const auto set = [&](auto& c) {
-            if constexpr (requires { c.set_weight_precision(p); }) any |= c.set_weight_precision(p) == nn::Precision::bf16;
-        };
-        std::apply([&](auto&... n) { (set(n), ...); }, nodes_);
-        std::apply([&](auto&... e) { (set(e), ...); }, edges_);
-        return any ? nn::Precision::bf16 : nn::Precision::fp32;
+    // Inference precision and engine: with Precision::bf16 the backbone's convolutions (oneDNN,
+    // BatchNorm folded, AMX or AVX512_BF16) and the ROI FCs (RoiEmbedding, UnionEmbedding) run in
+    // bf16; with Engine::onednn and fp32 the backbone runs oneDNN's fp32 convolutions. The default
+    // (fp32, Engine::reference) is r4d's own code and the reference of every documented number.
+    // Weights are converted here and again after load() and train(false), so a change through
+    // the estimator is never stale; training itself always runs fp32. Parts the build or the CPU
+    // cannot run in bf16 stay fp32. Returns bf16 if any part took it.
+    nn::Precision set_weight_precision(nn::Precision p, nn::Engine e = nn::Engine::reference) {
+        inference_ = {p, e};
+        return apply_inference();
     }
+    nn::Precision weight_precision() const { return precision_in_effect_; }
 
     // Multiplies the spread of every head that predicts one (LaplaceHead) by `factor`: the
     // post-hoc calibration (eval::fit_spread_scale). Returns false when no head has a spread.
@@ -223,6 +223,12 @@ public:
     void train(bool on) {
         training_ = on;
         backbone_.train(on);
+        if (on) {  // training runs fp32; train(false) converts the trained weights again
+            if (precision_in_effect_ == nn::Precision::bf16 || inference_.engine != nn::Engine::reference)
+                apply_inference({nn::Precision::fp32, nn::Engine::reference});
+        } else {
+            apply_inference();
+        }
     }
 
     // ---- inference -------------------------------------------------------------------------
@@ -351,7 +357,12 @@ public:
         metadata["r4d.signature"] = signature();
         io::SafeTensors file = io::collect_weights(*this);
         const Frame f = sample::make_sample_frame(B::has_features, B::has_features && backbone_.in_channels() == 4);
-        sample::store(file, f, predict(f));
+        const Inference chosen = inference_;  // the sample's predictions are the fp32 reference's
+        apply_inference({nn::Precision::fp32, nn::Engine::reference});
+        const auto predictions = predict(f);
+        inference_ = chosen;
+        apply_inference();
+        sample::store(file, f, predictions);
         io::write_weight_file(std::move(file), path, std::move(metadata));
     }
 
@@ -377,16 +388,21 @@ public:
                                                                     std::string(sample::depth_key)})};
         if (check == SampleCheck::off) {
             io::load_weights(*this, file, options, path.string());
+            apply_inference();
             return {false, 0, "the parity sample was not checked (SampleCheck::off)"};
         }
         const auto stored = sample::read(file);
         if (!stored) {
             io::load_weights(*this, file, options, path.string());
+            apply_inference();
             return {false, 0, path.string() + " has no parity sample (written before r4d stored one): its outputs were not checked"};
         }
         require(!B::has_features || stored->frame.image, path.string(), "the parity sample has no image, but this estimator's backbone needs one");
         const io::SafeTensors before = io::collect_weights(*this);
         io::load_weights(*this, file, options, path.string());
+        // The sample is checked in fp32 with r4d's own code: its tolerance is fp32's.
+        const Inference chosen = inference_;
+        apply_inference({nn::Precision::fp32, nn::Engine::reference});
         sample::Difference d;
         std::string refusal;
         try {
@@ -399,14 +415,44 @@ public:
         } catch (const Error& e) {
             refusal = std::string("the parity sample could not be run: ") + e.what();
         }
-        if (!refusal.empty()) {  // the estimator keeps the weights it had
+        if (!refusal.empty())  // the estimator keeps the weights it had
             io::load_weights(*this, before, {}, "the estimator's weights before loading");
-            throw Error(path.string(), refusal);
-        }
+        inference_ = chosen;
+        apply_inference();
+        if (!refusal.empty()) throw Error(path.string(), refusal);
         return {true, d.ratio, ""};
     }
 
 private:
+    struct Inference {
+        nn::Precision precision = nn::Precision::fp32;
+        nn::Engine engine = nn::Engine::reference;
+    };
+    // Converts the weights for inference setting i (every part that offers set_weight_precision).
+    nn::Precision apply_inference(Inference i) {
+        bool any = false;
+        const auto set = [&](auto& c) {
+            if constexpr (requires { c.set_weight_precision(i.precision); })
+                any |= c.set_weight_precision(i.precision) == nn::Precision::bf16;
+        };
+        if constexpr (requires { backbone_.set_weight_precision(i.precision, i.engine); })
+            any |= backbone_.set_weight_precision(i.precision, i.engine) == nn::Precision::bf16;
+        std::apply([&](auto&... n) { (set(n), ...); }, nodes_);
+        std::apply([&](auto&... e) { (set(e), ...); }, edges_);
+        return precision_in_effect_ = any ? nn::Precision::bf16 : nn::Precision::fp32;
+    }
+    nn::Precision apply_inference() {
+        // nothing to convert while the default holds (the common case: no copy of the weights)
+        if (inference_.precision == nn::Precision::fp32 && inference_.engine == nn::Engine::reference &&
+            precision_in_effect_ == nn::Precision::fp32 && backbone_engine() == nn::Engine::reference)
+            return precision_in_effect_;
+        return apply_inference(inference_);
+    }
+    nn::Engine backbone_engine() const {
+        if constexpr (requires { backbone_.engine(); }) return backbone_.engine();
+        else return nn::Engine::reference;
+    }
+
     template <class Tuple, class Fn>
     static void visit_indexed(Tuple& t, Fn& f, const std::string& prefix) {
         int i = 0;
@@ -598,6 +644,8 @@ private:
 
     EstimatorOptions opt_;
     B backbone_;
+    Inference inference_;
+    nn::Precision precision_in_effect_ = nn::Precision::fp32;
     std::tuple<N...> nodes_;
     std::tuple<E...> edges_;
     F fusion_;

@@ -4,9 +4,12 @@
 //
 // Forward products with few rows (up to detail::stream_rows) take detail::small_rows_product,
 // which streams W once; larger ones go to Eigen's GEMM; bf16 weights take detail::bf16_product
-// (all in nn/linear_kernels.hpp).
+// (all in nn/linear_kernels.hpp), or above bf16_stream_rows rows oneDNN's bf16 matmul where r4d
+// is built with oneDNN (its AMX or AVX512_BF16 kernels block the product; the streaming kernel
+// gains nothing above ~100 rows).
 #include <algorithm>
 #include <cstdint>
+#include <memory>
 #include <string>
 
 #include "r4d/core/random.hpp"
@@ -14,12 +17,17 @@
 #include "r4d/nn/check.hpp"
 #include "r4d/nn/init.hpp"
 #include "r4d/nn/linear_kernels.hpp"
+#include "r4d/nn/onednn.hpp"
 #include "r4d/nn/parameter.hpp"
 
 namespace r4d::nn {
 
-// Precision of Linear's forward product (see Linear::set_weight_precision).
+// Precision of Linear's forward product (see Linear::set_weight_precision) and of a CNN trunk's
+// inference (cnn::ResNetTrunk::set_weight_precision).
 enum class Precision { fp32, bf16 };
+// Which code runs a CNN trunk's inference: r4d's own (im2col + Eigen GEMM, fp32: the reference)
+// or oneDNN (fp32 or bf16; nn/onednn.hpp).
+enum class Engine { reference, onednn };
 
 class Linear {
 public:
@@ -50,11 +58,17 @@ public:
     // Returns the precision now in effect.
     Precision set_weight_precision(Precision p) {
         weight_bf16_.resize(0, 0);
+        matmul_.reset();
 #if defined(__AVX512BF16__)
         if (p == Precision::bf16 && detail::bf16_available()) detail::to_bf16(weight.value, weight_bf16_);
 #endif
+#ifdef R4D_HAVE_ONEDNN
+        if (weight_bf16_.size() && onednn::bf16_supported()) matmul_ = std::make_shared<const onednn::Bf16Matmul>(weight.value);
+#endif
         return weight_precision();
     }
+    // Up to this many rows the bf16 product streams the weights with r4d's kernel; above, oneDNN.
+    static constexpr Eigen::Index bf16_stream_rows = 4;
     Precision weight_precision() const { return weight_bf16_.size() ? Precision::bf16 : Precision::fp32; }
 
     template <class F>
@@ -72,7 +86,7 @@ public:
         require(!(cache_input && weight_bf16_.size()), "nn::Linear::forward",
                 "bf16 weights are for inference; a training forward (cache_input) needs fp32: call "
                 "set_weight_precision(Precision::fp32) first");
-        product(x, y_, x_bf16_);
+        product(x, y_, own_);
         return y_;
     }
 
@@ -80,12 +94,15 @@ public:
     struct Scratch {
         Matrix y;
         detail::Bf16Matrix x_bf16;
+#ifdef R4D_HAVE_ONEDNN
+        onednn::Bf16Matmul::Scratch matmul;
+#endif
     };
     // forward without caching, const: any number of threads may infer at once, each with its own
     // Scratch. Returns s.y.
     const Matrix& infer(const Matrix& x, Scratch& s) const {
         detail::check_input(x, in_features(), "nn::Linear::infer");
-        product(x, s.y, s.x_bf16);
+        product(x, s.y, s);
         return s.y;
     }
 
@@ -105,14 +122,21 @@ public:
 private:
     double macs(Eigen::Index rows) const { return double(rows) * double(in_features()) * double(out_features()); }
 
-    // y = x W^T + b (y resized); xb: the bf16 product's copy of x.
-    void product(const Matrix& x, Matrix& y, detail::Bf16Matrix& xb) const {
+    // y = x W^T + b (y resized); s: the bf16 products' buffers.
+    void product(const Matrix& x, Matrix& y, Scratch& s) const {
         if (weight_bf16_.size()) {
             require(weight_bf16_.rows() == out_features() && weight_bf16_.cols() >= in_features(), "nn::Linear",
                     "bf16 weight copy of another shape than weight ", shape_of(weight.value),
                     ": call set_weight_precision again after replacing the weights");
+#ifdef R4D_HAVE_ONEDNN
+            if (matmul_ && x.rows() > bf16_stream_rows) {
+                matmul_->multiply(x, y, s.matmul);
+                if (bias_) y.rowwise() += bias.value.row(0);
+                return;
+            }
+#endif
 #if defined(__AVX512BF16__)
-            detail::bf16_product(x, weight_bf16_, y, xb);
+            detail::bf16_product(x, weight_bf16_, y, s.x_bf16);
 #endif
         } else if (x.rows() <= detail::stream_rows) {
             detail::small_rows_product(x, weight.value, y);
@@ -120,14 +144,18 @@ private:
             y.resize(x.rows(), out_features());
             detail::eigen_product(macs(x.rows()), [&] { y.noalias() = x * weight.value.transpose(); });
         }
-        (void)xb;
         if (bias_) y.rowwise() += bias.value.row(0);
     }
 
     bool bias_ = true;
     Matrix x_, y_, dx_;
     detail::Bf16Matrix weight_bf16_;  // empty unless set_weight_precision(Precision::bf16) took effect
-    detail::Bf16Matrix x_bf16_;       // the bf16 product's copy of its input
+    Scratch own_;                     // forward's bf16 buffers
+#ifdef R4D_HAVE_ONEDNN
+    std::shared_ptr<const onednn::Bf16Matmul> matmul_;  // set with weight_bf16_ where oneDNN runs bf16
+#else
+    std::shared_ptr<const void> matmul_;
+#endif
 };
 
 }  // namespace r4d::nn
