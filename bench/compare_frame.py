@@ -14,8 +14,8 @@ ROI FCs). R4D_BUILD_DIR must be configured with oneDNN (libdnnl-dev) and -DR4D_O
 2-thread rows.
 
 Torch at its best, per row, on the same threads (compare_torch.py's thread settings, fastest kept):
-  fp32: the mirror eager, and with its trunk torch.jit.trace+freeze or script+freeze (oneDNN
-        convolutions with fused BatchNorm and ReLU);
+  fp32: the mirror eager, and with its trunk torch.jit.trace+freeze (oneDNN convolutions with
+        fused BatchNorm and ReLU);
   bf16: CPU autocast (torch.autocast("cpu", torch.bfloat16): oneDNN bf16 convolutions and
         matmuls), eager, with a channels-last trunk, and with a trunk traced and frozen under
         autocast; variants that torch cannot run are left out (and said).
@@ -40,11 +40,30 @@ SHAPES = [(1, 0), (1, 50), (8, 50)]
 MODES = {0: "fp32 (r4d's own)", 1: "fp32 (oneDNN)", 2: "bf16"}
 
 
+class Bf16Autocast(torch.nn.Module):
+    """A module run under torch's CPU bf16 autocast, its output back in fp32."""
+
+    def __init__(self, module):
+        super().__init__()
+        self.module = module
+
+    def forward(self, x):
+        with torch.autocast("cpu", dtype=torch.bfloat16):
+            return self.module(x).float()
+
+
 def torch_variants(depth, frames, bf16):
-    """{name: no-argument call} of one frame through the mirror, torch's ways of running it."""
+    """{name: no-argument call} of one frame through the mirror, torch's ways of running it.
+
+    bf16 runs what r4d runs in bf16 under torch's autocast: the trunk and the ROI FCs. (Torch 1.13
+    cannot run the whole mirror under autocast: its LayerNorm refuses bf16 inputs with fp32
+    weights, and torchvision's roi_align a bf16 map with fp32 boxes; the rest is small.)"""
     torch.manual_seed(0)
     model = m.Estimator(m.preset("paper-r4d") if depth == 50 else
                         dataclasses.replace(m.preset("paper-r4d"), depth=18)).eval()
+    if bf16:
+        for part in [model.nodes[0]] + [e for e in model.edges if isinstance(e, m.RoiFc)]:
+            part.fc = Bf16Autocast(part.fc)
     images = model.images(frames)
     out = {}
 
@@ -52,18 +71,18 @@ def torch_variants(depth, frames, bf16):
         x = images.contiguous(memory_format=torch.channels_last) if channels_last else images
 
         def run():
-            with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
-                model(frames, features=trunk(x).float())
+            with torch.no_grad():
+                with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
+                    features = trunk(x).float()
+                model(frames, features=features)
         return run
 
-    def run_eager():
-        with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
-            model(frames)
-    out["eager"] = run_eager
+    out["eager"] = with_trunk(model.backbone)
     with torch.no_grad():
         if not bf16:
+            # (the mirror's trunk loops over its stages: script cannot compile it; the traced graph
+            # is the same static graph and freezes to the same oneDNN fusions)
             out["trace+freeze"] = with_trunk(torch.jit.freeze(torch.jit.trace(model.backbone.eval(), images)))
-            out["script+freeze"] = with_trunk(torch.jit.freeze(torch.jit.script(model.backbone.eval())))
             return out
         last = copy.deepcopy(model.backbone).to(memory_format=torch.channels_last).eval()
         out["channels-last"] = with_trunk(last, channels_last=True)
@@ -111,7 +130,7 @@ def main():
 
     machine, trunk_rows, rows, wins, used = [], [], [], {}, {}
     for threads in args.threads:
-        r = r4d_figures(bench, threads, "^Machine/(SgemmPeak|GemmOnednn)", 0.5)
+        r = r4d_figures(bench, threads, "^Machine(_SgemmPeak|/GemmOnednn)", 0.5)
         used[threads] = int(next(iter(r.values())).get("threads", 1))
         per = (lambda b: b["cpu"] / b["wall"])  # the counters are rates per CPU second
         sgemm = next(v for k, v in r.items() if "Sgemm" in k)

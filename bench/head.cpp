@@ -245,6 +245,7 @@ void Machine_GemmOnednn(benchmark::State& state) {
     using tag = dnnl::memory::format_tag;
     const std::int64_t n = 2048;
     const dt t = state.range(0) ? dt::bf16 : dt::f32;
+    onednn::ThreadScope threads;  // for the primitive's making too (oneDNN fixes its count then)
     auto& eng = onednn::cpu_engine();
     const dnnl::matmul::desc d(dnnl::memory::desc({n, n}, t, tag::ab), dnnl::memory::desc({n, n}, t, tag::any),
                                dnnl::memory::desc({n, n}, dt::f32, tag::ab));
@@ -255,7 +256,8 @@ void Machine_GemmOnednn(benchmark::State& state) {
     dnnl::matmul mm(pd);
     dnnl::stream stream(eng);
     const std::unordered_map<int, dnnl::memory> args{{DNNL_ARG_SRC, a}, {DNNL_ARG_WEIGHTS, b}, {DNNL_ARG_DST, c}};
-    onednn::ThreadScope threads;
+    mm.execute(stream, args);  // warm-up
+    stream.wait();
     for (auto _ : state) {
         mm.execute(stream, args);
         stream.wait();
@@ -272,7 +274,7 @@ template <int Depth>
 void trunk_figure(benchmark::State& state) {
     auto& est = paper_estimator<Depth>();
     if (!set_mode(state, est, int(state.range(0)))) return;
-    const auto& trunk = std::as_const(est).backbone();
+    const auto& trunk = std::as_const(est.backbone());
     const Frame f = paper_frame(1, 0);
     Tensor4 x = Tensor4::from_shape({1, std::size_t(kImageH), std::size_t(kImageW), 3});
     std::copy(f.image->begin(), f.image->end(), x.begin());

@@ -56,8 +56,9 @@ constexpr const char* usage =
     "                 [--epochs N] [--sigma METRES] [--seed N] [--cutoff METRES] [--radar] [--map] [--resume]\n"
     "                 [--calibration-split S]\n"
     "       r4d predict --model FILE|NAME --root DIR --split S --out DIR [--draw DIR] [--targets DIR]\n"
-    "                   [--no-sample-check]\n"
+    "                   [--no-sample-check] [--precision fp32|bf16]\n"
     "       r4d evaluate --model FILE|NAME --root DIR --split S [--out DIR] [--targets DIR] [--no-sample-check]\n"
+    "                    [--precision fp32|bf16]\n"
     "\n"
     "  models    the compositions train knows, what each needs, and the bundled trained models\n"
     "  train     trains NAME with its recipe (models.hpp) on the split's pseudo long-range targets and\n"
@@ -75,6 +76,8 @@ constexpr const char* usage =
     "            intervals' coverage and width); --out writes metrics.json and metrics.md\n"
     "  --no-sample-check  loads the model without re-running its parity sample (a check that the\n"
     "            file's weights compute what they computed when saved; it costs one small prediction)\n"
+    "  --precision  bf16: the model's trunk and ROI FCs run in bf16 (oneDNN; AVX512_BF16 or AMX), where\n"
+    "            this build and CPU can (else a note, and fp32); fp32 (default): r4d's reference code\n"
     "  --model   a file, or the name of a bundled model (r4d models lists them)\n"
     "  --cutoff  the pseudo long-range rule: targets at z >= METRES, LiDAR references nearer (40)\n"
     "  --targets a detector's boxes as the targets: DIR/<id>.txt in KITTI format; those of Car, Van, Truck\n"
@@ -113,8 +116,8 @@ Args parse(int argc, char** argv) {
         {"models", {}},
         {"train", {"--root", "--split", "--val-split", "--model", "--out", "--epochs", "--sigma", "--seed", "--cutoff",
                    "--radar", "--map", "--resume", "--calibration-split"}},
-        {"predict", {"--model", "--root", "--split", "--out", "--draw", "--targets", "--no-sample-check"}},
-        {"evaluate", {"--model", "--root", "--split", "--out", "--targets", "--no-sample-check"}},
+        {"predict", {"--model", "--root", "--split", "--out", "--draw", "--targets", "--no-sample-check", "--precision"}},
+        {"evaluate", {"--model", "--root", "--split", "--out", "--targets", "--no-sample-check", "--precision"}},
         {"--help", {}},
         {"-h", {}}};
     const auto cmd = allowed.find(a.command);
@@ -427,6 +430,12 @@ int predict_or_evaluate(const Args& a, const ModelFile& m, bool predict) {
     Est est = models::make<Est>();
     const auto loaded = est.load(m.path, a.flags.count("--no-sample-check") ? Est::SampleCheck::off : Est::SampleCheck::on);
     if (!loaded.note.empty()) std::fprintf(stderr, "r4d: note: %s\n", loaded.note.c_str());
+    if (const auto p = a.find("--precision")) {
+        if (*p != "fp32" && *p != "bf16") throw tool::UsageError{"--precision is fp32 or bf16, got '" + *p + "'"};
+        if (*p == "bf16" && est.set_weight_precision(nn::Precision::bf16) != nn::Precision::bf16)
+            std::fprintf(stderr, "r4d: note: --precision bf16: this model has no part that runs in bf16 here (a trunk "
+                                 "or ROI FCs, with oneDNN in the build and AVX512_BF16 in the CPU); running fp32\n");
+    }
     Inputs in = load_inputs(root, split, info, m.data, predict, detections);
     const std::string title = std::string(info.name) + " (" + m.path.filename().string() + ") on " + root.string() +
                               " / " + split + (detections ? ", targets from " + detections->string() : "");

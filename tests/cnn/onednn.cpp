@@ -6,6 +6,8 @@
 #include <r4d/nn/linear.hpp>
 #include <r4d/nn/onednn.hpp>
 
+#include <limits>
+
 using namespace r4d;
 
 namespace {
@@ -128,4 +130,21 @@ TEST_CASE("bf16 ROI FC rows beyond the streaming kernel go to oneDNN's matmul, a
         CHECK(err > 0);
         CHECK(lin.infer(xr, s) == y);  // deterministic
     }
+}
+
+TEST_CASE("oneDNN trunk: bad inputs are r4d errors, as on the reference path") {
+    backbone::ResNet<18> net({.width = 0.25, .seed = 4});
+    if (net.set_weight_precision(nn::Precision::fp32, nn::Engine::onednn) != nn::Precision::fp32 ||
+        net.engine() != nn::Engine::onednn) {
+        MESSAGE("skipped: r4d was built without oneDNN");
+        return;
+    }
+    backbone::ResNet<18>::Scratch s;
+    CHECK(std::as_const(net).infer(random_image(3, 5, 3, 1), s).shape(1) == 1);  // padding keeps a 1 x 1 map
+    Tensor4 x = random_image(64, 64, 3, 2);
+    x(0, 5, 7, 1) = std::numeric_limits<float>::quiet_NaN();
+    CHECK_THROWS_WITH_AS(std::as_const(net).infer(x, s), doctest::Contains("non-finite"), r4d::Error);
+    CHECK_THROWS_AS(std::as_const(net).infer(random_image(64, 64, 4, 3), s), r4d::Error);  // 4 channels for 3
+    x(0, 5, 7, 1) = 0.5f;
+    CHECK(std::as_const(net).infer(x, s).shape(3) == std::size_t(64));  // and it still works after
 }

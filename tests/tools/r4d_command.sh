@@ -33,6 +33,17 @@ grep -q "unknown model 'no-such-model'" "$work/err.txt" || fail "the error does 
     > "$work/predict.md" 2> "$work/predict.log" || { cat "$work/predict.log"; fail "predict"; }
 "$r4d" evaluate --model "$work/tiny.safetensors" --root "$root" --split sample --out "$work/eval" > "$work/eval.md"
 grep -q "Abs Rel" "$work/eval.md" || fail "evaluate printed no metrics"
+# --precision bf16 on a geometry model: nothing runs in bf16 (no trunk, no ROI FC), a note says
+# so, and the metrics are fp32's; an unknown precision is a usage error.
+"$r4d" evaluate --model "$work/tiny.safetensors" --root "$root" --split sample --precision bf16 \
+    > "$work/eval_bf16.md" 2> "$work/eval_bf16.log" || { cat "$work/eval_bf16.log"; fail "evaluate --precision bf16"; }
+grep -q "no part that runs in bf16" "$work/eval_bf16.log" || fail "no note for bf16 on a geometry model"
+cmp -s "$work/eval.md" "$work/eval_bf16.md" || fail "bf16 on a geometry model changed the metrics"
+set +e
+"$r4d" evaluate --model "$work/tiny.safetensors" --root "$root" --split sample --precision fp16 2> "$work/err_p.txt"
+status=$?
+set -e
+[ "$status" = 2 ] || fail "--precision fp16 gave status $status, not 2"
 
 # A detector's boxes as the targets, written as KITTI's 2D results are (3D fields unknown: -1,
 # -1000, -10; a score): here the label boxes, so every vehicle no LiDAR reference covers is a

@@ -15,8 +15,9 @@ D = 16): R4D (Attention<2,16>), R4D-NA (Mean), target-only and R4D with LaplaceH
                        and each composition's predictions: distance (m), references, fusion
                        weights, relative distances (m), spreads (m)
 --check regenerates into a temporary folder and compares with the given folder (weights bit for
-bit, predictions to 1e-5 relative: the BLAS torch runs on, netlib or OpenBLAS, moves them by
-~1e-6): the committed fixtures are what this script makes.
+bit, predictions to 1e-4 relative: the BLAS torch runs on, netlib or OpenBLAS, and the CPU move
+them, by ~1e-6 on the machine that made them and by up to 1.24e-5 with OpenBLAS on an AMX Xeon):
+the committed fixtures are what this script makes.
 --check-r4d reads weights r4d saved (Estimator::save) and r4d's predictions with them, loads the
 weights into the mirror and compares: the r4d -> PyTorch direction.
 """
@@ -168,7 +169,7 @@ def check(committed):
             raise SystemExit("parity.json: regenerated frames differ from the committed ones")
         for name in MODELS:
             compare_predictions(new["models"][name]["predictions"], old["models"][name]["predictions"], name,
-                                1e-5, 1e-5)
+                                1e-4, 1e-5)
     print("parity fixtures reproduced")
 
 

@@ -357,7 +357,7 @@ public:
         Conv2d::Scratch stem;
         std::vector<std::vector<ResidualBlock::Scratch>> layers;
 #ifdef R4D_HAVE_ONEDNN
-        // oneDNN: the plan for one input shape, made from one set of folded weights.
+        // oneDNN: the plan for one input shape and thread count, made from one set of folded weights.
         std::shared_ptr<onednn::Plan> plan;
         std::shared_ptr<const void> plan_weights;
         std::array<std::size_t, 4> plan_shape{};
@@ -372,12 +372,19 @@ public:
         normalize(x, s.normalized, s.offset, s.scale);
 #ifdef R4D_HAVE_ONEDNN
         if (folded_) {
-            if (!s.plan || s.plan_weights != folded_ || s.plan_shape != x.shape()) {
-                s.plan = make_plan(x);
-                s.plan_weights = folded_;
-                s.plan_shape = x.shape();
+            try {
+                if (!s.plan || s.plan_weights != folded_ || s.plan_shape != x.shape() ||
+                    s.plan->threads() != nn::threads()) {
+                    s.plan.reset();
+                    s.plan = make_plan(x);
+                    s.plan_weights = folded_;
+                    s.plan_shape = x.shape();
+                }
+                return s.plan->run(s.normalized, s.out);
+            } catch (const dnnl::error& e) {  // oneDNN's own refusal, said as r4d's
+                s.plan.reset();
+                throw Error("ResNet::infer (oneDNN)", r4d::detail::concat("input ", shape_string(x), ": ", e.what()));
             }
-            return s.plan->run(s.normalized, s.out);
         }
 #endif
         stem_.bn.fold_into(stem_.conv, s.stem);

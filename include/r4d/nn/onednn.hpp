@@ -91,8 +91,9 @@ public:
     using tag = dnnl::memory::format_tag;
 
     // The plan's input: an fp32 NHWC image {n, h, w, c}; values are built on it by conv/maxpool.
+    // Made for the calling thread's count (nn::threads()); run it with the same count.
     Plan(std::int64_t n, std::int64_t h, std::int64_t w, std::int64_t c, bool bf16)
-        : act_(bf16 ? dt::bf16 : dt::f32), stream_(cpu_engine()) {
+        : act_(bf16 ? dt::bf16 : dt::f32), threads_(nn::threads()), stream_(cpu_engine()) {
         input_desc_ = dnnl::memory::desc({n, c, h, w}, dt::f32, tag::nhwc);
         input_ = dnnl::memory(input_desc_, cpu_engine(), DNNL_MEMORY_NONE);
         values_.push_back({input_desc_, -1, false});
@@ -103,12 +104,15 @@ public:
     // y = relu?(conv(x) + bias [+ residual]); the residual value's buffer becomes y's (the
     // residual is consumed). Returns y's value id.
     int conv(int x, const FoldedConv& c, bool relu, int residual = -1) {
+        ThreadScope threads;  // oneDNN fixes a primitive's thread count when it is made
         const auto& xd = values_.at(std::size_t(x)).desc;
         const auto dims = xd.dims();  // n, c, h, w
         require(dims[1] == c.cin, "onednn::Plan::conv", "input has ", dims[1], " channels, the convolution expects ",
                 c.cin);
         const std::int64_t oh = (dims[2] + 2 * c.padding - c.dilation * (c.kernel - 1) - 1) / c.stride + 1;
         const std::int64_t ow = (dims[3] + 2 * c.padding - c.dilation * (c.kernel - 1) - 1) / c.stride + 1;
+        require(oh > 0 && ow > 0, "onednn::Plan::conv", "a ", dims[2], " x ", dims[3], " map is smaller than the ",
+                c.kernel, "x", c.kernel, " window");
         const dnnl::memory::desc src_any({dims[0], c.cin, dims[2], dims[3]}, act_, tag::any);
         const dnnl::memory::desc w_any({c.cout, c.cin, c.kernel, c.kernel}, act_, tag::any);
         const dnnl::memory::desc bias_md({c.cout}, dt::f32, tag::a);
@@ -132,11 +136,8 @@ public:
         dnnl::memory w(pd.weights_desc(), cpu_engine());
         dnnl::memory b(bias_md, cpu_engine());
         std::copy(c.bias.begin(), c.bias.end(), static_cast<float*>(b.get_data_handle()));
-        {
-            ThreadScope threads;
-            dnnl::reorder(w_src, w).execute(stream_, w_src, w);
-            stream_.wait();
-        }
+        dnnl::reorder(w_src, w).execute(stream_, w_src, w);
+        stream_.wait();
 
         const int src = as(x, pd.src_desc());
         const int y = residual >= 0 ? residual : add_value(pd.dst_desc());
@@ -147,10 +148,13 @@ public:
 
     // PyTorch's MaxPool2d(kernel, stride, padding) (padding counts as -inf, ceil_mode false).
     int maxpool(int x, int kernel, int stride, int padding) {
+        ThreadScope threads;
         const auto& xd = values_.at(std::size_t(x)).desc;
         const auto dims = xd.dims();
         const std::int64_t oh = (dims[2] + 2 * padding - kernel) / stride + 1;
         const std::int64_t ow = (dims[3] + 2 * padding - kernel) / stride + 1;
+        require(oh > 0 && ow > 0, "onednn::Plan::maxpool", "a ", dims[2], " x ", dims[3], " map is smaller than the ",
+                kernel, "x", kernel, " window");
         const dnnl::memory::desc dst_any({dims[0], dims[1], oh, ow}, xd.data_type(), tag::any);
         const dnnl::pooling_forward::desc d(dnnl::prop_kind::forward_inference, dnnl::algorithm::pooling_max, xd,
                                             dst_any, {stride, stride}, {kernel, kernel}, {padding, padding},
@@ -171,6 +175,7 @@ public:
 
     // Ends the plan at value y, converted to fp32 NHWC.
     void finish(int y) {
+        ThreadScope threads;
         const auto dims = values_.at(std::size_t(y)).desc.dims();
         output_desc_ = dnnl::memory::desc(dims, dt::f32, tag::nhwc);
         out_dims_ = {std::size_t(dims[0]), std::size_t(dims[2]), std::size_t(dims[3]), std::size_t(dims[1])};
@@ -205,6 +210,7 @@ public:
     }
 
     bool bf16() const { return act_ == dt::bf16; }
+    int threads() const { return threads_; }
     int reorders() const { return reorders_; }  // layout conversions between layers (0 is the aim)
     // Implementation names oneDNN chose, one per primitive (e.g. "brg:avx512_core_amx").
     const std::vector<std::string>& implementations() const { return impls_; }
@@ -263,6 +269,7 @@ private:
     }
 
     dt act_;
+    int threads_;
     dnnl::stream stream_;
     dnnl::memory::desc input_desc_, output_desc_;
     dnnl::memory input_, output_;
@@ -282,11 +289,11 @@ private:
 class Bf16Matmul {
 public:
     explicit Bf16Matmul(const Matrix& w) : n_(w.rows()), k_(w.cols()) {
+        ThreadScope threads;
         const auto pd = primitive_desc(kLayoutRows, dnnl::memory::desc({k_, n_}, dt::bf16, tag::any));
         weights_ = dnnl::memory(pd.weights_desc(), cpu_engine());
         dnnl::memory user(dnnl::memory::desc({k_, n_}, dt::f32, tag::ba), cpu_engine(), const_cast<float*>(w.data()));
         dnnl::stream stream(cpu_engine());
-        ThreadScope threads;
         dnnl::reorder(user, weights_).execute(stream, user, weights_);
         stream.wait();
     }
@@ -294,6 +301,7 @@ public:
     // One call's primitive and buffers, for one row count.
     struct Scratch {
         std::int64_t m = -1;
+        int threads = 0;
         dnnl::matmul matmul;
         dnnl::reorder to_bf16;
         dnnl::memory x, xb, y, weights;
@@ -306,8 +314,10 @@ public:
         require(x.cols() == k_, "onednn::Bf16Matmul", "input ", shape_of(x), " for weights of ", k_, " columns");
         const std::int64_t m = x.rows();
         y.resize(m, n_);
+        ThreadScope threads;
         // (the scratch keeps the weights it was made for alive: a new matmul never looks the same)
-        if (s.m != m || s.weights.get(true) != weights_.get()) {
+        if (s.m != m || s.threads != nn::threads() || s.weights.get(true) != weights_.get()) {
+            s.threads = nn::threads();
             s.stream = dnnl::stream(cpu_engine());
             s.matmul = dnnl::matmul(primitive_desc(m, weights_.get_desc()));
             const dnnl::memory::desc xf({m, k_}, dt::f32, tag::ab), xb({m, k_}, dt::bf16, tag::ab);
@@ -321,7 +331,6 @@ public:
         }
         s.x.set_data_handle(const_cast<float*>(x.data()));
         s.y.set_data_handle(y.data());
-        ThreadScope threads;
         s.to_bf16.execute(s.stream, s.x, s.xb);
         s.matmul.execute(s.stream, s.args);
         s.stream.wait();
