@@ -4,6 +4,7 @@ project(r4d VERSION 0.1.0 DESCRIPTION "Long-range distance estimation with refer
 option(R4D_BUILD_TESTS "Build the r4d test suite" ${PROJECT_IS_TOP_LEVEL})
 option(R4D_BUILD_EXAMPLES "Build the r4d examples and command-line tools" ${PROJECT_IS_TOP_LEVEL})
 option(R4D_BUILD_BENCHMARKS "Build the r4d Google Benchmark binaries" ${PROJECT_IS_TOP_LEVEL})
+option(R4D_HEADER_CHECK "With the tests: compile every public header on its own (one build of CI's is enough)" ON)
 option(R4D_FUZZ "Build the libFuzzer harnesses fuzz_<name> (needs clang)" OFF)
 option(R4D_OPENMP "Build r4d's own executables with OpenMP (Eigen's GEMM threads; R4D_THREADS sets the count)" OFF)
 set(R4D_ONEDNN AUTO CACHE STRING
@@ -30,25 +31,13 @@ target_include_directories(r4d INTERFACE
 target_compile_features(r4d INTERFACE cxx_std_20)
 target_link_libraries(r4d INTERFACE Eigen3::Eigen xtensor nlohmann_json::nlohmann_json PNG::PNG ZLIB::ZLIB)
 
-# oneDNN (optional): its CPU runtime is OpenMP (libgomp), whose thread count r4d sets per call,
-# so libgomp is linked directly too (include/r4d/cnn/onednn.hpp).
-set(R4D_HAVE_ONEDNN FALSE)
-if(NOT R4D_ONEDNN STREQUAL "OFF")
-    if(R4D_ONEDNN STREQUAL "ON")
-        find_package(dnnl 2.6 CONFIG REQUIRED)
-    else()
-        find_package(dnnl 2.6 CONFIG QUIET)
-    endif()
-    find_library(R4D_GOMP_LIBRARY NAMES gomp libgomp.so.1)
-    if(TARGET DNNL::dnnl AND R4D_GOMP_LIBRARY)
-        set(R4D_HAVE_ONEDNN TRUE)
-        target_compile_definitions(r4d INTERFACE R4D_HAVE_ONEDNN)
-        target_link_libraries(r4d INTERFACE DNNL::dnnl ${R4D_GOMP_LIBRARY})
-    elseif(R4D_ONEDNN STREQUAL "ON")
-        message(FATAL_ERROR "R4D_ONEDNN=ON but libgomp was not found")
-    endif()
+# oneDNN (optional, cmake/r4dDependencies.cmake): linked only in the build tree; an installed r4d's
+# package config finds it again on the consumer's machine, and goes without it where it cannot.
+include(cmake/r4dDependencies.cmake)
+r4d_find_onednn(${R4D_ONEDNN} R4D_HAVE_ONEDNN)
+if(R4D_HAVE_ONEDNN)
+    target_link_libraries(r4d INTERFACE $<BUILD_INTERFACE:r4d::onednn>)
 endif()
-message(STATUS "r4d: oneDNN ${R4D_HAVE_ONEDNN} (R4D_ONEDNN=${R4D_ONEDNN})")
 
 # Optional parts with dependencies of their own: the synthetic world renders with Cairo, the SVR
 # baseline uses libsvm. Link r4d::sim or r4d::baselines only where those headers are included

@@ -27,6 +27,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <functional>
+#include <future>
 #include <limits>
 #include <iostream>
 #include <map>
@@ -235,10 +236,10 @@ std::string markdown_table(const std::string& title, const std::vector<Row>& row
 }
 
 struct Report {
-    fs::path out;
+    fs::path out{};
     json tables = json::object();
     json fields = json::object();  // extra top-level results.json fields of one command
-    std::string markdown;
+    std::string markdown{};
 
     void add(const std::string& key, const std::string& title, const std::vector<Row>& rows) {
         json list = json::array();
@@ -349,11 +350,11 @@ train::TrainerOptions trainer_options(const Scale& s, const std::string& label, 
 }
 
 struct RunOptions {
-    std::optional<double> sigma;  // distance augmentation
+    std::optional<double> sigma{};  // distance augmentation
     int max_refs = 50;
     int in_channels = 3;
     bool freeze_trunk = false;    // the trunk stays at its initialisation
-    std::function<void(const Frame&, const std::vector<TargetPrediction>&, int)> inspect;  // per val frame
+    std::function<void(const Frame&, const std::vector<TargetPrediction>&, int)> inspect{};  // per val frame
 };
 
 template <class Est>
@@ -880,9 +881,12 @@ int demo(const Args& a) {
     std::fprintf(stderr, "demo: %zu train frames (%zu targets), %zu val frames (%zu targets)\n", d.train.size(),
                  baselines::count_targets(d.train), d.val.size(), baselines::count_targets(d.val));
     Report rep{out};
-    std::vector<Row> rows{run_baseline("DisNet", baselines::DisNet{}, d), run<Zhu>("Zhu", d, s, {})};
+    // Zhu trains on a second thread beside R4D: each model is single-threaded and deterministic
+    // on its own, so the numbers are those of one after the other, in about 60 % of the time.
+    auto zhu = std::async(std::launch::async, [&] { return run<Zhu>("Zhu", d, s, {}); });
     train::TrainReport report;
     auto r4d = train_model<R4D>("R4D", d.train, s, {.sigma = s.sigma}, 1, report);
+    std::vector<Row> rows{run_baseline("DisNet", baselines::DisNet{}, d), zhu.get()};
     rows.push_back(evaluate_row("R4D", *r4d, d, {}, report.seconds));
     best_and_worst_picture(*r4d, d.val, out / "attention.png");
     rep.add("demo", "Demo: DisNet, Zhu & Fang and R4D on a small synthetic world", rows);

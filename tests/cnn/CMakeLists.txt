@@ -10,7 +10,7 @@ if(r4d_torch_rc EQUAL 0)
     set(r4d_cnn_torch_dir ${CMAKE_CURRENT_BINARY_DIR}/torch_fixtures)
     add_test(NAME r4d_test_cnn_torch_fixtures
              COMMAND ${R4D_TORCH_PYTHON} ${PROJECT_SOURCE_DIR}/tools/torch/make_cnn_fixtures.py --full --out ${r4d_cnn_torch_dir})
-    set_tests_properties(r4d_test_cnn_torch_fixtures PROPERTIES FIXTURES_SETUP r4d_cnn_torch)
+    set_tests_properties(r4d_test_cnn_torch_fixtures PROPERTIES FIXTURES_SETUP r4d_cnn_torch LABELS python)
     add_test(NAME r4d_test_cnn_torch COMMAND r4d_test_cnn --test-case=*torch*)
     set_tests_properties(r4d_test_cnn_torch PROPERTIES FIXTURES_REQUIRED r4d_cnn_torch
                          ENVIRONMENT R4D_CNN_FIXTURE_DIR=${r4d_cnn_torch_dir})

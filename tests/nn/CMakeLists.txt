@@ -14,4 +14,5 @@ execute_process(COMMAND ${R4D_TORCH_PYTHON} -c "import torch" RESULT_VARIABLE r4
 if(r4d_nn_torch_rc EQUAL 0)
     add_test(NAME r4d_test_nn_fixtures_reproduce
              COMMAND ${R4D_TORCH_PYTHON} ${PROJECT_SOURCE_DIR}/tools/torch/make_nn_fixtures.py --check)
+    set_tests_properties(r4d_test_nn_fixtures_reproduce PROPERTIES LABELS python)
 endif()

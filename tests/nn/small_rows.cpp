@@ -8,7 +8,7 @@
 // fallback), while one lost or doubled term (~ 1/in of that scale, in <= 70001 below) is >= 7x above.
 #include <doctest/doctest.h>
 
-#include <Eigen/Core>
+#include "r4d/core/eigen.hpp"
 
 #include "r4d/nn.hpp"
 #include "test_nn_util.hpp"

@@ -11,13 +11,14 @@ if(r4d_parity_torch_rc EQUAL 0)
     add_test(NAME r4d_test_parity_fixtures_reproduce
              COMMAND ${R4D_TORCH_PYTHON} ${PROJECT_SOURCE_DIR}/tools/torch/make_parity_fixtures.py
                      --check ${r4d_parity_fixtures})
+    set_tests_properties(r4d_test_parity_fixtures_reproduce PROPERTIES LABELS python)
     add_test(NAME r4d_test_parity_export COMMAND r4d_test_parity)
     set_tests_properties(r4d_test_parity_export PROPERTIES FIXTURES_SETUP r4d_parity_export
                          ENVIRONMENT R4D_PARITY_EXPORT=${r4d_parity_export})
     add_test(NAME r4d_test_parity_r4d_to_torch
              COMMAND ${R4D_TORCH_PYTHON} ${PROJECT_SOURCE_DIR}/tools/torch/make_parity_fixtures.py
                      --check-r4d ${r4d_parity_export} --fixtures ${r4d_parity_fixtures})
-    set_tests_properties(r4d_test_parity_r4d_to_torch PROPERTIES FIXTURES_REQUIRED r4d_parity_export)
+    set_tests_properties(r4d_test_parity_r4d_to_torch PROPERTIES FIXTURES_REQUIRED r4d_parity_export LABELS python)
     # A model trained by the mirror under torchrun (2 processes, gloo), loaded in C++: its
     # parity sample, written by the mirror's export, must come out in r4d.
     set(r4d_mirror_trained ${CMAKE_CURRENT_BINARY_DIR}/mirror_trained.safetensors)
@@ -25,7 +26,7 @@ if(r4d_parity_torch_rc EQUAL 0)
              COMMAND ${R4D_TORCH_PYTHON} ${PROJECT_SOURCE_DIR}/tools/torch/torchrun.py --standalone --nproc_per_node=2
                      ${PROJECT_SOURCE_DIR}/tools/torch/r4d_mirror.py train --preset tiny-r4d-laplace --synthetic 8
                      --steps 3 --out ${r4d_mirror_trained})
-    set_tests_properties(r4d_test_parity_torchrun_train PROPERTIES FIXTURES_SETUP r4d_mirror_trained TIMEOUT 300)
+    set_tests_properties(r4d_test_parity_torchrun_train PROPERTIES FIXTURES_SETUP r4d_mirror_trained TIMEOUT 300 LABELS python)
     add_test(NAME r4d_test_parity_torchrun_load COMMAND r4d_test_parity -tc=*trained by the mirror*)
     set_tests_properties(r4d_test_parity_torchrun_load PROPERTIES FIXTURES_REQUIRED r4d_mirror_trained
                          ENVIRONMENT R4D_MIRROR_TRAINED=${r4d_mirror_trained})

@@ -5,7 +5,7 @@
 #include <r4d/estimator.hpp>
 #include <r4d/train/trainer.hpp>
 
-#include <Eigen/Core>
+#include "r4d/core/eigen.hpp"
 
 #include <bit>
 #include <cstdint>

@@ -118,18 +118,18 @@ struct KittiGeometryOptions {
 };
 
 struct MethodResult {
-    std::string name;
-    eval::Metrics metrics;
-    std::vector<eval::DistanceBin> by_distance;
+    std::string name{};
+    eval::Metrics metrics{};
+    std::vector<eval::DistanceBin> by_distance{};
     std::size_t targets = 0;
     double train_seconds = 0;
     double seconds_per_target = 0;  // mean inference latency, batches of 8 frames
-    std::string setting;            // the hyper-parameters chosen on the inner validation fold
-    std::vector<std::pair<std::string, double>> selection;  // each candidate's inner-validation Abs Rel
+    std::string setting{};          // the hyper-parameters chosen on the inner validation fold
+    std::vector<std::pair<std::string, double>> selection{};  // each candidate's inner-validation Abs Rel
     // With an uncertainty head (R4D-Laplace): the evaluation with its spreads and intervals,
     // calibrated by spread_factor (fitted on the inner validation fold by the model trained
     // without it: never on the fold reported), and the same frames with every reference removed.
-    std::optional<eval::Evaluation> with_spread, without_references;
+    std::optional<eval::Evaluation> with_spread{}, without_references{};
     double spread_factor = 1;
     double fitted_factor = 1;  // the factor that would calibrate this run on its own eval frames
 };

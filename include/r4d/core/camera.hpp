@@ -1,7 +1,7 @@
 #pragma once
 // Camera: KITTI's rectified P2 projection (3x4, pixels from camera coordinates: x right, y down,
 // z forward along the optical axis). Distance in r4d is z, the depth along the optical axis.
-#include <Eigen/Core>
+#include "r4d/core/eigen.hpp"
 #include <Eigen/Geometry>
 
 #include <cmath>

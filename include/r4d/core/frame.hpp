@@ -65,7 +65,7 @@ inline std::string to_string(ReferenceKind k) {
 
 struct Target {
     Box2D box;
-    std::string type;                 // class name when known ("Car"), else empty
+    std::string type{};               // class name when known ("Car"), else empty
     std::optional<double> distance;   // ground truth, metres (training and evaluation only)
 };
 

@@ -2,7 +2,7 @@
 // Object3D: one KITTI object label (label_2 line): class, truncation, occlusion, observation
 // angle, 2D box, 3D dimensions (h, w, l in metres), location of the bottom centre in camera
 // coordinates (x, y, z), rotation around the camera's y axis, optional detection score.
-#include <Eigen/Core>
+#include "r4d/core/eigen.hpp"
 
 #include <array>
 #include <cmath>

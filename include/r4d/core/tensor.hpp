@@ -2,7 +2,7 @@
 // Tensor aliases. Matrices: rows = items, columns = features, row-major, float32 (they feed GEMM).
 // Images and feature maps: xtensor, channels-last {N, H, W, C}, float32 (ROIAlign and im2col read
 // a pixel's channels contiguously).
-#include <Eigen/Core>
+#include "r4d/core/eigen.hpp"
 #include <xtensor/xtensor.hpp>
 
 #include <cmath>

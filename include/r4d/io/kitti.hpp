@@ -7,7 +7,7 @@
 // %.12e in calib files) wherever that format keeps the value exactly; a value it would round
 // (e.g. from the synthetic world) is written with the shortest digits that read back to the same
 // double, so that write -> read is always lossless and KITTI's originals come back byte for byte.
-#include <Eigen/Core>
+#include "r4d/core/eigen.hpp"
 
 #include <algorithm>
 #include <array>

@@ -49,8 +49,8 @@ inline NameFilter names_matching(std::vector<std::string> prefixes, std::vector<
 inline NameFilter torchvision_extras() { return names_matching({"fc."}, {"num_batches_tracked"}); }
 
 struct LoadOptions {
-    std::string prefix;  // passed to visit_parameters: file names are join(prefix, local name)
-    NameFilter ignore;   // unexpected tensors it accepts are skipped; empty: none accepted
+    std::string prefix{};  // passed to visit_parameters: file names are join(prefix, local name)
+    NameFilter ignore{};   // unexpected tensors it accepts are skipped; empty: none accepted
 };
 
 inline constexpr const char* weights_format_version = "1";

@@ -18,7 +18,7 @@ struct LossWeights {
 
 struct StepLosses {
     double total = 0;  // sum over heads of weight x loss
-    std::vector<std::pair<std::string_view, double>> heads;  // each head's loss by name, in heads<...> order
+    std::vector<std::pair<std::string_view, double>> heads{};  // each head's loss by name, in heads<...> order
     int targets = 0, pairs = 0;
 
     // The loss of the head named `name` (0 when there is none).

@@ -9,7 +9,7 @@
 // independently, and nothing here changes a process-wide setting. Never combine this with a
 // second pool (a threaded BLAS behind Eigen, or an outer OpenMP loop over layers): stacked pools
 // made small operations 4-20x slower and erratic on this machine. Tests run single-threaded.
-#include <Eigen/Core>
+#include "r4d/core/eigen.hpp"
 
 #ifdef _OPENMP
 #include <omp.h>

@@ -1,6 +1,6 @@
 #pragma once
 // Image boxes of 3D boxes under a camera, for sources that know positions but not boxes.
-#include <Eigen/Core>
+#include "r4d/core/eigen.hpp"
 
 #include <algorithm>
 #include <array>

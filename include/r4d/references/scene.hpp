@@ -5,7 +5,7 @@
 // reported (3D detections, radar returns, map landmarks, and under `extra` any data of a user's
 // own sensor, by name). It is plain data, filled from KITTI labels, the synthetic world's
 // sidecars or a user's own logs (data::FrameOptions::read_scene); a source reads only its own part.
-#include <Eigen/Core>
+#include "r4d/core/eigen.hpp"
 
 #include <any>
 #include <cmath>

@@ -2,7 +2,7 @@
 // Geometry of the synthetic world (box corners: core/object.hpp): projection of a box to its image
 // silhouette, convex polygons (hull, clipping to the image, area). Everything here works in
 // KITTI's camera frame: x right, y down, z forward along the optical axis.
-#include <Eigen/Core>
+#include "r4d/core/eigen.hpp"
 
 #include <algorithm>
 #include <array>

@@ -7,6 +7,7 @@
 //   fitted: v_h and f H fitted by least squares to the frame's references (box bottom row and the
 //           depth of the box corner it shows), with a weak prior on H; one reference fits v_h
 //           only; none falls back to the prior.
+#include "r4d/core/eigen.hpp"
 #include <Eigen/Dense>
 
 #include <algorithm>

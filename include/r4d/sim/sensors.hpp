@@ -3,7 +3,7 @@
 // -24.8 degrees, like KITTI's HDL-64E, co-located with the camera) whose beams hit whatever the
 // ID buffer shows at their pixel; LiDAR object detections within an effective range; radar returns
 // (accurate range, coarse azimuth, no height) up to ~200 m.
-#include <Eigen/Core>
+#include "r4d/core/eigen.hpp"
 
 #include <algorithm>
 #include <cmath>

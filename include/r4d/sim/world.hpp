@@ -6,7 +6,7 @@
 // ego lane at the ego vehicle; the road's height and heading at the origin are zero. The camera
 // sits `height` above the origin, pitched down by `pitch`; its frame is KITTI's camera frame.
 // P2 is the intrinsic projection [K | 0] only: pitch and height are hidden from the model.
-#include <Eigen/Core>
+#include "r4d/core/eigen.hpp"
 
 #include <algorithm>
 #include <array>

@@ -63,7 +63,7 @@ struct TrainerOptions {
     std::vector<std::int64_t> step_epochs{16, 22};  // x0.1 at these epochs (Decay::step)
     double clip_norm = 10.0;
     LossWeights loss{};
-    std::optional<Augmentation> augmentation;  // none: no distance augmentation
+    std::optional<Augmentation> augmentation{};  // none: no distance augmentation
     // Box jitter (core/box_noise.hpp): every training batch sees its target and reference boxes
     // with each edge moved by this fraction of the box side, drawn anew each time; 0 = off. A
     // regulariser against memorising exact label boxes.
@@ -73,18 +73,18 @@ struct TrainerOptions {
     // on one scene's references.
     double reference_dropout = 0;
     std::uint64_t seed = 7;
-    std::filesystem::path checkpoint;           // when set: the best epoch's weights, by val abs_rel
+    std::filesystem::path checkpoint{};         // when set: the best epoch's weights, by val abs_rel
     // When set: after every epoch the whole training state (weights, optimiser moments, random
     // state, the epochs' reports) is written there atomically, and fit() on the same options and
     // frames continues from it: an interrupted run resumed gives the uninterrupted run's numbers
     // bit for bit. A state of other options or frames is an error (delete it to start over).
-    std::filesystem::path resume;
+    std::filesystem::path resume{};
     // Called after every epoch (after the state is written); false stops training there: early
     // stopping, or a tool's interrupt (the run then continues from `resume`).
-    std::function<bool(const EpochReport&)> on_epoch;
+    std::function<bool(const EpochReport&)> on_epoch{};
     // automatic: on a terminal a line redrawn in place, elsewhere (a log, CI) one line per epoch.
     enum class Progress { automatic, never } progress = Progress::automatic;
-    std::string label;                          // shown in the progress line
+    std::string label{};                        // shown in the progress line
 };
 
 
