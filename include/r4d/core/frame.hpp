@@ -74,7 +74,7 @@ struct Reference {
     double distance = 0;              // metres, along the optical axis
     ReferenceKind kind = ReferenceKind::lidar;
     double confidence = 1.0;          // 0..1
-    std::string type;                 // class name when known
+    std::string type{};               // class name when known
 };
 
 struct Frame {
