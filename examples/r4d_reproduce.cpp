@@ -882,7 +882,7 @@ int demo(const Args& a) {
                  baselines::count_targets(d.train), d.val.size(), baselines::count_targets(d.val));
     Report rep{out};
     // Zhu trains on a second thread beside R4D: each model is single-threaded and deterministic
-    // on its own, so the numbers are those of one after the other, in about 60 % of the time.
+    // on its own, so the numbers are those of one after the other, in about half the time.
     auto zhu = std::async(std::launch::async, [&] { return run<Zhu>("Zhu", d, s, {}); });
     train::TrainReport report;
     auto r4d = train_model<R4D>("R4D", d.train, s, {.sigma = s.sigma}, 1, report);

@@ -45,16 +45,11 @@ fuzz_one() {
 parallel=${R4D_FUZZ_PARALLEL:-1}
 status=0
 running=0
+reap_one() { wait -n || status=1; running=$((running - 1)); }
 for name in "${names[@]}"; do
-    if [ "$running" -ge "$parallel" ]; then
-        wait -n || status=1
-        running=$((running - 1))
-    fi
+    [ "$running" -lt "$parallel" ] || reap_one
     fuzz_one "$name" &
     running=$((running + 1))
 done
-while [ "$running" -gt 0 ]; do
-    wait -n || status=1
-    running=$((running - 1))
-done
+while [ "$running" -gt 0 ]; do reap_one; done
 exit $status

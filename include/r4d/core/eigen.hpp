@@ -2,7 +2,7 @@
 // Eigen, as every r4d header includes it (instead of <Eigen/Core> directly).
 //
 // GCC 12's <avx512fintrin.h> makes _mm512_undefined_ps() and its kin from an uninitialised
-// self-copy (`__m512 __Y = __Y;`, GCC bug 105593; GCC 11 and 13 do not warn), so every AVX-512 GEMM
+// self-copy (`__m512 __Y = __Y;`, GCC bug 105593; seen with Debian 12's GCC 12.2), so every AVX-512 GEMM
 // of Eigen's that a translation unit instantiates at -O2 or above warns -Wmaybe-uninitialized or
 // -Wuninitialized from inside the intrinsics: hundreds of lines per build. GCC keeps diagnostic
 // pragmas by source location, so ignoring the two warnings around the first inclusion of
