@@ -2,7 +2,8 @@ cmake_minimum_required(VERSION 3.21)
 project(r4d VERSION 0.1.0 DESCRIPTION "Long-range distance estimation with reference objects (R4D)" LANGUAGES CXX)
 
 option(R4D_BUILD_TESTS "Build the r4d test suite" ${PROJECT_IS_TOP_LEVEL})
-option(R4D_BUILD_EXAMPLES "Build the r4d examples and command-line tools" ${PROJECT_IS_TOP_LEVEL})
+option(R4D_BUILD_APPS "Build the installed commands (apps/: r4d, r4d-sim, r4d-kitti, r4d-reproduce)" ${PROJECT_IS_TOP_LEVEL})
+option(R4D_BUILD_EXAMPLES "Build the examples (examples/)" ${PROJECT_IS_TOP_LEVEL})
 option(R4D_BUILD_BENCHMARKS "Build the r4d Google Benchmark binaries" ${PROJECT_IS_TOP_LEVEL})
 option(R4D_HEADER_CHECK "With the tests: compile every public header on its own (one build of CI's is enough)" ON)
 option(R4D_FUZZ "Build the libFuzzer harnesses fuzz_<name> (needs clang)" OFF)
@@ -73,7 +74,10 @@ if(R4D_OPENMP)
     target_link_libraries(r4d_build_flags INTERFACE OpenMP::OpenMP_CXX)
 endif()
 
-# Examples first: tests refer to the tool targets.
+# Commands and examples first: tests refer to their targets.
+if(R4D_BUILD_APPS)
+    add_subdirectory(apps)
+endif()
 if(R4D_BUILD_EXAMPLES)
     add_subdirectory(examples)
 endif()

@@ -13,8 +13,6 @@
 #include <r4d/references/references.hpp>
 
 #include <cstdio>
-
-#include "tool.hpp"
 #include <exception>
 #include <string>
 #include <vector>
@@ -64,8 +62,8 @@ using GeometryR4D = r4d::Estimator<r4d::backbone::None, r4d::nodes<r4d::BoxEmbed
                                    r4d::edges<r4d::SharedReference, r4d::GeoDistance<16>, r4d::ReferenceConfidence<8>>,
                                    r4d::fusion::Attention<2, 16>, r4d::heads<r4d::AbsoluteHead>>;
 
-int main() {
-    return tool::run("custom_reference", "usage: custom_reference\n", [] {
+int main() try {
+    {
         // One frame of a 640 x 192 camera: a LiDAR detection at 25 m and two V2V messages, one of
         // a vehicle far down the road and one from a car outside the field of view.
         r4d::SceneRecord scene;
@@ -104,5 +102,8 @@ int main() {
             }
         }
         return 0;
-    });
+    }
+} catch (const std::exception& e) {  // r4d::Error says what and where, on one line
+    std::fprintf(stderr, "custom_reference: %s\n", e.what());
+    return 1;
 }

@@ -14,6 +14,7 @@ endforeach()
 
 # The tools' argument vectors: each tool's parser, compiled from its source without its main.
 add_executable(fuzz_tool_args tool_args.cpp tool_args_kitti.cpp tool_args_sim.cpp tool_args_reproduce.cpp tool_args_r4d.cpp)
+target_include_directories(fuzz_tool_args PRIVATE ${PROJECT_SOURCE_DIR}/apps)
 target_link_libraries(fuzz_tool_args PRIVATE r4d::sim r4d::baselines r4d_build_flags)
 target_compile_options(fuzz_tool_args PRIVATE ${R4D_FUZZ_FLAGS} -O1 -Wno-unknown-warning-option -Wno-unused-function)
 target_link_options(fuzz_tool_args PRIVATE ${R4D_FUZZ_FLAGS})

@@ -23,7 +23,7 @@ work=${R4D_FUZZ_WORK:-$build/work}
 # Line tables are all a sanitizer's stack needs, and much cheaper to compile than full debug info.
 cmake -S "$root" -B "$build" -DCMAKE_CXX_COMPILER="${CXX:-clang++}" -DCMAKE_BUILD_TYPE=RelWithDebInfo \
     -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -gline-tables-only -DNDEBUG" \
-    -DR4D_FUZZ=ON -DR4D_BUILD_TESTS=OFF -DR4D_BUILD_EXAMPLES=OFF -DR4D_BUILD_BENCHMARKS=OFF >/dev/null
+    -DR4D_FUZZ=ON -DR4D_BUILD_TESTS=OFF -DR4D_BUILD_APPS=OFF -DR4D_BUILD_EXAMPLES=OFF -DR4D_BUILD_BENCHMARKS=OFF >/dev/null
 cmake --build "$build" -j "${R4D_FUZZ_JOBS:-2}" --target "${names[@]/#/fuzz_}"
 
 export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=1}

@@ -5,7 +5,7 @@
 #include <string>
 #include <vector>
 
-#include "../examples/tool.hpp"
+#include "../apps/common/tool.hpp"
 #include "harness.hpp"
 
 void parse_r4d_kitti_args(int argc, char** argv);

@@ -1,7 +1,7 @@
 // The r4d command's argument parser, for fuzz_tool_args (the tool without its main): the
 // vector and every number it carries.
 #define R4D_TOOL_NO_MAIN
-#include "../examples/r4d.cpp"
+#include "../apps/r4d/r4d.cpp"
 
 void parse_r4d_args(int argc, char** argv) {
     const Args a = parse(argc, argv);

@@ -59,7 +59,7 @@ endif()
 # packages to install (cmake/r4dDependencies.cmake).
 if(R4D_HAVE_ONEDNN)
     set(r4d_bare -S ${PROJECT_SOURCE_DIR} -DCMAKE_DISABLE_FIND_PACKAGE_OpenCL=ON
-        -DR4D_BUILD_TESTS=OFF -DR4D_BUILD_EXAMPLES=OFF -DR4D_BUILD_BENCHMARKS=OFF)
+        -DR4D_BUILD_TESTS=OFF -DR4D_BUILD_APPS=OFF -DR4D_BUILD_EXAMPLES=OFF -DR4D_BUILD_BENCHMARKS=OFF)
     add_test(NAME configure_without_opencl_auto
              COMMAND ${CMAKE_COMMAND} ${r4d_bare} -B ${CMAKE_CURRENT_BINARY_DIR}/no_opencl_auto -DR4D_ONEDNN=AUTO)
     set_tests_properties(configure_without_opencl_auto PROPERTIES

@@ -1,9 +1,9 @@
 #!/bin/sh
 # Makes docs/images/sim_{day,dawn_dusk,night}.png: frame 000000 of a one-frame world per lighting.
-# usage: tools/make_sim_samples.sh [path/to/r4d-sim]   (default: build/examples/r4d-sim)
+# usage: tools/make_sim_samples.sh [path/to/r4d-sim]   (default: build/release/bin/r4d-sim)
 set -eu
 cd "$(dirname "$0")/.."
-sim=${1:-build/examples/r4d-sim}
+sim=${1:-build/release/bin/r4d-sim}
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 for lighting in day dawn_dusk night; do

@@ -6,9 +6,8 @@ r4d_add_test(r4d_test_core
     metrics.cpp)
 target_include_directories(r4d_test_core PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/..)
 
-# r4d-kitti on the bundled sample, and its exit codes. tests/ is configured before examples/, so
-# `if(TARGET r4d-kitti)` cannot see the tool yet: test for what makes examples/ build it.
-if(R4D_BUILD_EXAMPLES AND EXISTS ${PROJECT_SOURCE_DIR}/examples/r4d_kitti.cpp)
+# r4d-kitti on the bundled sample, and its exit codes.
+if(TARGET r4d-kitti)
     add_test(NAME r4d_kitti_stats_sample
         COMMAND r4d-kitti stats --root ${PROJECT_SOURCE_DIR}/data/kitti_sample --split sample)
     # Counted independently with awk over data/kitti_sample/label_2.

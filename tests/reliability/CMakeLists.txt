@@ -3,7 +3,7 @@ r4d_add_test(r4d_test_reliability
     atomic_and_determinism.cpp)
 
 # The tools under hostile inputs: exit status, one line, seconds, bounded memory.
-if(R4D_BUILD_EXAMPLES)
+if(TARGET r4d_cli)
     add_test(NAME tools_bad_inputs
              COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools_bad_inputs.sh $<TARGET_FILE_DIR:r4d-kitti> ${PROJECT_SOURCE_DIR}
                      ${CMAKE_CURRENT_BINARY_DIR}/tools_bad_inputs)

@@ -1,6 +1,6 @@
 # Quick runs of the reproduction tool: they train for real on small sizes and r4d-reproduce
 # itself checks the numbers for sanity (finite, in range, R4D not worse than Zhu).
-if(R4D_BUILD_EXAMPLES AND EXISTS ${PROJECT_SOURCE_DIR}/examples/r4d_reproduce.cpp)
+if(TARGET r4d-reproduce)
     set(out ${CMAKE_CURRENT_BINARY_DIR})
     add_test(NAME reproduce_demo_quick COMMAND r4d-reproduce demo --quick --out ${out}/demo)
     add_test(NAME reproduce_world_quick

@@ -1,5 +1,5 @@
 # The `r4d` command on the repository's KITTI sample, and the bundled model's recorded metrics.
-if(R4D_BUILD_EXAMPLES)
+if(TARGET r4d_cli)
     add_test(NAME r4d_command_sample
              COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/r4d_command.sh $<TARGET_FILE:r4d_cli> ${PROJECT_SOURCE_DIR}
                      ${CMAKE_CURRENT_BINARY_DIR}/command)

@@ -12,7 +12,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "tool.hpp"
+#include "common/tool.hpp"
 
 #include <algorithm>
 #include <charconv>

@@ -21,8 +21,8 @@
 
 #include <nlohmann/json.hpp>
 
-#include "figures.hpp"
-#include "tool.hpp"
+#include "common/figures.hpp"
+#include "common/tool.hpp"
 
 #include <unistd.h>
 

@@ -19,8 +19,8 @@
 #include <r4d/sim/dataset.hpp>
 #include <r4d/train/trainer.hpp>
 
-#include "figures.hpp"
-#include "tool.hpp"
+#include "common/figures.hpp"
+#include "common/tool.hpp"
 
 #include <algorithm>
 #include <chrono>

@@ -3,7 +3,7 @@
 #include <r4d/sim/dataset.hpp>
 #include <r4d/sim/ground.hpp>
 
-#include "tool.hpp"
+#include "common/tool.hpp"
 
 #include <unistd.h>
 
