@@ -245,7 +245,7 @@ void Machine_GemmOnednn(benchmark::State& state) {
     using tag = dnnl::memory::format_tag;
     const std::int64_t n = 2048;
     const dt t = state.range(0) ? dt::bf16 : dt::f32;
-    onednn::ThreadScope threads;  // for the primitive's making too (oneDNN fixes its count then)
+    nn::ThreadScope threads;  // for the primitive's making too (oneDNN fixes its count then)
     auto& eng = onednn::cpu_engine();
     const dnnl::matmul::desc d(dnnl::memory::desc({n, n}, t, tag::ab), dnnl::memory::desc({n, n}, t, tag::any),
                                dnnl::memory::desc({n, n}, dt::f32, tag::ab));

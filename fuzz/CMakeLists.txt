@@ -12,9 +12,10 @@ foreach(name kitti_labels kitti_calib image_sets safetensors npy predict)
     target_link_options(fuzz_${name} PRIVATE ${R4D_FUZZ_FLAGS})
 endforeach()
 
-# The tools' argument vectors: each tool's parser, compiled from its source without its main.
-add_executable(fuzz_tool_args tool_args.cpp tool_args_kitti.cpp tool_args_sim.cpp tool_args_reproduce.cpp tool_args_r4d.cpp)
+# The commands' argument vectors: the one parser (apps/common/args.hpp) over each command's
+# declarations (apps/<command>/args.hpp), without the commands' sources.
+add_executable(fuzz_tool_args tool_args.cpp)
 target_include_directories(fuzz_tool_args PRIVATE ${PROJECT_SOURCE_DIR}/apps)
-target_link_libraries(fuzz_tool_args PRIVATE r4d::sim r4d::baselines r4d_build_flags)
-target_compile_options(fuzz_tool_args PRIVATE ${R4D_FUZZ_FLAGS} -O1 -Wno-unknown-warning-option -Wno-unused-function)
+target_link_libraries(fuzz_tool_args PRIVATE r4d::r4d r4d_build_flags)
+target_compile_options(fuzz_tool_args PRIVATE ${R4D_FUZZ_FLAGS} -O1 -Wno-unknown-warning-option)
 target_link_options(fuzz_tool_args PRIVATE ${R4D_FUZZ_FLAGS})

@@ -120,11 +120,13 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
 template <class Est>
 int predict_and_check(Est& est, Source& s, std::vector<Frame>& frames, std::vector<const Frame*>& batch,
                       bool relative_inference) {
-    EstimatorOptions& opt = est.options();
-    opt.graph.max_refs = s.integer<int>(-1, 64);
-    opt.graph.selection = static_cast<graph::Selection>(s.integer<int>(0, 2));
+    graph::GraphOptions g;
+    g.max_refs = s.integer<int>(-1, 64);
+    g.selection = static_cast<graph::Selection>(s.integer<int>(0, 2));
+    est.set_graph(g);
     // The lowest double as the clamp makes a NaN that std::max would hide visible (see below).
-    opt.min_distance = s.flag() ? 1.0 : std::numeric_limits<double>::lowest();
+    est.set_min_distance(s.flag() ? 1.0 : std::numeric_limits<double>::lowest());
+    const EstimatorOptions& opt = est.options();
 
     bool valid = opt.graph.max_refs >= 0;
     bool may_refuse = false;  // relative inference needs a reference per target

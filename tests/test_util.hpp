@@ -3,6 +3,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <string>
+#include <vector>
 
 namespace r4d::test {
 
@@ -12,6 +13,14 @@ inline std::filesystem::path source_dir() { return R4D_SOURCE_DIR; }
 inline std::filesystem::path kitti_dir() {
     if (const char* env = std::getenv("R4D_KITTI_DIR"); env && *env) return env;
     return R4D_KITTI_DIR;
+}
+
+// The repository's drive-disjoint KITTI folds (tools/kitti_splits/fold_0..4.txt), as paths.
+inline std::vector<std::string> kitti_folds() {
+    std::vector<std::string> files;
+    for (int k = 0; k < 5; ++k)
+        files.push_back((source_dir() / "tools" / "kitti_splits" / ("fold_" + std::to_string(k) + ".txt")).string());
+    return files;
 }
 
 }  // namespace r4d::test

@@ -17,7 +17,7 @@
 #include <r4d/eval/intervals.hpp>
 #include <r4d/eval/metrics.hpp>
 #include <r4d/io/atomic_file.hpp>
-#include <r4d/model/heads.hpp>
+#include <r4d/model/head_io.hpp>
 
 namespace figures {
 

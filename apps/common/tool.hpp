@@ -2,7 +2,8 @@
 // The rules every r4d tool's main follows (r4d-kitti, r4d-sim, r4d-reproduce, custom_reference):
 // every exception ends the tool with ONE line on stderr, "<tool>: <file or part>: <problem>", and
 // a documented exit status: 0 done, 1 bad data or a failure (a file, the operating system, memory),
-// 2 a usage error (the usage text follows the line). Outputs are checked before any long work.
+// 2 a usage error (the line ends with a pointer to the --help that explains it; args.hpp parses the
+// arguments). Outputs are checked before any long work.
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -20,6 +21,7 @@ namespace fs = std::filesystem;
 
 struct UsageError {
     std::string message;
+    std::string help{};  // where the usage is: "r4d train --help" (empty: "<tool> --help")
 };
 
 // A message on one line: line breaks (a weight file's list of mismatches) become "; ".
@@ -39,16 +41,15 @@ inline std::string one_line(std::string text) {
 
 // Runs body() (returning the exit status) under the rules above.
 template <class Body>
-int run(const char* name, const char* usage, Body&& body) noexcept {
+int run(const char* name, Body&& body) noexcept {
     const auto fail = [&](const std::string& message, int status) {
         std::cerr << name << ": " << one_line(message) << "\n";
-        if (status == 2) std::cerr << usage;
         return status;
     };
     try {
         return body();
     } catch (const UsageError& e) {
-        return fail(e.message, 2);
+        return fail(e.message + " (" + (e.help.empty() ? std::string(name) + " --help" : e.help) + ")", 2);
     } catch (const r4d::Error& e) {
         return fail(e.what(), 1);
     } catch (const fs::filesystem_error& e) {  // from the operating system: a symlink loop, no permission

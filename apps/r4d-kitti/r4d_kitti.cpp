@@ -12,6 +12,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "args.hpp"
 #include "common/tool.hpp"
 
 #include <algorithm>
@@ -32,32 +33,6 @@ namespace {
 
 using json = nlohmann::ordered_json;  // keys in the order written
 
-constexpr const char* usage =
-    "usage: r4d-kitti stats --root DIR --split NAME_OR_FILE [--cutoff METRES] [--classes A,B,...]\n"
-    "       r4d-kitti splits --root DIR --split NAME_OR_FILE --out DIR [--folds K] [--min-shared N]\n"
-    "\n"
-    "stats:\n"
-    "Prints one JSON object describing the split under the pseudo long-range rule of R4D:\n"
-    "targets are objects of the classes at z >= cutoff, references the other objects of the\n"
-    "classes at 0 < z < cutoff; frames without a target are dropped.\n"
-    "\n"
-    "  --root DIR       KITTI root with label_2/, calib/ and ImageSets/\n"
-    "  --split S        a name (train -> DIR/ImageSets/train.txt) or an image-set file path\n"
-    "  --cutoff M       LiDAR range in metres (default 40)\n"
-    "  --classes LIST   comma-separated vehicle classes for targets and references\n"
-    "                   (default Car,Van,Truck)\n"
-    "\n"
-    "splits: deals the frames of the split into K drive-disjoint folds (OUT/fold_0.txt ...,\n"
-    "OUT/groups.txt with each frame's group) and prints a JSON report with a leak check. Two\n"
-    "frames are of one drive when they share at least N labelled objects of identical class and\n"
-    "dimensions under an identical P2; groups are balanced over the folds by their pseudo\n"
-    "long-range targets. The leak check is a 1-nearest-neighbour memoriser (each fold against the\n"
-    "others), beside the same memoriser on an every-5th-id split of the same frames.\n"
-    "\n"
-    "  --out DIR        where the fold files go (created)\n"
-    "  --folds K        number of folds (default 5)\n"
-    "  --min-shared N   shared objects that link two frames (default 2)\n";
-
 using tool::UsageError;
 
 struct Options {
@@ -66,55 +41,15 @@ struct Options {
     int folds = 5, min_shared = 2;
 };
 
-std::vector<std::string> split_list(std::string_view list) {
-    std::vector<std::string> items;
-    while (true) {
-        const std::size_t comma = list.find(',');
-        const std::string_view item = list.substr(0, comma);
-        if (item.empty()) throw UsageError{"--classes: empty class name in '" + std::string(list) + "'"};
-        items.emplace_back(item);
-        if (comma == std::string_view::npos) return items;
-        list.remove_prefix(comma + 1);
-    }
-}
-
-int parse_count(std::string_view flag, std::string_view value, int lo) {
-    int n = 0;
-    const auto [end, ec] = std::from_chars(value.data(), value.data() + value.size(), n);
-    if (ec != std::errc() || end != value.data() + value.size() || n < lo)
-        throw UsageError{std::string(flag) + ": expected a whole number >= " + std::to_string(lo) + ", got '" +
-                         std::string(value) + "'"};
-    return n;
-}
-
-Options parse_options(std::string_view command, int argc, char** argv) {
+Options options(const tool::args::Parsed& a) {
     Options o;
-    for (int i = 2; i < argc; ++i) {
-        const std::string_view flag = argv[i];
-        if (i + 1 >= argc) throw UsageError{std::string(flag) + ": missing value (or unknown option)"};
-        const std::string_view value = argv[++i];
-        if (flag == "--root") o.root = value;
-        else if (flag == "--split") o.split = value;
-        else if (flag == "--cutoff") {
-            double cutoff = 0;
-            const auto [end, ec] = std::from_chars(value.data(), value.data() + value.size(), cutoff);
-            if (ec != std::errc() || end != value.data() + value.size() || !std::isfinite(cutoff) || cutoff <= 0)
-                throw UsageError{"--cutoff: expected a positive number of metres, got '" + std::string(value) + "'"};
-            o.rule.cutoff = cutoff;
-        } else if (flag == "--classes") {
-            o.rule.target_classes = o.rule.reference_classes = split_list(value);
-        } else if (command == "splits" && flag == "--out") {
-            o.out = value;
-        } else if (command == "splits" && flag == "--folds") {
-            o.folds = parse_count(flag, value, 2);
-        } else if (command == "splits" && flag == "--min-shared") {
-            o.min_shared = parse_count(flag, value, 1);
-        } else
-            throw UsageError{"unknown option '" + std::string(flag) + "'"};
-    }
-    if (o.root.empty()) throw UsageError{"--root is required"};
-    if (o.split.empty()) throw UsageError{"--split is required"};
-    if (command == "splits" && o.out.empty()) throw UsageError{"--out is required"};
+    o.root = a.get("--root");
+    o.split = a.get("--split");
+    o.out = a.get("--out", "");
+    o.rule.cutoff = a.number("--cutoff", o.rule.cutoff);
+    if (a.has("--classes")) o.rule.target_classes = o.rule.reference_classes = a.list("--classes");
+    o.folds = a.integer<int>("--folds", o.folds);
+    o.min_shared = a.integer<int>("--min-shared", o.min_shared);
     return o;
 }
 
@@ -247,25 +182,20 @@ json splits(const Options& o) {
 
 }  // namespace
 
-#ifndef R4D_TOOL_NO_MAIN  // fuzz/tool_args.cpp includes the tool for its parser
 int main(int argc, char** argv) {
-    const std::string_view command = argc > 1 ? argv[1] : "";
-    if (command == "--help" || command == "-h" || command == "help") {
-        std::cout << usage;
-        return 0;
-    }
-    return tool::run("r4d-kitti", usage, [&] {
-        if (command != "stats" && command != "splits")
-            throw UsageError{command.empty() ? "missing command" : "unknown command '" + std::string(command) + "'"};
-        for (int i = 2; i < argc; ++i)
-            if (std::string_view(argv[i]) == "--help") {
-                std::cout << usage;
-                return 0;
-            }
-        const Options o = parse_options(command, argc, argv);
-        if (command == "splits") tool::require_output_folder(o.out);
-        std::cout << (command == "stats" ? stats(o) : splits(o)).dump(2) << '\n';
+    return tool::run("r4d-kitti", [&] {
+        if (argc > 1 && std::string_view(argv[1]) == "help") {  // r4d-kitti help
+            std::cout << r4d_kitti::usage;
+            return 0;
+        }
+        const tool::args::Parsed a = tool::args::parse(r4d_kitti::arguments(), argc, argv);
+        if (a.reply) {
+            std::cout << *a.reply;
+            return 0;
+        }
+        const Options o = options(a);
+        if (a.command == "splits") tool::require_output_folder(o.out);
+        std::cout << (a.command == "stats" ? stats(o) : splits(o)).dump(2) << '\n';
         return 0;
     });
 }
-#endif

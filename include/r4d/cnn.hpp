@@ -3,5 +3,5 @@
 #include "r4d/cnn/batchnorm.hpp"
 #include "r4d/cnn/conv2d.hpp"
 #include "r4d/cnn/pooling.hpp"
-#include "r4d/cnn/resnet.hpp"
+#include "r4d/cnn/resnet_trunk.hpp"
 #include "r4d/cnn/roi_align.hpp"

@@ -10,4 +10,4 @@
 #include "r4d/fusion/fusion.hpp"
 #include "r4d/heads/heads.hpp"
 #include "r4d/model/concepts.hpp"
-#include "r4d/nn.hpp"
+#include "r4d/nn/threads.hpp"

@@ -1,5 +1,5 @@
 #pragma once
-// The named compositions and their training recipes: what `r4d train --model NAME` trains, what
+// The named compositions (their training recipes: models/recipes.hpp): what `r4d train --model NAME` trains, what
 // `r4d-reproduce` reports in docs/results.md, and what a user composes from. One place for each,
 // so the documented numbers come from the code a user calls.
 //
@@ -19,10 +19,10 @@
 // after layer2: stride 8), which trains in minutes on 2 cores at 320 x 96.
 #include <array>
 #include <cstdint>
+#include <memory>
 #include <string_view>
 
 #include "r4d/estimator.hpp"
-#include "r4d/train/trainer.hpp"
 
 namespace r4d::models {
 
@@ -51,51 +51,23 @@ using ImageR4DNA = Estimator<SmallTrunk, ImageNode, ImagePairs, fusion::Mean, He
 using ImageR4DLaplace = Estimator<SmallTrunk, ImageNode, ImagePairs, fusion::Attention<2, width>, LaplaceHeads>;
 using ZhuFang = Estimator<SmallTrunk, nodes<RoiEmbedding<width>>, edges<>, fusion::Mean, heads<BasicAbsoluteHead<128>>>;
 
-// An estimator of a composition, its trunk (if any) seeded like its other parameters.
-template <class Est>
-Est make(EstimatorOptions options = {}) {
+// An estimator of a composition, its trunk (if any) seeded like its other parameters and reading
+// `in_channels` image channels (4: RGB and a sparse LiDAR depth channel). make_unique: the same on
+// the heap (an Estimator is not movable).
+template <class Est, class Construct>
+decltype(auto) construct(Construct&& construct, EstimatorOptions options, int in_channels) {
     if constexpr (std::is_same_v<std::remove_cvref_t<decltype(std::declval<Est&>().backbone())>, SmallTrunk>)
-        return Est(options, small_trunk(options.seed));
+        return construct(options, small_trunk(options.seed, in_channels));
     else
-        return Est(options);
+        return construct(options);
 }
-
-// ---- recipes ------------------------------------------------------------------------------
-// The KITTI geometry recipe: what the drive-disjoint protocol (baselines/kitti_geometry.hpp)
-// trains geometry-only R4D with. 100 epochs of batches of 8 frames, AdamW at 1e-3 with 100
-// warm-up iterations and cosine decay, half of each batch's references dropped (without it the
-// reference path memorised drives). Distance augmentation: the protocol chooses sigma 0 or the
-// paper's KITTI 50 m per fold on an inner validation fold; 0 won 3 of the 5 folds
-// (docs/results.md), so it is this recipe's default.
-inline train::TrainerOptions kitti_geometry_recipe(double sigma = 0) {
-    train::TrainerOptions t;
-    t.epochs = 100;
-    t.batch_frames = 8;
-    t.lr = 1e-3;
-    t.warmup_iters = 100;
-    if (sigma > 0) t.augmentation = train::Augmentation{sigma, false};
-    t.reference_dropout = 0.5;
-    return t;
+template <class Est>
+Est make(EstimatorOptions options = {}, int in_channels = 3) {
+    return construct<Est>([](auto&&... args) { return Est(args...); }, options, in_channels);
 }
-
-// The reference dropout of the world's full scale and of `r4d train`'s image models, chosen on a
-// development world (docs/results.md): a frame without references is then answered from its boxes.
-inline constexpr double world_reference_dropout = 0.5;
-
-// The synthetic world's image recipe (docs/results.md's tables): batches of 8 frames, AdamW at
-// 2e-3, 40 warm-up iterations, cosine decay over `epochs` (14 at the standard scale, 20 at the
-// full one), the paper's distance augmentation (sigma 200 m) for models with references.
-// `reference_dropout` drops each reference of a training batch with that probability, so the
-// model also sees frames with few or no references (the full scale: world_reference_dropout).
-inline train::TrainerOptions world_image_recipe(int epochs = 14, double sigma = 200, double reference_dropout = 0) {
-    train::TrainerOptions t;
-    t.epochs = epochs;
-    t.batch_frames = 8;
-    t.lr = 2e-3;
-    t.warmup_iters = 40;
-    if (sigma > 0) t.augmentation = train::Augmentation{sigma};
-    t.reference_dropout = reference_dropout;
-    return t;
+template <class Est>
+std::unique_ptr<Est> make_unique(EstimatorOptions options = {}, int in_channels = 3) {
+    return construct<Est>([](auto&&... args) { return std::make_unique<Est>(args...); }, options, in_channels);
 }
 
 // ---- the catalogue -----------------------------------------------------------------------------
@@ -137,13 +109,6 @@ bool with_model(std::string_view name, Fn&& f) {
            call.template operator()<ZhuFang>("zhu") ||
            call.template operator()<GeometryR4DLaplace>("geometry-laplace") ||
            call.template operator()<ImageR4DLaplace>("image-laplace");
-}
-
-// The recipe a model trains with by default: KITTI's for the geometry models, the world's for
-// the image models, with the full scale's reference dropout (a user's frames can lack references).
-inline train::TrainerOptions default_recipe(const ModelInfo& m) {
-    if (!m.images) return kitti_geometry_recipe();
-    return m.references ? world_image_recipe(14, 200, world_reference_dropout) : world_image_recipe(14, 0);
 }
 
 }  // namespace r4d::models

@@ -1,7 +1,7 @@
 #include <doctest/doctest.h>
 
-#include <r4d/baselines/box_noise.hpp>
-#include <r4d/baselines/kitti_geometry.hpp>
+#include <r4d/baselines/box_overlap.hpp>
+#include <r4d/experiments/kitti_protocol.hpp>
 #include <r4d/baselines/svr.hpp>
 #include <r4d/eval/evaluate.hpp>
 #include <r4d/graph/graph.hpp>
@@ -187,26 +187,29 @@ TEST_CASE("box noise: bad values are errors") {
 }
 
 TEST_CASE("KITTI comparison options: bad values are errors") {
-    baselines::KittiGeometryOptions o;
+    experiments::KittiGeometryOptions o;
     o.root = "unused";
-    CHECK_NOTHROW(baselines::validate(o));
+    CHECK_THROWS_WITH_AS(experiments::validate(o), doctest::Contains("give at least two folds, or a train and an eval split"),
+                         r4d::Error);  // the folds are a required input: no default path
+    o.folds = {"fold_a.txt", "fold_b.txt"};
+    CHECK_NOTHROW(experiments::validate(o));
     SUBCASE("box noise") {
         o.box_noise = -0.1;
-        CHECK_THROWS_WITH_AS(baselines::validate(o), doctest::Contains("box_noise"), r4d::Error);
+        CHECK_THROWS_WITH_AS(experiments::validate(o), doctest::Contains("box_noise"), r4d::Error);
         o.box_noise = std::numeric_limits<double>::quiet_NaN();
-        CHECK_THROWS_WITH_AS(baselines::validate(o), doctest::Contains("box_noise"), r4d::Error);
+        CHECK_THROWS_WITH_AS(experiments::validate(o), doctest::Contains("box_noise"), r4d::Error);
     }
     SUBCASE("methods") {
         o.methods = {"SVR", "Zhu"};
-        CHECK_THROWS_WITH_AS(baselines::validate(o), doctest::Contains("unknown method 'Zhu'"), r4d::Error);
+        CHECK_THROWS_WITH_AS(experiments::validate(o), doctest::Contains("unknown method 'Zhu'"), r4d::Error);
         o.methods = {"SVR", "SVR"};
-        CHECK_THROWS_WITH_AS(baselines::validate(o), doctest::Contains("named twice"), r4d::Error);
+        CHECK_THROWS_WITH_AS(experiments::validate(o), doctest::Contains("named twice"), r4d::Error);
         o.methods.clear();
-        CHECK_THROWS_WITH_AS(baselines::validate(o), doctest::Contains("no method"), r4d::Error);
+        CHECK_THROWS_WITH_AS(experiments::validate(o), doctest::Contains("no method"), r4d::Error);
     }
     SUBCASE("root") {
         o.root.clear();
-        CHECK_THROWS_WITH_AS(baselines::compare_kitti_geometry(o), doctest::Contains("no KITTI root"), r4d::Error);
+        CHECK_THROWS_WITH_AS(experiments::compare_kitti_geometry(o), doctest::Contains("no KITTI root"), r4d::Error);
     }
 }
 
@@ -234,40 +237,39 @@ TEST_CASE("the KITTI comparison's protocol options, quick size") {
         MESSAGE("no KITTI labels at " << root << ": skipping");
         return;
     }
-    baselines::KittiGeometryOptions o;
+    experiments::KittiGeometryOptions o;
     o.root = root;
-    o.folds.clear();  // one train -> eval run: folds 1-4 -> fold 0
-    for (const auto& f : baselines::default_kitti_folds()) o.folds.push_back((test::source_dir() / f).string());
+    o.folds = test::kitti_folds();  // quick: the first fold only, folds 1-4 -> fold 0
     o.quick = true;
     o.methods = {"SVR"};
-    const auto clean_report = baselines::compare_kitti_geometry(o);
+    const auto clean_report = experiments::compare_kitti_geometry(o);
     const auto& clean = clean_report.folds.at(0);
     REQUIRE(clean.methods.size() == 1);
     CHECK(clean.methods[0].name == "SVR");
     CHECK(clean.eval_overlap.targets == clean.eval_targets);
     CHECK(clean.eval_overlap.mean_iou == 1.0);
     o.box_noise = 0.1;
-    const auto noisy_report = baselines::compare_kitti_geometry(o);
+    const auto noisy_report = experiments::compare_kitti_geometry(o);
     const auto& noisy = noisy_report.folds.at(0);
-    const auto again = baselines::compare_kitti_geometry(o).folds.at(0);
+    const auto again = experiments::compare_kitti_geometry(o).folds.at(0);
     CHECK(noisy.eval_targets == clean.eval_targets);
     CHECK(noisy_report.box_noise == 0.1);
     MESSAGE("quick KITTI eval, box noise 0.1: mean IoU " << noisy.eval_overlap.mean_iou);
     CHECK(noisy.eval_overlap.mean_iou > 0.7);
     CHECK(noisy.eval_overlap.mean_iou < 0.78);
-    const auto j = baselines::box_noise_json(noisy_report);
+    const auto j = experiments::box_noise_json(noisy_report);
     CHECK(j["fraction"] == 0.1);
     CHECK(j["eval_target_mean_iou"] == noisy.eval_overlap.mean_iou);
     CHECK(j["eval_target_share_iou_ge_0.7"] == noisy.eval_overlap.share_at_threshold);
-    CHECK(noisy.methods[0].metrics.abs_rel == again.methods[0].metrics.abs_rel);  // seeded
-    CHECK(noisy.methods[0].metrics.abs_rel > clean.methods[0].metrics.abs_rel);   // exact boxes help
+    CHECK(noisy.methods[0].evaluation.metrics.abs_rel == again.methods[0].evaluation.metrics.abs_rel);  // seeded
+    CHECK(noisy.methods[0].evaluation.metrics.abs_rel > clean.methods[0].evaluation.metrics.abs_rel);   // exact boxes help
     o.box_noise = 0;
-    o.baseline_training = baselines::BaselineTraining::all_distances;
+    o.baseline_training = experiments::BaselineTraining::all_distances;
     o.methods = {"DisNet", "SVR"};
-    const auto all = baselines::compare_kitti_geometry(o).folds.at(0);
+    const auto all = experiments::compare_kitti_geometry(o).folds.at(0);
     REQUIRE(all.methods.size() == 2);
     CHECK(all.methods[0].name == "DisNet");
     CHECK(all.methods[1].name == "SVR");
-    CHECK(all.methods[1].metrics.abs_rel != clean.methods[0].metrics.abs_rel);  // trained on other data
-    CHECK(all.methods[1].targets == clean.methods[0].targets);                   // evaluated on the same
+    CHECK(all.methods[1].evaluation.metrics.abs_rel != clean.methods[0].evaluation.metrics.abs_rel);  // other data
+    CHECK(all.methods[1].evaluation.metrics.count == clean.methods[0].evaluation.metrics.count);     // same eval
 }

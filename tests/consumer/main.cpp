@@ -1,6 +1,6 @@
 // An installed r4d's user: geometry-only R4D on a KITTI root, trained, saved, reloaded, predicted.
 #include <r4d/data/frames.hpp>
-#include <r4d/models.hpp>
+#include <r4d/models/recipes.hpp>
 #include <r4d/train/trainer.hpp>
 
 #include <cmath>

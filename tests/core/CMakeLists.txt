@@ -27,7 +27,7 @@ if(TARGET r4d-kitti)
         string(REPLACE ":" ";" parts "${case}")
         list(POP_FRONT parts name)
         add_test(NAME r4d_kitti_usage_${name}
-            COMMAND ${CMAKE_COMMAND} -DEXPECT=2 -DSTDERR=usage: -P ${expect_exit} -- $<TARGET_FILE:r4d-kitti> ${parts})
+            COMMAND ${CMAKE_COMMAND} -DEXPECT=2 "-DSTDERR=\\(r4d-kitti( stats)? --help\\)" -P ${expect_exit} -- $<TARGET_FILE:r4d-kitti> ${parts})
     endforeach()
     add_test(NAME r4d_kitti_bad_root_exits_1
         COMMAND ${CMAKE_COMMAND} -DEXPECT=1 -DSTDERR=not\ a\ folder -P ${expect_exit} --

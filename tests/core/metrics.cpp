@@ -3,6 +3,7 @@
 #include <doctest/doctest.h>
 
 #include <r4d/eval/metrics.hpp>
+#include <r4d/eval/table.hpp>
 
 #include <cmath>
 #include <fstream>
@@ -89,7 +90,10 @@ TEST_CASE("metrics as results.json") {
     const eval::Metrics m = eval::compute_metrics(predictions, truths);
     const auto bins = eval::metrics_by_distance(predictions, truths);
     r4d::test::TempDir dir;
-    eval::write_metrics_json(dir / "results.json", m, bins);
+    eval::Evaluation e;
+    e.metrics = m;
+    e.by_distance = bins;
+    { std::ofstream(dir / "results.json") << nlohmann::json(e).dump(2); }
     std::ifstream in(dir / "results.json");
     const nlohmann::json j = nlohmann::json::parse(in);
     for (const char* key : {"lt5", "lt10", "lt15", "abs_rel", "sq_rel", "rmse", "rmse_log", "count"})
@@ -102,7 +106,110 @@ TEST_CASE("metrics as results.json") {
     CHECK(j["by_distance"][0]["count"] == 0);           // [0, 40) is empty here
     CHECK(j["by_distance"].back()["hi"].is_null());     // infinity
     CHECK(j["by_distance"].back()["count"] == 4);
-    CHECK_FALSE(eval::metrics_json(m).contains("by_distance"));
+    CHECK_FALSE(nlohmann::json(m).contains("by_distance"));
+}
+
+// The one metrics schema (docs/data.md, "Metrics files"): written, read back, the same values.
+TEST_CASE("metrics schema: to_json then from_json gives the same values") {
+    const eval::Metrics m = eval::compute_metrics(predictions, truths);
+    const auto same_metrics = [](const eval::Metrics& a, const eval::Metrics& b) {
+        CHECK(a.count == b.count);
+        CHECK(a.lt5 == b.lt5);
+        CHECK(a.lt10 == b.lt10);
+        CHECK(a.lt15 == b.lt15);
+        CHECK(a.abs_rel == b.abs_rel);
+        CHECK(a.sq_rel == b.sq_rel);
+        CHECK(a.rmse == b.rmse);
+        CHECK(a.rmse_log == b.rmse_log);
+    };
+    // Through text, as a file holds it, and with ordered_json (the commands' keys in written order).
+    same_metrics(nlohmann::json::parse(nlohmann::json(m).dump()).get<eval::Metrics>(), m);
+    same_metrics(nlohmann::ordered_json(m).get<eval::Metrics>(), m);
+
+    eval::Evaluation e;
+    e.metrics = m;
+    e.by_distance = eval::metrics_by_distance(predictions, truths);
+    e.seconds_per_target = 0.00125;
+    const std::vector<double> spreads{2, 3, 4, 5, 1};
+    e.intervals = eval::interval_metrics(predictions, truths, spreads);
+    const eval::MethodRow row{"R4D", e, 12.5};
+    const nlohmann::json j = nlohmann::json::parse(nlohmann::json(row).dump());
+    for (const char* key : {"name", "count", "lt5", "lt10", "lt15", "abs_rel", "sq_rel", "rmse", "rmse_log",
+                            "by_distance", "intervals", "seconds_per_target", "train_seconds"})
+        CHECK_MESSAGE(j.contains(key), key);
+    CHECK(j.size() == 13);
+    const auto back = j.get<eval::MethodRow>();
+    CHECK(back.name == "R4D");
+    CHECK(back.train_seconds == 12.5);
+    CHECK(back.evaluation.seconds_per_target == 0.00125);
+    same_metrics(back.evaluation.metrics, m);
+    REQUIRE(back.evaluation.by_distance.size() == e.by_distance.size());
+    for (std::size_t b = 0; b < e.by_distance.size(); ++b) {
+        CAPTURE(b);
+        CHECK(back.evaluation.by_distance[b].lo == e.by_distance[b].lo);
+        CHECK(back.evaluation.by_distance[b].hi == e.by_distance[b].hi);  // infinity as null and back
+        REQUIRE(back.evaluation.by_distance[b].metrics.has_value() == e.by_distance[b].metrics.has_value());
+        if (e.by_distance[b].metrics) same_metrics(*back.evaluation.by_distance[b].metrics, *e.by_distance[b].metrics);
+    }
+    REQUIRE(back.evaluation.intervals);
+    const eval::IntervalMetrics &a = *back.evaluation.intervals, &b = *e.intervals;
+    CHECK(a.count == b.count);
+    CHECK(a.coverage80 == b.coverage80);
+    CHECK(a.coverage90 == b.coverage90);
+    CHECK(a.width80 == b.width80);
+    CHECK(a.width90 == b.width90);
+    CHECK(a.metres90 == b.metres90);
+    REQUIRE(a.curve.size() == b.curve.size());
+    for (std::size_t k = 0; k < a.curve.size(); ++k)
+        CHECK((a.curve[k].expected == b.curve[k].expected && a.curve[k].observed == b.curve[k].observed));
+    // Without training time or intervals, the row has neither key.
+    const nlohmann::json bare = eval::MethodRow{"Zhu", eval::Evaluation{m, {}, {}, {}, {}, {}, 0.5}, std::nullopt};
+    CHECK_FALSE(bare.contains("train_seconds"));
+    CHECK_FALSE(bare.contains("intervals"));
+    CHECK_FALSE(bare.get<eval::MethodRow>().train_seconds);
+}
+
+TEST_CASE("metrics schema: a missing key or a bad value is an error that names the key") {
+    const nlohmann::json good = eval::compute_metrics(predictions, truths);
+    for (const char* key : {"count", "lt5", "lt10", "lt15", "abs_rel", "sq_rel", "rmse", "rmse_log"}) {
+        CAPTURE(key);
+        nlohmann::json j = good;
+        j.erase(key);
+        CHECK_THROWS_WITH_AS(j.get<eval::Metrics>(), doctest::Contains((std::string("no key '") + key + "'").c_str()),
+                             r4d::Error);
+        j[key] = "0.5";
+        CHECK_THROWS_WITH_AS(j.get<eval::Metrics>(), doctest::Contains((std::string("key '") + key + "'").c_str()), r4d::Error);
+    }
+    nlohmann::json j = good;
+    j["count"] = 2.5;
+    CHECK_THROWS_WITH_AS(j.get<eval::Metrics>(), doctest::Contains("key 'count' must be a count"), r4d::Error);
+    j["count"] = -1;
+    CHECK_THROWS_WITH_AS(j.get<eval::Metrics>(), doctest::Contains("key 'count' must be a count"), r4d::Error);
+    // The old spellings are not read as the new.
+    j = good;
+    j.erase("count");
+    j["targets"] = 5;
+    CHECK_THROWS_WITH_AS(j.get<eval::Metrics>(), doctest::Contains("no key 'count'"), r4d::Error);
+    CHECK_THROWS_WITH_AS(nlohmann::json::array().get<eval::Metrics>(), doctest::Contains("expected a JSON object"),
+                         r4d::Error);
+
+    nlohmann::json row = eval::MethodRow{"R4D", eval::Evaluation{eval::compute_metrics(predictions, truths), {}, {}, {}, {}, {}, 0.5}, 3.0};
+    CHECK_NOTHROW(row.get<eval::MethodRow>());
+    for (const char* key : {"name", "by_distance", "seconds_per_target"}) {
+        CAPTURE(key);
+        nlohmann::json r = row;
+        r.erase(key);
+        CHECK_THROWS_WITH_AS(r.get<eval::MethodRow>(), doctest::Contains((std::string("no key '") + key + "'").c_str()),
+                             r4d::Error);
+    }
+    row["latency_ms_per_target"] = 0.5;  // extra keys (a command's own fields) are allowed
+    CHECK_NOTHROW(row.get<eval::MethodRow>());
+    row["by_distance"] = nlohmann::json::array({{{"lo", 0}, {"count", 0}}});
+    CHECK_THROWS_WITH_AS(row.get<eval::MethodRow>(), doctest::Contains("no key 'hi'"), r4d::Error);
+    row["by_distance"] = nlohmann::json::array({{{"lo", 0}, {"hi", nullptr}, {"count", 0}}});
+    CHECK(std::isinf(row.get<eval::MethodRow>().evaluation.by_distance.at(0).hi));
+    row["intervals"] = {{"count", 3}};
+    CHECK_THROWS_WITH_AS(row.get<eval::MethodRow>(), doctest::Contains("no key 'coverage80'"), r4d::Error);
 }
 
 TEST_CASE("bad input is an error, never a NaN") {

@@ -2,6 +2,7 @@ r4d_add_test(r4d_test_estimator
     estimator.cpp
     image_estimator.cpp
     uncertainty.cpp
+    model_file.cpp
     allocation_counter.cpp)
 
 # Compile-fail checks: a wrong component must fail with one line that names the concept.

@@ -198,7 +198,7 @@ TEST_CASE("attention fusion alone passes the gradient check") {
 
 TEST_CASE("predict handles zero, one and many references without NaN") {
     GeoR4D est;
-    est.options().graph.max_refs = 5;
+    est.set_graph({.max_refs = 5});
     Rng rng(5);
     for (int refs : {0, 1, 3, 40}) {
         CAPTURE(refs);
@@ -226,7 +226,7 @@ TEST_CASE("predict handles zero, one and many references without NaN") {
                                           (tb.x1() + dx > 300 ? 1 : tb.x1() + dx) + 4, tb.y1() + 4),
                                     20.0 + i, ReferenceKind::radar, 0.5});
         }
-        est.options().graph.max_refs = 2;
+        est.set_graph({.max_refs = 2});
         const auto p = est.predict(f);
         CHECK(p[0].references == std::vector<int>{0, 1});
     }

@@ -3,6 +3,7 @@
 #include <doctest/doctest.h>
 
 #include <r4d/estimator.hpp>
+#include <r4d/nn/gradcheck.hpp>
 
 #include <span>
 #include <vector>

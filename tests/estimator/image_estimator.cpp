@@ -1,6 +1,8 @@
 #include <doctest/doctest.h>
 
 #include <r4d/estimator.hpp>
+#include <r4d/nn/gradcheck.hpp>
+#include <r4d/nn/optim.hpp>
 
 #include <atomic>
 #include <functional>

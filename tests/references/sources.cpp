@@ -2,7 +2,7 @@
 // boxes against hand computations; culling; Combined's order and kinds; invalid input.
 #include <doctest/doctest.h>
 
-#include <r4d/graph/features.hpp>
+#include <r4d/graph/inputs.hpp>
 #include <r4d/graph/graph.hpp>
 #include <r4d/references/references.hpp>
 

@@ -1,6 +1,9 @@
 r4d_add_test(r4d_test_reliability
     bad_inputs.cpp
-    atomic_and_determinism.cpp)
+    atomic_and_determinism.cpp
+    args.cpp)
+# args.cpp: the commands' argument parser (apps/common/args.hpp) and their declarations.
+target_include_directories(r4d_test_reliability PRIVATE ${PROJECT_SOURCE_DIR}/apps)
 
 # The tools under hostile inputs: exit status, one line, seconds, bounded memory.
 if(TARGET r4d_cli)

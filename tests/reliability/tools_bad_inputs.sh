@@ -10,7 +10,7 @@ failures=0
 
 # expect NAME STATUS PATTERN COMMAND...: runs COMMAND (20 s, 3 GB), checks its exit status, that
 # stderr's first line starts with the tool's name and matches PATTERN (grep -E), and that the
-# message is one line (before the usage text of status 2).
+# message is one line (a usage error's, status 2, ends with a pointer to a --help).
 expect() {
     local name=$1 status=$2 pattern=$3
     shift 3
@@ -25,7 +25,8 @@ expect() {
     [ "$got" = "$status" ] || ok=0
     echo "$first" | grep -Eq "^$(basename "$1"): " || ok=0
     echo "$first" | grep -Eq -- "$pattern" || ok=0
-    if [ "$status" = 1 ] && [ "$lines" != 1 ]; then ok=0; fi
+    if [ "$lines" != 1 ]; then ok=0; fi
+    if [ "$status" = 2 ]; then echo "$first" | grep -Eq -- " \($(basename "$1")( [a-z-]+)? --help\)$" || ok=0; fi
     if [ $ok = 1 ]; then
         echo "ok   $name: exit $got: $first"
     else
@@ -105,14 +106,14 @@ wait $writer 2> /dev/null
 expect "a world whose writer was killed" 1 "incomplete synthetic world" \
     "$bin/r4d-reproduce" sim --root "$work/world" --table main --out "$work/out" --quick
 
-# Argument vectors: usage errors exit 2 with one line before the usage text.
+# Argument vectors: usage errors exit 2 with one line that ends with a pointer to a --help.
 expect "r4d-reproduce: no command" 2 "missing command" "$bin/r4d-reproduce"
 expect "r4d-reproduce: unknown flag" 2 "unknown argument '--nope'" "$bin/r4d-reproduce" demo --nope
 expect "r4d-reproduce: a flag without its value" 2 "--out needs a value" "$bin/r4d-reproduce" sim --out
 expect "r4d-reproduce: unknown scale" 2 "--scale is quick, standard or full" "$bin/r4d-reproduce" sim --root "$work/world" --table main --out "$work/out" --scale huge
 expect "r4d-reproduce: a dropout that is not a number" 2 "--reference-dropout needs a number, got 'half'" "$bin/r4d-reproduce" sim --root "$work/world" --table main --out "$work/out" --reference-dropout half
 expect "r4d-reproduce: a dropout of 1" 2 "--reference-dropout must lie in \\[0, 1\\)" "$bin/r4d-reproduce" sim --root "$work/world" --table main --out "$work/out" --reference-dropout 1
-expect "r4d-sim: a frame count that is not a number" 2 "--frames: not a number" "$bin/r4d-sim" --out "$work/w2" --frames many --seed 1 --lighting day
+expect "r4d-sim: a frame count that is not a number" 2 "--frames needs an integer, got 'many'" "$bin/r4d-sim" --out "$work/w2" --frames many --seed 1 --lighting day
 expect "r4d-kitti: unknown command" 2 "unknown command 'statz'" "$bin/r4d-kitti" statz
 
 # The r4d command: model files that are not models, numbers out of range, a model that needs images.
@@ -138,6 +139,58 @@ m.write_safetensors(sys.argv[3], tensors, meta)
 PY
 expect "r4d: a model file whose parity sample is cut short" 1 "r4d.sample: malformed parity sample" \
     "$bin/r4d" evaluate --model "$work/bad_sample.safetensors" --root "$src/data/kitti_sample" --split sample
+
+# The one parser (apps/common/args.hpp), in every command: a flag twice, an integer that is not
+# one, a number out of its range, and --help and --version (exit 0, on stdout).
+expect "r4d: a flag given twice" 2 "--split given twice \(r4d train --help\)" \
+    "$bin/r4d" train --root "$src/data/kitti_sample" --split sample --split sample --model geometry --out "$work/m.safetensors"
+expect "r4d: --epochs 2.9" 2 "--epochs needs an integer, got '2.9' \(r4d train --help\)" \
+    "$bin/r4d" train --root "$src/data/kitti_sample" --split sample --model geometry --out "$work/m.safetensors" --epochs 2.9
+expect "r4d: --epochs 0" 2 "--epochs must lie in \[1, 100000\], got 0" \
+    "$bin/r4d" train --root "$src/data/kitti_sample" --split sample --model geometry --out "$work/m.safetensors" --epochs 0
+expect "r4d: --seed 1.5" 2 "--seed needs an integer, got '1.5'" \
+    "$bin/r4d" train --root "$src/data/kitti_sample" --split sample --model geometry --out "$work/m.safetensors" --seed 1.5
+expect "r4d: a missing required flag" 2 "evaluate needs --split \(r4d evaluate --help\)" \
+    "$bin/r4d" evaluate --model geometry --root "$src/data/kitti_sample"
+expect "r4d-reproduce: a flag given twice" 2 "--out given twice \(r4d-reproduce sim --help\)" \
+    "$bin/r4d-reproduce" sim --root "$work/world" --table main --out "$work/out" --out "$work/out"
+expect "r4d-reproduce: a switch given twice" 2 "--quick given twice" "$bin/r4d-reproduce" demo --quick --quick
+expect "r4d-reproduce: a box noise out of range" 2 "--box-noise must lie in \[0, 0.5\], got 2" \
+    "$bin/r4d-reproduce" sim --root "$work/world" --table main --out "$work/out" --box-noise 2
+expect "r4d-reproduce: an unknown table" 2 "--table has an unknown item 'mian'" \
+    "$bin/r4d-reproduce" sim --root "$work/world" --table main,mian --out "$work/out"
+expect "r4d-sim: a flag given twice" 2 "--seed given twice" "$bin/r4d-sim" --out "$work/w2" --frames 2 --seed 1 --seed 2 --lighting day
+expect "r4d-sim: --frames 2.9" 2 "--frames needs an integer, got '2.9'" "$bin/r4d-sim" --out "$work/w2" --frames 2.9 --seed 1 --lighting day
+expect "r4d-sim: a missing required flag" 2 "r4d-sim needs --lighting \(r4d-sim --help\)" "$bin/r4d-sim" --out "$work/w2" --frames 2 --seed 1
+expect "r4d-kitti: a flag given twice" 2 "--root given twice \(r4d-kitti stats --help\)" \
+    "$bin/r4d-kitti" stats --root "$work/kitti" --root "$work/kitti" --split sample
+expect "r4d-kitti: --folds 2.9" 2 "--folds needs an integer, got '2.9'" \
+    "$bin/r4d-kitti" splits --root "$work/kitti" --split sample --out "$work/folds" --folds 2.9
+expect "r4d-kitti: a cutoff of 0" 2 "--cutoff must be > 0, got 0" "$bin/r4d-kitti" stats --root "$work/kitti" --split sample --cutoff 0
+
+# expect_reply NAME PATTERN COMMAND...: exit 0, nothing on stderr, stdout's first line matches PATTERN.
+expect_reply() {
+    local name=$1 pattern=$2
+    shift 2
+    (timeout 20 "$@") > "$work/stdout.txt" 2> "$work/stderr.txt" < /dev/null
+    local got=$?
+    if [ "$got" = 0 ] && [ ! -s "$work/stderr.txt" ] && head -n 1 "$work/stdout.txt" | grep -Eq -- "$pattern"; then
+        echo "ok   $name: $(head -n 1 "$work/stdout.txt")"
+    else
+        echo "FAIL $name: expected exit 0 and /$pattern/, got exit $got: $(head -n 2 "$work/stdout.txt" "$work/stderr.txt")"
+        failures=$((failures + 1))
+    fi
+}
+for tool in r4d r4d-sim r4d-kitti r4d-reproduce; do
+    expect_reply "$tool --help" "^usage: $tool" "$bin/$tool" --help
+    expect_reply "$tool -h" "^usage: $tool" "$bin/$tool" -h
+    expect_reply "$tool --version" "^$tool [0-9]+\.[0-9]+\.[0-9]+$" "$bin/$tool" --version
+done
+expect_reply "r4d train --help" "^usage: r4d train --root DIR --split S" "$bin/r4d" train --help
+expect_reply "r4d predict -h" "^usage: r4d predict" "$bin/r4d" predict -h
+expect_reply "r4d-reproduce sim --help" "^usage: r4d-reproduce sim" "$bin/r4d-reproduce" sim --help
+expect_reply "r4d-kitti splits --help" "^usage: r4d-kitti splits" "$bin/r4d-kitti" splits --help
+expect_reply "r4d-sim evaluate-ground --help" "^usage: r4d-sim evaluate-ground DIR" "$bin/r4d-sim" evaluate-ground --help
 
 if [ $failures -gt 0 ]; then
     echo "$failures case(s) failed"

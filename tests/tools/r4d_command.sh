@@ -28,11 +28,34 @@ status=$?
 set -e
 [ "$status" = 2 ] || fail "an unknown model gave status $status, not 2"
 grep -q "unknown model 'no-such-model'" "$work/err.txt" || fail "the error does not name the model"
+# One line, ending with where the usage is (not the whole usage text).
+[ "$(wc -l < "$work/err.txt")" = 1 ] || fail "a usage error of more than one line: $(cat "$work/err.txt")"
+grep -q "(r4d train --help)$" "$work/err.txt" || fail "the usage error does not point to r4d train --help"
 
 "$r4d" predict --model "$work/tiny.safetensors" --root "$root" --split sample --out "$work/pred" \
     > "$work/predict.md" 2> "$work/predict.log" || { cat "$work/predict.log"; fail "predict"; }
 "$r4d" evaluate --model "$work/tiny.safetensors" --root "$root" --split sample --out "$work/eval" > "$work/eval.md"
 grep -q "Abs Rel" "$work/eval.md" || fail "evaluate printed no metrics"
+# A model saved from C++ with plain est.save(path) (its metadata only the estimator's own
+# r4d.signature, r4d.format and r4d.sample: here the trained file with the rest removed) opens
+# as its composition, read with the default data options (those it was trained with), and
+# predicts as the file with metadata did.
+"$py" - "$src/tools/torch" "$work/tiny.safetensors" "$work/plain.safetensors" <<'PY'
+import sys
+sys.path.insert(0, sys.argv[1])
+import r4d_mirror as m
+tensors, meta = m.read_safetensors(sys.argv[2])
+assert "r4d.model" in meta and "r4d.data" in meta, sorted(meta)
+plain = {k: v for k, v in meta.items() if k in ("r4d.signature", "r4d.format", "r4d.sample")}
+m.write_safetensors(sys.argv[3], tensors, plain)
+PY
+"$r4d" predict --model "$work/plain.safetensors" --root "$root" --split sample --out "$work/pred_plain" \
+    > "$work/predict_plain.md" 2> "$work/predict_plain.log" || { cat "$work/predict_plain.log"; fail "predict with a plain save() file"; }
+for f in "$work"/pred/*; do
+    case $(basename "$f") in metrics.*) continue ;; esac  # these name the model file
+    cmp -s "$f" "$work/pred_plain/$(basename "$f")" || fail "the plain save() file predicted otherwise: $(basename "$f")"
+done
+grep -q '"model": "geometry"' "$work"/pred_plain/*.json || fail "the plain save() file was not found to be geometry"
 # --precision bf16 on a geometry model: nothing runs in bf16 (no trunk, no ROI FC), a note says
 # so, and the metrics are fp32's; an unknown precision is a usage error.
 "$r4d" evaluate --model "$work/tiny.safetensors" --root "$root" --split sample --precision bf16 \
@@ -44,6 +67,24 @@ set +e
 status=$?
 set -e
 [ "$status" = 2 ] || fail "--precision fp16 gave status $status, not 2"
+grep -q "^r4d: --precision is fp32 or bf16, got 'fp16' (r4d evaluate --help)$" "$work/err_p.txt" ||
+    fail "--precision fp16: $(cat "$work/err_p.txt")"
+# The one parser: a flag twice, an integer that is not one, --help and --version (exit 0).
+set +e
+"$r4d" evaluate --model "$work/tiny.safetensors" --root "$root" --root "$root" --split sample 2> "$work/err_twice.txt"
+status=$?
+"$r4d" train --root "$root" --split sample --model geometry --out "$work/y.safetensors" --epochs 2.9 2> "$work/err_epochs.txt"
+status_epochs=$?
+set -e
+[ "$status" = 2 ] || fail "a flag given twice gave status $status, not 2"
+grep -q "^r4d: --root given twice (r4d evaluate --help)$" "$work/err_twice.txt" || fail "twice: $(cat "$work/err_twice.txt")"
+[ "$status_epochs" = 2 ] || fail "--epochs 2.9 gave status $status_epochs, not 2"
+grep -q "^r4d: --epochs needs an integer, got '2.9' (r4d train --help)$" "$work/err_epochs.txt" ||
+    fail "--epochs 2.9: $(cat "$work/err_epochs.txt")"
+[ ! -e "$work/y.safetensors" ] || fail "--epochs 2.9 trained a model"
+"$r4d" --help | head -n 1 | grep -q "^usage: r4d models" || fail "r4d --help"
+"$r4d" train --help | grep -q -- "--epochs N" || fail "r4d train --help does not list --epochs"
+"$r4d" --version | grep -Eq "^r4d [0-9]+\.[0-9]+\.[0-9]+$" || fail "r4d --version: $("$r4d" --version)"
 
 # A detector's boxes as the targets, written as KITTI's 2D results are (3D fields unknown: -1,
 # -1000, -10; a score): here the label boxes, so every vehicle no LiDAR reference covers is a

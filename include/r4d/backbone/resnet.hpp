@@ -1,9 +1,9 @@
 #pragma once
-// backbone::ResNet<Depth>: torchvision's ResNet trunk (cnn/resnet.hpp) as an estimator's Backbone.
+// backbone::ResNet<Depth>: torchvision's ResNet trunk (cnn/resnet_trunk.hpp) as an estimator's Backbone.
 #include <string>
 #include <type_traits>
 
-#include "r4d/cnn/resnet.hpp"
+#include "r4d/cnn/resnet_trunk.hpp"
 #include "r4d/model/context.hpp"
 
 namespace r4d::backbone {

@@ -13,7 +13,7 @@
 // Size priors: the class averages (height x width x length) over the labels of KITTI's train
 // split: Car 1.53 x 1.62 x 3.89 m, Van 2.19 x 1.92 x 5.15 m, Truck 3.35 x 2.60 x 9.16 m. A target of
 // a class without a prior is an error. epochs and lr: r4d-reproduce kitti chooses them per fold
-// on a drive-disjoint inner validation fold (baselines/kitti_geometry.hpp); the defaults (200,
+// on a drive-disjoint inner validation fold (experiments/kitti_protocol.hpp); the defaults (200,
 // 3e-3) are a good start.
 #include <algorithm>
 #include <cmath>

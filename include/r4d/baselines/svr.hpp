@@ -10,7 +10,7 @@
 //
 // Hyper-parameters: the defaults (pixels, C 10, gamma 8, epsilon 0.5) are a good start on
 // KITTI; r4d-reproduce kitti chooses C and gamma per fold on a drive-disjoint inner validation
-// fold (baselines/kitti_geometry.hpp). libsvm's training time grows about quadratically with the sample count: above
+// fold (experiments/kitti_protocol.hpp). libsvm's training time grows about quadratically with the sample count: above
 // max_samples targets a seeded random subset is used (KITTI's ~3400 training targets fit whole
 // and train in under a second here).
 #include <svm.h>

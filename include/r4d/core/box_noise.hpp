@@ -4,7 +4,7 @@
 // edges: its height), so a far, small box gets proportionally the same noise as a near one. The
 // result is clipped to the image and kept at least min_side pixels a side (inside the image), so
 // frames still pass graph::validate. fraction 0 leaves every box untouched. Seeded: one seed,
-// one result. Used to test robustness to detector boxes (baselines/box_noise.hpp) and as a
+// one result. Used to test robustness to detector boxes (baselines/box_overlap.hpp) and as a
 // training augmentation (train::TrainerOptions::box_jitter).
 #include <algorithm>
 #include <cmath>

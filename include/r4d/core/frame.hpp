@@ -47,6 +47,26 @@ inline ReferenceKind reference_kind(std::string_view name) {
     return static_cast<ReferenceKind>(registry.names.size() - 1);
 }
 
+// The kinds of this process by number: the built-in four, then the user kinds in the order they
+// were first named. A model file records them (Estimator::save), since a kind's number is what a
+// model sees.
+inline std::vector<std::string> reference_kind_table() {
+    auto& registry = detail::reference_kind_names();
+    const std::lock_guard lock(registry.mutex);
+    return registry.names;
+}
+
+// Makes the kinds of a model file's table (`names`, by number) this process's kinds of the same
+// numbers, naming the ones it lacks; an error where a name has another number here.
+inline void require_reference_kinds(const std::vector<std::string>& names, const std::string& where) {
+    for (std::size_t k = 0; k < names.size(); ++k) {
+        const int here = static_cast<int>(reference_kind(names[k]));
+        require(here == static_cast<int>(k), where, "the model's reference kind '", names[k], "' is kind ", k,
+                ", in this process it is kind ", here, " (user kinds are numbered in the order they are first named: "
+                "load the model before naming other kinds, or name its kinds first, in its order)");
+    }
+}
+
 // Whether k is a kind of this process (built-in or registered).
 inline bool is_known(ReferenceKind k) {
     auto& registry = detail::reference_kind_names();

@@ -34,6 +34,8 @@
 #include <utility>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 #include "r4d/estimator/parity_sample.hpp"
 #include "r4d/graph/graph.hpp"
 #include "r4d/io/weights.hpp"
@@ -41,6 +43,9 @@
 #include "r4d/nn/threads.hpp"
 
 namespace r4d {
+
+// A model file's table of reference kinds (names by number, JSON), written by save, checked by load.
+inline constexpr const char* reference_kinds_key = "r4d.reference_kinds";
 
 namespace detail {
 // Objects kept for reuse by concurrent callers: lease() hands out one (a new one when none is
@@ -98,16 +103,22 @@ struct edges {};
 template <class... H>
 struct heads {};
 
+// What an estimator is made with. Two kinds of setting:
+//   run time (graph, min_distance, threads): read by every call; an estimator changes them
+//     through set_graph, set_min_distance and set_threads;
+//   construction (distance_scale, freeze_backbone, seed): they shape the parts' setup, the
+//     initial weights and which parameters train, so they are fixed once the estimator exists.
+// options() reads both, const.
 struct EstimatorOptions {
-    graph::GraphOptions graph{};                    // max_refs (50) and the reference selection rule
-    double distance_scale = graph::default_distance_scale;  // metres per network unit
-    double min_distance = 1.0;                      // predictions are clamped to at least this (metres)
-    int threads = 0;                                // of each predict / train_step call; 0: the caller's (nn/threads.hpp)
-    // Training leaves the backbone as it is: evaluation mode (BatchNorm statistics kept), no
-    // gradient into it, its parameters frozen for the optimiser. For a trunk trained elsewhere,
-    // and the frozen-trunk ablation.
+    graph::GraphOptions graph{};                    // run time: max_refs (50) and the reference selection rule
+    double distance_scale = graph::default_distance_scale;  // construction: metres per network unit
+    double min_distance = 1.0;                      // run time: predictions are clamped to at least this (metres)
+    int threads = 0;                                // run time: of each predict / train_step call; 0: the caller's (nn/threads.hpp)
+    // Construction: training leaves the backbone as it is: evaluation mode (BatchNorm statistics
+    // kept), no gradient into it, its parameters frozen for the optimiser. For a trunk trained
+    // elsewhere, and the frozen-trunk ablation.
     bool freeze_backbone = false;
-    std::uint64_t seed = 1;                         // initialisation
+    std::uint64_t seed = 1;                         // construction: initialisation
 };
 
 template <class Backbone, class Nodes, class Edges, class Fusion, class Heads>
@@ -141,7 +152,7 @@ class Estimator<B, nodes<N...>, edges<E...>, F, heads<H...>> {
 
 public:
     // The composition as a string: recorded in weight files, checked on load.
-    std::string signature() {
+    std::string signature() const {
         const auto list = [](const char* name, std::initializer_list<std::string> parts) {
             std::string s = std::string(name) + "<";
             bool first = true;
@@ -178,7 +189,13 @@ public:
     }
 
     const EstimatorOptions& options() const { return opt_; }
-    EstimatorOptions& options() { return opt_; }
+    // The run-time options (EstimatorOptions); not while another thread predicts with this estimator.
+    void set_graph(const graph::GraphOptions& g) { opt_.graph = g; }  // checked by the next call's graph
+    void set_min_distance(double metres) { opt_.min_distance = metres; }
+    void set_threads(int n) {
+        require(n >= 0, "Estimator::set_threads", "threads must be >= 0 (0: the caller's), got ", n);
+        opt_.threads = n;
+    }
     B& backbone() { return backbone_; }
 
     // Parameters under stable dotted names: backbone.*, nodes.<i>.*, edges.<i>.*, fusion.*,
@@ -254,6 +271,7 @@ public:
         nn::Sets sets_;
         nn::PairRows pair_rows_;
         Matrix node_emb_, ref_nodes_, head_in_, weights_;
+        std::vector<const Frame*> frames_;  // predict(span<const Frame>)'s batch
     };
 
     std::vector<TargetPrediction> predict(const Frame& frame) const {
@@ -265,6 +283,16 @@ public:
     // as one batch (with a backbone they must share one image size). The distance is the first
     // head's; every head adds its per-target outputs. Const and thread-safe: any number of threads
     // may predict with one estimator at once (while none trains it or changes its weights).
+    std::vector<std::vector<TargetPrediction>> predict(std::span<const Frame> frames) const {
+        const auto lease = pool_.lease();
+        return predict(frames, *lease);
+    }
+    std::vector<std::vector<TargetPrediction>> predict(std::span<const Frame> frames, Workspace& ws) const {
+        ws.frames_.clear();
+        for (const Frame& f : frames) ws.frames_.push_back(&f);
+        return predict(std::span<const Frame* const>(ws.frames_), ws);
+    }
+    // The same over frames held elsewhere (a shuffled or filtered batch: Trainer, eval::evaluate).
     std::vector<std::vector<TargetPrediction>> predict(std::span<const Frame* const> frames) const {
         const auto lease = pool_.lease();
         return predict(frames, *lease);
@@ -349,12 +377,16 @@ public:
     }
 
     // ---- weight files ----------------------------------------------------------------------
-    // `metadata`: the caller's own string entries (the `r4d` command records the model's name,
-    // its data options and provenance); "r4d.signature" is the estimator's. The file also holds
+    // `metadata`: the caller's own string entries (models::save records the model's name, its
+    // data options and provenance, models/model_file.hpp); "r4d.signature" is the estimator's.
+    // Entries of the file last loaded (metadata()) that `metadata` does not set are written
+    // back: a loaded model saved again keeps its name and data options. The file also holds
     // the parity sample (estimator/parity_sample.hpp): a small frame and this estimator's
     // predictions for it, which load checks.
     void save(const std::filesystem::path& path, std::map<std::string, std::string> metadata = {}) {
+        for (const auto& [key, value] : kept_metadata_) metadata.emplace(key, value);
         metadata["r4d.signature"] = signature();
+        metadata[reference_kinds_key] = nlohmann::json(reference_kind_table()).dump();
         io::SafeTensors file = io::collect_weights(*this);
         const Frame f = sample::make_sample_frame(B::has_features, B::has_features && backbone_.in_channels() == 4);
         const Inference chosen = inference_;  // the sample's predictions are the fp32 reference's
@@ -380,10 +412,33 @@ public:
     enum class SampleCheck { on, off };
     LoadReport load(const std::filesystem::path& path, SampleCheck check = SampleCheck::on) {
         const auto file = io::read_safetensors(path);
+        LoadReport report = load_file(file, path, check);
+        kept_metadata_.clear();
+        for (const auto& [key, value] : file.metadata)
+            if (key != "r4d.signature" && key != "r4d.format" && key != sample::metadata_key && key != reference_kinds_key)
+                kept_metadata_.emplace(key, value);
+        return report;
+    }
+    // The caller's metadata of the file last loaded (all but the estimator's own r4d.signature,
+    // r4d.format, r4d.sample and r4d.reference_kinds entries); empty before a load.
+    const std::map<std::string, std::string>& metadata() const { return kept_metadata_; }
+
+private:
+    LoadReport load_file(const io::SafeTensors& file, const std::filesystem::path& path, SampleCheck check) {
         const auto it = file.metadata.find("r4d.signature");
         require(it != file.metadata.end(), path.string(), "not an r4d estimator file (no r4d.signature metadata)");
         require(it->second == signature(), path.string(), "weights of another composition: the file holds ", it->second,
                 ", this estimator is ", signature());
+        // The reference kinds by number as the model saw them (files before r4d recorded them: none).
+        if (const auto kinds = file.metadata.find(reference_kinds_key); kinds != file.metadata.end()) {
+            std::vector<std::string> names;
+            try {
+                names = nlohmann::json::parse(kinds->second).get<std::vector<std::string>>();
+            } catch (const nlohmann::json::exception& e) {
+                throw Error(path.string(), std::string("bad ") + reference_kinds_key + " metadata: " + e.what());
+            }
+            require_reference_kinds(names, path.string());
+        }
         const io::LoadOptions options{.prefix = "", .ignore = io::names_matching({std::string(sample::image_key),
                                                                     std::string(sample::depth_key)})};
         if (check == SampleCheck::off) {
@@ -423,7 +478,6 @@ public:
         return {true, d.ratio, ""};
     }
 
-private:
     struct Inference {
         nn::Precision precision = nn::Precision::fp32;
         nn::Engine engine = nn::Engine::reference;
@@ -653,6 +707,7 @@ private:
     Eigen::Index node_width_ = 0, width_ = 0;  // node embeddings; pairs and head inputs
     bool training_ = false;
     mutable detail::Pool<Workspace> pool_;  // predict's workspaces
+    std::map<std::string, std::string> kept_metadata_;  // metadata(): set by a load that succeeds
 
     // The training path's batch (its scratches stay unused: the parts cache in themselves) and
     // gradients, kept across calls (allocated once, reused).

@@ -32,7 +32,7 @@
 #include "r4d/core/frame.hpp"
 #include "r4d/core/random.hpp"
 #include "r4d/io/safetensors.hpp"
-#include "r4d/model/heads.hpp"
+#include "r4d/model/head_io.hpp"
 
 namespace r4d::sample {
 

@@ -68,6 +68,29 @@ Evaluation evaluate(Predictor& predictor, std::span<const Frame> frames, int bat
     return e;
 }
 
+// The schema (docs/data.md, "Metrics files"): the metrics' keys (eval/metrics.hpp), then
+// "by_distance" (the bins), "intervals" (with spreads) and "seconds_per_target". The per-target
+// predictions, truths and spreads are not written: read back, they are empty.
+template <class Json>
+void to_json(Json& j, const Evaluation& e) {
+    j = Json(e.metrics);
+    j["by_distance"] = e.by_distance;
+    if (e.intervals) j["intervals"] = *e.intervals;
+    j["seconds_per_target"] = e.seconds_per_target;
+}
+
+template <class Json>
+void from_json(const Json& j, Evaluation& e) {
+    const char* what = "eval::Evaluation (JSON)";
+    e = Evaluation{};
+    e.metrics = j.template get<Metrics>();
+    const Json& bins = detail::json_key(j, "by_distance", what);
+    require(bins.is_array(), what, "key 'by_distance' must be an array, got ", bins.type_name());
+    for (const Json& b : bins) e.by_distance.push_back(b.template get<DistanceBin>());
+    if (const auto it = j.find("intervals"); it != j.end()) e.intervals = it->template get<IntervalMetrics>();
+    e.seconds_per_target = detail::json_number(j, "seconds_per_target", what);
+}
+
 // Post-hoc calibration of an estimator's spread on held-out frames (never the frames it reports):
 // multiplies it by fit_spread_scale's factor, so that the `coverage` intervals cover that share of
 // `frames`. Returns the factor.

@@ -3,7 +3,7 @@
 // intervals (share of targets whose true distance lies inside), their mean width relative to
 // the true distance, and the calibration curve (expected against observed coverage). And the
 // post-hoc calibration: one factor for every spread, fitted on held-out frames so that the 90 %
-// interval covers 90 % of them. Intervals are Laplace(distance, spread) (model/heads.hpp).
+// interval covers 90 % of them. Intervals are Laplace(distance, spread) (model/head_io.hpp).
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
@@ -12,7 +12,8 @@
 #include <vector>
 
 #include "r4d/core/error.hpp"
-#include "r4d/model/heads.hpp"
+#include "r4d/eval/metrics.hpp"
+#include "r4d/model/head_io.hpp"
 
 namespace r4d::eval {
 
@@ -66,14 +67,35 @@ inline IntervalMetrics interval_metrics(std::span<const double> predictions, std
     return m;
 }
 
-// results.json's form: coverage80, coverage90, width80, width90, metres90, targets, and the
-// curve as [expected, observed] pairs.
-inline nlohmann::json interval_json(const IntervalMetrics& m) {
-    nlohmann::json curve = nlohmann::json::array();
-    for (const CoveragePoint& c : m.curve) curve.push_back({c.expected, c.observed});
-    return {{"targets", m.count},  {"coverage80", m.coverage80}, {"coverage90", m.coverage90},
-            {"width80", m.width80}, {"width90", m.width90},       {"metres90", m.metres90},
-            {"curve", curve}};
+// The schema (docs/data.md, "Metrics files"; eval/metrics.hpp for the reading rules):
+//   {"count", "coverage80", "coverage90", "width80", "width90", "metres90",
+//    "curve": [[expected, observed], ...]}
+template <class Json>
+void to_json(Json& j, const IntervalMetrics& m) {
+    Json curve = Json::array();
+    for (const CoveragePoint& c : m.curve) curve.push_back(Json::array({c.expected, c.observed}));
+    j = Json{{"count", m.count},     {"coverage80", m.coverage80}, {"coverage90", m.coverage90},
+             {"width80", m.width80}, {"width90", m.width90},       {"metres90", m.metres90},
+             {"curve", curve}};
+}
+
+template <class Json>
+void from_json(const Json& j, IntervalMetrics& m) {
+    const char* what = "eval::IntervalMetrics (JSON)";
+    m.count = detail::json_count(j, "count", what);
+    m.coverage80 = detail::json_number(j, "coverage80", what);
+    m.coverage90 = detail::json_number(j, "coverage90", what);
+    m.width80 = detail::json_number(j, "width80", what);
+    m.width90 = detail::json_number(j, "width90", what);
+    m.metres90 = detail::json_number(j, "metres90", what);
+    const Json& curve = detail::json_key(j, "curve", what);
+    require(curve.is_array(), what, "key 'curve' must be an array, got ", curve.type_name());
+    m.curve.clear();
+    for (const Json& p : curve) {
+        require(p.is_array() && p.size() == 2 && p[0].is_number() && p[1].is_number(), what,
+                "key 'curve' holds ", p.dump(), ", not an [expected, observed] pair");
+        m.curve.push_back({p[0].template get<double>(), p[1].template get<double>()});
+    }
 }
 
 // The factor f that makes the `coverage` intervals of spread f x spreads cover exactly that share

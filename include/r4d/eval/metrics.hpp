@@ -11,7 +11,7 @@
 
 #include <cmath>
 #include <cstddef>
-#include <filesystem>
+#include <cstdint>
 #include <limits>
 #include <optional>
 #include <span>
@@ -19,7 +19,6 @@
 #include <vector>
 
 #include "r4d/core/error.hpp"
-#include "r4d/io/atomic_file.hpp"
 
 namespace r4d::eval {
 
@@ -110,29 +109,73 @@ inline std::vector<DistanceBin> metrics_by_distance(std::span<const double> pred
     return bins;
 }
 
-// JSON: {"count", "lt5", "lt10", "lt15", "abs_rel", "sq_rel", "rmse", "rmse_log"} (fractions).
-inline void to_json(nlohmann::json& j, const Metrics& m) {
-    j = {{"count", m.count},     {"lt5", m.lt5},       {"lt10", m.lt10}, {"lt15", m.lt15},
-         {"abs_rel", m.abs_rel}, {"sq_rel", m.sq_rel}, {"rmse", m.rmse}, {"rmse_log", m.rmse_log}};
+// The metrics schema (docs/data.md, "Metrics files"): every command, the trainer's state and the
+// reproduction write and read these keys, through these functions only (nlohmann's ADL hooks, so
+// json(m) and j.get<Metrics>() work for nlohmann::json and ordered_json alike).
+//   Metrics      {"count", "lt5", "lt10", "lt15", "abs_rel", "sq_rel", "rmse", "rmse_log"}
+//   DistanceBin  {"lo", "hi" (null for infinity), "count", and the metrics when count > 0}
+// Shares are fractions. Reading checks every key: a missing key or a value of the wrong type is
+// an r4d::Error that names the key.
+namespace detail {
+
+template <class Json>
+const Json& json_key(const Json& j, const char* key, const char* what) {
+    require(j.is_object(), what, "expected a JSON object, got ", j.type_name());
+    const auto it = j.find(key);
+    require(it != j.end(), what, "no key '", key, "'");
+    return *it;
+}
+template <class Json>
+double json_number(const Json& j, const char* key, const char* what) {
+    const Json& v = json_key(j, key, what);
+    require(v.is_number(), what, "key '", key, "' must be a number, got ", v.type_name());
+    return v.template get<double>();
+}
+template <class Json>
+std::size_t json_count(const Json& j, const char* key, const char* what) {
+    const Json& v = json_key(j, key, what);
+    require(v.is_number_integer() && v.template get<std::int64_t>() >= 0, what, "key '", key,
+            "' must be a count (an integer >= 0), got ", v.dump());
+    return v.template get<std::size_t>();
 }
 
-// {"lo", "hi" (null for infinity), "count", and the metrics when the bin has pairs}.
-inline void to_json(nlohmann::json& j, const DistanceBin& bin) {
-    j = bin.metrics ? nlohmann::json(*bin.metrics) : nlohmann::json{{"count", 0}};
+}  // namespace detail
+
+template <class Json>
+void to_json(Json& j, const Metrics& m) {
+    j = Json{{"count", m.count},     {"lt5", m.lt5},       {"lt10", m.lt10}, {"lt15", m.lt15},
+             {"abs_rel", m.abs_rel}, {"sq_rel", m.sq_rel}, {"rmse", m.rmse}, {"rmse_log", m.rmse_log}};
+}
+
+template <class Json>
+void from_json(const Json& j, Metrics& m) {
+    const char* what = "eval::Metrics (JSON)";
+    m.count = detail::json_count(j, "count", what);
+    m.lt5 = detail::json_number(j, "lt5", what);
+    m.lt10 = detail::json_number(j, "lt10", what);
+    m.lt15 = detail::json_number(j, "lt15", what);
+    m.abs_rel = detail::json_number(j, "abs_rel", what);
+    m.sq_rel = detail::json_number(j, "sq_rel", what);
+    m.rmse = detail::json_number(j, "rmse", what);
+    m.rmse_log = detail::json_number(j, "rmse_log", what);
+}
+
+template <class Json>
+void to_json(Json& j, const DistanceBin& bin) {
+    j = bin.metrics ? Json(*bin.metrics) : Json{{"count", 0}};
     j["lo"] = bin.lo;
-    j["hi"] = std::isinf(bin.hi) ? nlohmann::json(nullptr) : nlohmann::json(bin.hi);
+    j["hi"] = std::isinf(bin.hi) ? Json(nullptr) : Json(bin.hi);
 }
 
-// results.json as later tools write it: the metrics, with "by_distance" when bins are given.
-inline nlohmann::json metrics_json(const Metrics& m, std::span<const DistanceBin> bins = {}) {
-    nlohmann::json j = m;
-    if (!bins.empty()) j["by_distance"] = std::vector<DistanceBin>(bins.begin(), bins.end());
-    return j;
-}
-
-inline void write_metrics_json(const std::filesystem::path& path, const Metrics& m,
-                               std::span<const DistanceBin> bins = {}) {
-    io::write_text_atomically(path, metrics_json(m, bins).dump(2) + "\n");
+template <class Json>
+void from_json(const Json& j, DistanceBin& bin) {
+    const char* what = "eval::DistanceBin (JSON)";
+    bin.lo = detail::json_number(j, "lo", what);
+    const Json& hi = detail::json_key(j, "hi", what);
+    require(hi.is_null() || hi.is_number(), what, "key 'hi' must be a number or null, got ", hi.type_name());
+    bin.hi = hi.is_null() ? std::numeric_limits<double>::infinity() : hi.template get<double>();
+    bin.metrics.reset();
+    if (detail::json_count(j, "count", what) > 0) bin.metrics = j.template get<Metrics>();
 }
 
 }  // namespace r4d::eval

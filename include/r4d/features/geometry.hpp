@@ -12,7 +12,7 @@
 #include <vector>
 
 #include "r4d/model/concepts.hpp"
-#include "r4d/graph/features.hpp"
+#include "r4d/graph/inputs.hpp"
 #include "r4d/nn/mlp.hpp"
 
 namespace r4d {

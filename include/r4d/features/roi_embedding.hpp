@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "r4d/cnn/roi_align.hpp"
+#include "r4d/graph/inputs.hpp"
 #include "r4d/model/concepts.hpp"
 #include "r4d/nn/activation.hpp"
 #include "r4d/nn/linear.hpp"

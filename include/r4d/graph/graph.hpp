@@ -15,6 +15,9 @@
 
 namespace r4d::graph {
 
+// Distances enter networks divided by this scale (metres) and leave them multiplied by it.
+inline constexpr double default_distance_scale = 100.0;
+
 // How a target's references are chosen when it has more than max_refs.
 enum class Selection {
     nearest_in_image,  // smallest distance between box centres, in pixels (the default)

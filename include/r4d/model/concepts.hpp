@@ -21,7 +21,7 @@
 #include "r4d/core/frame.hpp"
 #include "r4d/core/random.hpp"
 #include "r4d/model/context.hpp"
-#include "r4d/model/heads.hpp"
+#include "r4d/model/head_io.hpp"
 #include "r4d/model/losses.hpp"
 #include "r4d/nn/pair_rows.hpp"
 #include "r4d/nn/parameter.hpp"

@@ -8,7 +8,6 @@
 #include <vector>
 
 #include "r4d/core/tensor.hpp"
-#include "r4d/graph/features.hpp"
 #include "r4d/graph/graph.hpp"
 
 namespace r4d {

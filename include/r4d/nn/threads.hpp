@@ -13,6 +13,11 @@
 
 #ifdef _OPENMP
 #include <omp.h>
+#elif defined(R4D_HAVE_ONEDNN)
+// libgomp's, which oneDNN's OpenMP runtime links: present, and used by oneDNN, even in a build
+// without -fopenmp (ThreadScope below).
+extern "C" int omp_get_max_threads();
+extern "C" void omp_set_num_threads(int);
 #endif
 
 namespace r4d::nn {
@@ -36,15 +41,37 @@ inline int set_threads(int n) {
     return threads();
 }
 
-// The calling thread's count set to n for a scope, and restored after.
+// The calling thread's count in the OpenMP runtime set for a scope, and restored after. The runtime
+// is r4d's own pool with -fopenmp, and oneDNN's (the same libgomp) in a build with oneDNN but
+// without -fopenmp; with neither there is none and this does nothing.
+//   ThreadScope()    the runtime's count set to threads(): oneDNN runs on as many threads as r4d,
+//                    so on one in a build without -fopenmp (oneDNN fixes a primitive's count
+//                    when it is made: hold one while making primitives too);
+//   ThreadScope(n)   the count set to n (>= 1).
 class ThreadScope {
 public:
-    explicit ThreadScope(int n) : before_(threads()) { set_threads(n); }
-    ~ThreadScope() { set_threads(before_); }
+    ThreadScope() : ThreadScope(threads()) {}
+    explicit ThreadScope(int n) : before_(runtime_threads()) { set_runtime_threads(n < 1 ? 1 : n); }
+    ~ThreadScope() { set_runtime_threads(before_); }
     ThreadScope(const ThreadScope&) = delete;
     ThreadScope& operator=(const ThreadScope&) = delete;
 
 private:
+    static int runtime_threads() {
+#if defined(_OPENMP) || defined(R4D_HAVE_ONEDNN)
+        return omp_get_max_threads();
+#else
+        return 1;
+#endif
+    }
+    static void set_runtime_threads(int n) {
+#if defined(_OPENMP) || defined(R4D_HAVE_ONEDNN)
+        omp_set_num_threads(n);
+#else
+        (void)n;
+#endif
+    }
+
     int before_;
 };
 

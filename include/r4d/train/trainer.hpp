@@ -328,13 +328,7 @@ private:
             for (const auto& je : state.at("epochs")) {
                 EpochReport e{je.at("epoch").get<int>(), je.at("train_loss").get<double>(), std::nullopt,
                               je.at("seconds").get<double>()};
-                if (je.contains("val")) {
-                    const auto& v = je.at("val");
-                    e.val = eval::Metrics{v.at("count").get<std::size_t>(), v.at("lt5").get<double>(),
-                                          v.at("lt10").get<double>(), v.at("lt15").get<double>(),
-                                          v.at("abs_rel").get<double>(), v.at("sq_rel").get<double>(),
-                                          v.at("rmse").get<double>(), v.at("rmse_log").get<double>()};
-                }
+                if (je.contains("val")) e.val = je.at("val").get<eval::Metrics>();
                 report.epochs.push_back(e);
             }
         } catch (const nlohmann::json::exception& e) {

@@ -1,6 +1,6 @@
 #include <doctest/doctest.h>
 
-#include <r4d/baselines/kitti_geometry.hpp>
+#include <r4d/experiments/kitti_protocol.hpp>
 
 #include <algorithm>
 #include <cmath>
@@ -13,8 +13,8 @@ using namespace r4d;
 
 TEST_CASE("the committed KITTI folds partition the train split, drive-disjoint, as r4d-kitti splits makes them") {
     std::vector<std::string> all;
-    for (const auto& f : baselines::default_kitti_folds()) {
-        const auto ids = kitti::read_image_set(test::source_dir() / f);
+    for (const auto& f : test::kitti_folds()) {
+        const auto ids = kitti::read_image_set(f);
         CHECK(ids.size() > 400);
         all.insert(all.end(), ids.begin(), ids.end());
     }
@@ -35,7 +35,7 @@ TEST_CASE("the committed KITTI folds partition the train split, drive-disjoint, 
         std::vector<std::string> expected;
         for (std::size_t i = 0; i < d.records.size(); ++i)
             if (d.fold[i] == k) expected.push_back(d.records[i].id);
-        CHECK(kitti::read_image_set(test::source_dir() / baselines::default_kitti_folds()[k]) == expected);
+        CHECK(kitti::read_image_set(test::kitti_folds()[k]) == expected);
     }
 }
 
@@ -45,13 +45,12 @@ TEST_CASE("the geometry-only KITTI comparison, quick size: one fold, hyper-param
         MESSAGE("no KITTI labels at " << root << ": skipping the quick KITTI comparison");
         return;
     }
-    baselines::KittiGeometryOptions o;
+    experiments::KittiGeometryOptions o;
     o.root = root;
-    o.folds.clear();
-    for (const auto& f : baselines::default_kitti_folds()) o.folds.push_back((test::source_dir() / f).string());
+    o.folds = test::kitti_folds();
     o.quick = true;
     o.progress = train::TrainerOptions::Progress::never;
-    const auto report = baselines::compare_kitti_geometry(o);
+    const auto report = experiments::compare_kitti_geometry(o);
     REQUIRE(report.folds.size() == 1);
     const auto& fold = report.folds[0];
     CHECK(fold.train_frames == 300);
@@ -62,40 +61,46 @@ TEST_CASE("the geometry-only KITTI comparison, quick size: one fold, hyper-param
     REQUIRE(report.summary.size() == 5);
     const char* names[] = {"SVR", "DisNet", "R4D-NA", "R4D", "R4D-Laplace"};
     for (std::size_t i = 0; i < 5; ++i) {
-        const auto& m = fold.methods[i];
-        CAPTURE(m.name);
-        MESSAGE(m.name << ": <10% " << m.metrics.lt10 << ", abs_rel " << m.metrics.abs_rel << " (" << m.setting << ")");
-        CHECK(m.name == names[i]);
-        CHECK(m.targets == fold.eval_targets);
-        CHECK(m.metrics.lt5 <= m.metrics.lt10);
-        CHECK(m.metrics.lt10 <= m.metrics.lt15);
-        CHECK(m.metrics.lt10 > 0.2);  // far better than chance, even trained briefly
-        CHECK(m.metrics.abs_rel < 0.3);
-        CHECK(std::isfinite(m.metrics.rmse));
-        CHECK(m.train_seconds > 0);
-        CHECK(m.seconds_per_target > 0);
+        const auto& r = fold.methods[i];
+        const auto& m = r.evaluation.metrics;
+        CAPTURE(r.name);
+        MESSAGE(r.name << ": <10% " << m.lt10 << ", abs_rel " << m.abs_rel << " (" << r.setting << ")");
+        CHECK(r.name == names[i]);
+        CHECK(m.count == fold.eval_targets);
+        CHECK(m.lt5 <= m.lt10);
+        CHECK(m.lt10 <= m.lt15);
+        CHECK(m.lt10 > 0.2);  // far better than chance, even trained briefly
+        CHECK(m.abs_rel < 0.3);
+        CHECK(std::isfinite(m.rmse));
+        CHECK(r.train_seconds > 0);
+        CHECK(r.evaluation.seconds_per_target > 0);
         // A choice was made among the candidates, and the chosen one is the best of them inside train.
-        REQUIRE(m.selection.size() >= 2);
-        const auto best = std::min_element(m.selection.begin(), m.selection.end(),
+        REQUIRE(r.selection.size() >= 2);
+        const auto best = std::min_element(r.selection.begin(), r.selection.end(),
                                            [](const auto& a, const auto& b) { return a.second < b.second; });
-        CHECK(best->first == m.setting);
-        const nlohmann::json j = m;
-        CHECK(j.at("lt10").get<double>() == m.metrics.lt10);
-        CHECK(j.at("targets").get<std::size_t>() == m.targets);
+        CHECK(best->first == r.setting);
+        // results.json's row: the metrics schema (eval/table.hpp) with the chosen setting.
+        const nlohmann::json j = r;
+        CHECK(j.at("lt10").get<double>() == m.lt10);
+        CHECK(j.at("count").get<std::size_t>() == m.count);
+        CHECK(j.at("seconds_per_target").get<double>() == r.evaluation.seconds_per_target);
+        CHECK(j.at("train_seconds").get<double>() == r.train_seconds);
+        CHECK(j.at("setting") == r.setting);
+        CHECK(j.get<eval::MethodRow>().evaluation.metrics.abs_rel == m.abs_rel);
         // One fold: the summary is that fold, with no spread.
-        CHECK(report.summary[i].mean.abs_rel == m.metrics.abs_rel);
-        CHECK(report.summary[i].spread.abs_rel == 0);
+        CHECK(report.summary[i].mean.abs_rel == m.abs_rel);
+        CHECK(report.summary[i].sd.abs_rel == 0);
         // Only the uncertainty head gives intervals: calibrated by a factor its inner run fitted.
-        CHECK(m.with_spread.has_value() == (m.name == "R4D-Laplace"));
-        if (m.with_spread) {
-            CHECK(m.spread_factor > 0);
-            CHECK(m.spread_factor != 1.0);
-            REQUIRE(m.with_spread->intervals);
-            CHECK(m.with_spread->intervals->coverage90 > 0.5);
-            CHECK(m.with_spread->intervals->coverage80 <= m.with_spread->intervals->coverage90);
-            REQUIRE(m.without_references);
-            CHECK(m.without_references->predictions.size() == m.with_spread->predictions.size());
-            CHECK(m.with_spread->spreads.size() == m.with_spread->predictions.size());
+        const auto& e = r.evaluation;
+        CHECK(e.intervals.has_value() == (r.name == "R4D-Laplace"));
+        if (e.intervals) {
+            CHECK(r.spread_factor > 0);
+            CHECK(r.spread_factor != 1.0);
+            CHECK(e.intervals->coverage90 > 0.5);
+            CHECK(e.intervals->coverage80 <= e.intervals->coverage90);
+            REQUIRE(r.without_references);
+            CHECK(r.without_references->predictions.size() == e.predictions.size());
+            CHECK(e.spreads.size() == e.predictions.size());
         }
     }
 }
@@ -104,13 +109,19 @@ TEST_CASE("fold summaries: mean and sample standard deviation of every metric") 
     eval::Metrics a, b;
     a.lt10 = 0.8, a.abs_rel = 0.06, a.count = 10;
     b.lt10 = 0.9, b.abs_rel = 0.04, b.count = 12;
-    const auto s = baselines::detail::summarise("x", {a, b});
+    const std::vector<eval::Metrics> folds{a, b};
+    const auto s = eval::summarise("x", folds);
     CHECK(s.folds == 2);
     CHECK(s.mean.count == 22);
     CHECK(s.mean.lt10 == doctest::Approx(0.85));
     CHECK(s.mean.abs_rel == doctest::Approx(0.05));
-    CHECK(s.spread.lt10 == doctest::Approx(std::sqrt(0.005)));
-    CHECK(s.spread.abs_rel == doctest::Approx(std::sqrt(0.0002)));
+    CHECK(s.sd.count == 22);  // the same targets, no placeholder
+    CHECK(s.sd.lt10 == doctest::Approx(std::sqrt(0.005)));
+    CHECK(s.sd.abs_rel == doctest::Approx(std::sqrt(0.0002)));
+    const nlohmann::json j = s;
+    CHECK(j.at("folds") == 2);
+    CHECK(j.at("mean").at("count") == 22);
+    CHECK(j.get<eval::MetricsSummary>().sd.abs_rel == s.sd.abs_rel);
 }
 
 TEST_CASE("pseudo long-range frames carry KITTI's size and pass validation") {
@@ -119,7 +130,7 @@ TEST_CASE("pseudo long-range frames carry KITTI's size and pass validation") {
         MESSAGE("no KITTI labels at " << root << ": skipping");
         return;
     }
-    const auto frames = baselines::load_pseudo_long_range_frames(root, "train");
+    const auto frames = experiments::load_pseudo_long_range_frames(root, "train");
     std::size_t targets = 0;
     for (const auto& f : frames) {
         targets += f.targets.size();
@@ -146,30 +157,29 @@ TEST_CASE("a single train -> val run (the paper's protocol) validates on a drive
     std::filesystem::create_directory_symlink(std::filesystem::absolute(root / "label_2"), dir / "label_2");
     std::filesystem::create_directory_symlink(std::filesystem::absolute(root / "calib"), dir / "calib");
     std::filesystem::create_directories(dir / "ImageSets");
-    const auto folds = baselines::default_kitti_folds();
+    const auto folds = test::kitti_folds();
     std::string train_text;
     for (std::size_t k = 1; k < folds.size(); ++k)
-        for (const auto& id : kitti::read_image_set(test::source_dir() / folds[k])) train_text += id + "\n";
+        for (const auto& id : kitti::read_image_set(folds[k])) train_text += id + "\n";
     io::write_text_atomically(dir / "ImageSets" / "train.txt", train_text);
-    std::filesystem::copy_file(test::source_dir() / folds[0], dir / "ImageSets" / "val.txt");
+    std::filesystem::copy_file(folds[0], dir / "ImageSets" / "val.txt");
 
-    const auto inner = baselines::detail::inner_validation_ids(dir.path(), "train", {});
+    const auto inner = experiments::detail::inner_validation_ids(dir.path(), "train", {});
     const auto train_ids = kitti::read_image_set(dir / "ImageSets" / "train.txt");
     CHECK(inner.size() > train_ids.size() / 8);
     CHECK(inner.size() < train_ids.size() / 3);
     for (const auto& id : inner) CHECK(std::find(train_ids.begin(), train_ids.end(), id) != train_ids.end());
 
-    baselines::KittiGeometryOptions o;
+    experiments::KittiGeometryOptions o;
     o.root = dir.path();
-    o.folds.clear();
     o.train_split = "train";
     o.eval_split = "val";
     o.methods = {"SVR", "DisNet"};
     o.quick = true;
-    const auto report = baselines::compare_kitti_geometry(o);
+    const auto report = experiments::compare_kitti_geometry(o);
     REQUIRE(report.folds.size() == 1);
     CHECK(report.folds[0].eval_split == "val");
     CHECK(report.folds[0].methods[0].selection.size() == 9);
     CHECK(report.folds[0].methods[1].selection.size() == 4);
-    CHECK(report.folds[0].methods[1].metrics.lt10 > 0.5);
+    CHECK(report.folds[0].methods[1].evaluation.metrics.lt10 > 0.5);
 }

@@ -8,7 +8,6 @@
 
 #include "r4d/core/error.hpp"
 #include "r4d/core/tensor.hpp"
-#include "r4d/graph/features.hpp"
 #include "r4d/graph/graph.hpp"
 #include "r4d/nn/pair_rows.hpp"
 

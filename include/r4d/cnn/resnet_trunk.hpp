@@ -39,6 +39,7 @@
 
 #include "r4d/cnn/batchnorm.hpp"
 #include "r4d/cnn/conv2d.hpp"
+#include "r4d/cnn/onednn_plan.hpp"
 #include "r4d/cnn/pooling.hpp"
 #include "r4d/core/error.hpp"
 #include "r4d/core/random.hpp"

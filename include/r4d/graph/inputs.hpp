@@ -11,9 +11,6 @@
 
 namespace r4d::graph {
 
-// Distances enter networks divided by this scale (metres) and leave them multiplied by it.
-inline constexpr double default_distance_scale = 100.0;
-
 // A kind's slot in the pair features' one-hot: lidar, radar, map, and one for `other` and every
 // user kind (core/frame.hpp).
 inline int kind_slot(ReferenceKind k) { return std::min(static_cast<int>(k), static_cast<int>(ReferenceKind::other)); }

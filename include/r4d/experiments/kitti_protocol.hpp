@@ -16,16 +16,20 @@
 // defaults. The defaults follow what the paper states: given (label) boxes, every method trained
 // on the pseudo long-range training targets.
 //
-// The protocol: drive-disjoint cross-validation. tools/kitti_splits/fold_0..4.txt (made by
-// `r4d-kitti splits`, data/drive_groups.hpp) deal KITTI's train split into five folds that share
-// no drive; every fold is evaluated once by methods trained on the other four, and the report
-// gives each method's mean and standard deviation over the folds. Every hyper-parameter of every
+// The protocol: drive-disjoint cross-validation. The fold files (KittiGeometryOptions::folds, a
+// required input: the repository's are tools/kitti_splits/fold_0..4.txt, made by `r4d-kitti
+// splits`, data/drive_groups.hpp) deal KITTI's train split into five folds that share no drive;
+// every fold is evaluated once by methods trained on the other four, and the report gives each
+// method's mean and standard deviation over the folds. Every hyper-parameter of every
 // method is chosen inside the training side: each outer fold trains every candidate
 // (kitti_candidates) on three of its four training folds and keeps the one with the lowest Abs
 // Rel on the fourth (the next fold in order), then trains that one on all four. A single
 // train -> eval run (e.g. KITTI's train -> val, the paper's protocol, on a root that has the val
 // labels) validates on a drive-disjoint fifth of the train split instead. Each run reports a
 // 1-nearest-neighbour memoriser (eval/memoriser.hpp) as its leak check.
+//
+// An experiment, not a baseline: it combines the baselines, the estimators, the trainer and the
+// evaluation, so it sits above all of them (experiments/). Link r4d::baselines (libsvm, for the SVR).
 #include <nlohmann/json.hpp>
 
 #include <array>
@@ -41,7 +45,7 @@
 #include <unordered_set>
 #include <vector>
 
-#include "r4d/baselines/box_noise.hpp"
+#include "r4d/baselines/box_overlap.hpp"
 #include "r4d/baselines/disnet.hpp"
 #include "r4d/baselines/svr.hpp"
 #include "r4d/data/drive_groups.hpp"
@@ -49,10 +53,11 @@
 #include "r4d/estimator.hpp"
 #include "r4d/eval/evaluate.hpp"
 #include "r4d/eval/memoriser.hpp"
-#include "r4d/models.hpp"
+#include "r4d/eval/table.hpp"
+#include "r4d/models/recipes.hpp"
 #include "r4d/train/trainer.hpp"
 
-namespace r4d::baselines {
+namespace r4d::experiments {
 
 // The geometry-only estimators of the comparison (models.hpp): box sizes and classes as node
 // features, the geo-distance cues in ratios and logs (GeoRatio) as the pair feature.
@@ -85,20 +90,13 @@ inline const std::vector<std::string>& kitti_method_names() {
     return names;
 }
 
-// The drive-disjoint folds of KITTI's train split that r4d-kitti splits wrote into
-// tools/kitti_splits/ (relative to the working directory).
-inline std::vector<std::string> default_kitti_folds(int folds = 5) {
-    std::vector<std::string> files;
-    for (int k = 0; k < folds; ++k) files.push_back("tools/kitti_splits/fold_" + std::to_string(k) + ".txt");
-    return files;
-}
-
 struct KittiGeometryOptions {
     std::filesystem::path root;
     // Cross-validation: every fold is evaluated once, by methods trained on all the other folds.
     // Empty: one train_split -> eval_split run (e.g. KITTI's train -> val on a root that has the
-    // val labels). Splits are ImageSets names or files.
-    std::vector<std::string> folds = default_kitti_folds();
+    // val labels). Splits are ImageSets names or files; either the folds or the two splits are
+    // required (validate()).
+    std::vector<std::string> folds;
     std::string train_split, eval_split;
     data::PseudoLongRangeRule rule{};
     double sigma = 50.0;  // metres: the distance augmentation of both R4D estimators
@@ -119,17 +117,16 @@ struct KittiGeometryOptions {
 
 struct MethodResult {
     std::string name{};
-    eval::Metrics metrics{};
-    std::vector<eval::DistanceBin> by_distance{};
-    std::size_t targets = 0;
+    // Metrics, per-range bins, targets (evaluation.metrics.count), mean inference latency
+    // (batches of 8 frames) and, with an uncertainty head (R4D-Laplace), the spreads and
+    // intervals, calibrated by spread_factor (fitted on the inner validation fold by the model
+    // trained without it: never on the fold reported).
+    eval::Evaluation evaluation{};
     double train_seconds = 0;
-    double seconds_per_target = 0;  // mean inference latency, batches of 8 frames
-    std::string setting{};          // the hyper-parameters chosen on the inner validation fold
+    std::string setting{};  // the hyper-parameters chosen on the inner validation fold
     std::vector<std::pair<std::string, double>> selection{};  // each candidate's inner-validation Abs Rel
-    // With an uncertainty head (R4D-Laplace): the evaluation with its spreads and intervals,
-    // calibrated by spread_factor (fitted on the inner validation fold by the model trained
-    // without it: never on the fold reported), and the same frames with every reference removed.
-    std::optional<eval::Evaluation> with_spread{}, without_references{};
+    // With an uncertainty head: the same frames with every reference removed.
+    std::optional<eval::Evaluation> without_references{};
     double spread_factor = 1;
     double fitted_factor = 1;  // the factor that would calibrate this run on its own eval frames
 };
@@ -138,22 +135,15 @@ struct MethodResult {
 struct FoldResult {
     std::string eval_split;
     std::size_t train_frames = 0, train_targets = 0, eval_frames = 0, eval_targets = 0;
-    TargetBoxOverlap eval_overlap;  // the eval target boxes the methods saw against the label boxes
-    double memoriser_lt10 = 0;      // the leak check (eval/memoriser.hpp) of this train -> eval pair
+    baselines::TargetBoxOverlap eval_overlap;  // the eval target boxes the methods saw against the labels'
+    double memoriser_lt10 = 0;  // the leak check (eval/memoriser.hpp) of this train -> eval pair
     std::vector<MethodResult> methods;  // in the order of KittiGeometryOptions::methods
-};
-
-// A method's metrics over the folds: the mean and the sample standard deviation (0 for one fold).
-struct MethodSummary {
-    std::string name;
-    eval::Metrics mean, spread;
-    std::size_t folds = 0;
 };
 
 struct KittiGeometryReport {
     double box_noise = 0;
     std::vector<FoldResult> folds;
-    std::vector<MethodSummary> summary;  // one per method
+    std::vector<eval::MetricsSummary> summary;  // one per method: mean and sd over the folds
 };
 
 // The hyper-parameter candidates of each method. Every outer fold chooses among them by Abs Rel
@@ -162,8 +152,8 @@ struct KittiGeometryReport {
 // protocol's.
 struct Candidate {
     std::string label;
-    SvrOptions svr;
-    DisNetOptions disnet;
+    baselines::SvrOptions svr;
+    baselines::DisNetOptions disnet;
     train::TrainerOptions r4d;
 };
 
@@ -176,7 +166,7 @@ inline std::vector<Candidate> kitti_candidates(const std::string& method, const 
     };
     if (method == "SVR") {
         if (o.svr_setup == SvrSetup::libsvm_defaults)
-            return {{"libsvm defaults", libsvm_default_svr_options(), {}, {}}};
+            return {{"libsvm defaults", baselines::libsvm_default_svr_options(), {}, {}}};
         for (double C : {1.0, 10.0, 100.0})
             for (double gamma : {0.5, 2.0, 8.0})
                 add(r4d::detail::concat("C ", C, ", gamma ", gamma), [&](Candidate& c) {
@@ -227,21 +217,17 @@ MethodResult run_method(std::string name, Predictor& predictor, Fit&& fit, std::
     r.name = std::move(name);
     r.train_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     if constexpr (requires { predictor.scale_spread(spread_factor); }) predictor.scale_spread(spread_factor);
-    const eval::Evaluation e = eval::evaluate(predictor, eval_frames);
-    r.metrics = e.metrics;
-    r.by_distance = e.by_distance;
-    r.targets = e.metrics.count;
-    r.seconds_per_target = e.seconds_per_target;
+    r.evaluation = eval::evaluate(predictor, eval_frames);
+    const eval::Evaluation& e = r.evaluation;
     if (e.intervals) {
         r.spread_factor = spread_factor;
         r.fitted_factor = eval::fit_spread_scale(e.predictions, e.ground_truths, e.spreads);
         std::vector<Frame> bare(eval_frames.begin(), eval_frames.end());
         for (Frame& f : bare) f.references.clear();
         r.without_references = eval::evaluate(predictor, bare);
-        r.with_spread = e;
     }
     if (o.log)
-        o.log(r4d::detail::concat(r.name, ": <10% ", r.metrics.lt10, "  abs_rel ", r.metrics.abs_rel, "  (", r.targets,
+        o.log(r4d::detail::concat(r.name, ": <10% ", e.metrics.lt10, "  abs_rel ", e.metrics.abs_rel, "  (", e.metrics.count,
                              " targets, trained in ", r.train_seconds, " s)"));
     return r;
 }
@@ -263,11 +249,11 @@ struct Sides {
 inline MethodResult run_candidate(const std::string& method, const Candidate& c, const Sides& s,
                                   const KittiGeometryOptions& o, double spread_factor = 1) {
     if (method == "SVR") {
-        SVR svr(c.svr);
+        baselines::SVR svr(c.svr);
         return run_method(method, svr, [&] { svr.fit(s.baseline_train); }, s.eval, o);
     }
     if (method == "DisNet") {
-        DisNet disnet(c.disnet);
+        baselines::DisNet disnet(c.disnet);
         return run_method(method, disnet, [&] { disnet.fit(s.baseline_train); }, s.eval, o);
     }
     if (method == "R4D-NA") return run_estimator<KittiR4DNA>(method, c.r4d, s.train, s.eval, o);
@@ -289,7 +275,7 @@ inline MethodResult select_and_run(const std::string& method, const Sides& inner
         quiet.log = nullptr;
         for (std::size_t i = 0; i < candidates.size(); ++i) {
             const MethodResult inner_run = run_candidate(method, candidates[i], inner, quiet);
-            scores.emplace_back(candidates[i].label, inner_run.metrics.abs_rel);
+            scores.emplace_back(candidates[i].label, inner_run.evaluation.metrics.abs_rel);
             factors.push_back(inner_run.fitted_factor);
             if (scores[i].second < scores[best].second) best = i;
         }
@@ -303,7 +289,7 @@ inline MethodResult select_and_run(const std::string& method, const Sides& inner
 }  // namespace detail
 
 inline void validate(const KittiGeometryOptions& o) {
-    const char* where = "baselines::KittiGeometryOptions";
+    const char* where = "experiments::KittiGeometryOptions";
     require(!o.root.empty(), where, "no KITTI root given");
     require(o.folds.empty() ? !o.train_split.empty() && !o.eval_split.empty() : o.folds.size() >= 2, where,
             "give at least two folds, or a train and an eval split");
@@ -320,27 +306,6 @@ inline void validate(const KittiGeometryOptions& o) {
 }
 
 namespace detail {
-
-// Each metric's mean and sample standard deviation over the folds.
-inline MethodSummary summarise(std::string name, const std::vector<eval::Metrics>& per_fold) {
-    MethodSummary s{std::move(name), {}, {}, per_fold.size()};
-    const auto fields = [](eval::Metrics& m) {
-        return std::array<double*, 7>{&m.lt5, &m.lt10, &m.lt15, &m.abs_rel, &m.sq_rel, &m.rmse, &m.rmse_log};
-    };
-    const double n = static_cast<double>(per_fold.size());
-    for (eval::Metrics m : per_fold) {
-        s.mean.count += m.count;
-        for (std::size_t k = 0; k < 7; ++k) *fields(s.mean)[k] += *fields(m)[k] / n;
-    }
-    if (per_fold.size() > 1)
-        for (eval::Metrics m : per_fold)
-            for (std::size_t k = 0; k < 7; ++k) {
-                const double d = *fields(m)[k] - *fields(s.mean)[k];
-                *fields(s.spread)[k] += d * d / (n - 1);
-            }
-    for (double* v : fields(s.spread)) *v = std::sqrt(*v);
-    return s;
-}
 
 // Frames whose id is (or, with `inside` false, is not) in `ids`.
 inline std::vector<Frame> frames_with_ids(std::span<const Frame> frames, const std::vector<std::string>& ids,
@@ -362,7 +327,7 @@ inline FoldResult run_fold(std::vector<Frame> train, std::vector<Frame> eval_fra
     cap(train, 300);
     cap(eval_frames, 120);
     cap(baseline_train, 300);
-    require(!train.empty() && !eval_frames.empty(), "baselines::compare_kitti_geometry",
+    require(!train.empty() && !eval_frames.empty(), "experiments::compare_kitti_geometry",
             "a split has no frame with a target (", train.size(), " train frames, ", eval_frames.size(),
             " eval frames of '", eval_split, "')");
     // Independent noise streams for the three frame sets, all from the one seed.
@@ -375,7 +340,7 @@ inline FoldResult run_fold(std::vector<Frame> train, std::vector<Frame> eval_fra
     const auto inner_val = frames_with_ids(train, inner_ids, true);
     const auto inner_fit = frames_with_ids(train, inner_ids, false);
     const auto inner_baseline_fit = frames_with_ids(baseline_train, inner_ids, false);
-    require(!inner_val.empty() && !inner_fit.empty(), "baselines::compare_kitti_geometry",
+    require(!inner_val.empty() && !inner_fit.empty(), "experiments::compare_kitti_geometry",
             "the inner validation split of '", eval_split, "' is empty on one side (", inner_val.size(), " / ",
             inner_fit.size(), " frames)");
     const Sides inner{inner_fit, inner_baseline_fit, inner_val}, outer{train, baseline_train, eval_frames};
@@ -384,7 +349,7 @@ inline FoldResult run_fold(std::vector<Frame> train, std::vector<Frame> eval_fra
                     count_targets(train),
                     eval_frames.size(),
                     count_targets(eval_frames),
-                    target_box_overlap(eval_labels, eval_frames),
+                    baselines::target_box_overlap(eval_labels, eval_frames),
                     eval::memoriser_metrics(train, eval_frames).lt10,
                     {}};
     for (const std::string& m : o.methods) fold.methods.push_back(select_and_run(m, inner, outer, o));
@@ -445,35 +410,31 @@ inline KittiGeometryReport compare_kitti_geometry(const KittiGeometryOptions& o)
     }
     for (std::size_t m = 0; m < o.methods.size(); ++m) {
         std::vector<eval::Metrics> per_fold;
-        for (const FoldResult& f : report.folds) per_fold.push_back(f.methods[m].metrics);
-        report.summary.push_back(detail::summarise(o.methods[m], per_fold));
+        for (const FoldResult& f : report.folds) per_fold.push_back(f.methods[m].evaluation.metrics);
+        report.summary.push_back(eval::summarise(o.methods[m], per_fold));
     }
     return report;
 }
 
 // results.json's "box_noise" field: the fraction and how detector-like it made the eval boxes.
 inline nlohmann::json box_noise_json(const KittiGeometryReport& r) {
-    const TargetBoxOverlap& ov = r.folds.front().eval_overlap;
+    const baselines::TargetBoxOverlap& ov = r.folds.front().eval_overlap;
     return {{"fraction", r.box_noise},
             {"eval_targets", ov.targets},
             {"eval_target_mean_iou", ov.mean_iou},
             {"eval_target_share_iou_ge_0.7", ov.share_at_threshold}};
 }
 
-// One results.json entry: name, the seven metrics (fractions), targets, train_seconds,
-// seconds_per_target.
-inline void to_json(nlohmann::json& j, const MethodResult& r) {
-    j = {{"name", r.name},
-         {"lt5", r.metrics.lt5},
-         {"lt10", r.metrics.lt10},
-         {"lt15", r.metrics.lt15},
-         {"abs_rel", r.metrics.abs_rel},
-         {"sq_rel", r.metrics.sq_rel},
-         {"rmse", r.metrics.rmse},
-         {"rmse_log", r.metrics.rmse_log},
-         {"targets", r.targets},
-         {"train_seconds", r.train_seconds},
-         {"seconds_per_target", r.seconds_per_target}};
+// One results.json entry: the method row of the metrics schema (eval/table.hpp: name, the
+// evaluation's keys, train_seconds) with "setting" and "selection" (candidate -> inner Abs Rel).
+inline eval::MethodRow method_row(const MethodResult& r) { return {r.name, r.evaluation, r.train_seconds}; }
+
+template <class Json>
+void to_json(Json& j, const MethodResult& r) {
+    j = Json(method_row(r));
+    j["setting"] = r.setting;
+    j["selection"] = Json::object();
+    for (const auto& [label, abs_rel] : r.selection) j["selection"][label] = abs_rel;
 }
 
-}  // namespace r4d::baselines
+}  // namespace r4d::experiments

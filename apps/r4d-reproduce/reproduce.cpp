@@ -1,0 +1,180 @@
+// r4d-reproduce: what its jobs share (reproduce.hpp): the scale, the worlds, the results.
+#include "reproduce.hpp"
+
+namespace reproduce {
+
+Scale scale_named(const std::string& name) {
+    Scale s;
+    s.name = name;
+    if (name == "quick") {
+        s.frames = 150;  // a smaller world, the same training schedule
+        s.warmup = 5;
+    } else if (name == "full") {
+        // 4000 frames: the 2000-frame learning curve had not flattened for the image models.
+        s.frames = 4000;
+        s.epochs = 20;
+        s.reference_dropout = models::world_reference_dropout;
+    } else if (name != "standard") {
+        throw UsageError{"--scale is quick, standard or full, got '" + name + "'"};
+    }
+    return s;
+}
+
+Scale scale(const Args& a, const fs::path& out, const std::string& fallback) {
+    Scale s = scale_named(a.on("--quick") ? "quick" : a.get("--scale", fallback));
+    s.states = out / "state";
+    s.reference_dropout = a.number("--reference-dropout", s.reference_dropout);  // in [0, 1) (args.hpp)
+    if (!a.on("--resume")) fs::remove_all(s.states);
+    return s;
+}
+
+sim::WorldSettings world_settings(const Scale& s, sim::Lighting lighting) {
+    sim::WorldSettings w;
+    w.width = s.width;
+    w.height = s.height;
+    w.lighting = lighting;
+    return w;
+}
+
+// Writes a world unless one with the same settings and seed is there already.
+void ensure_world(const fs::path& root, const sim::WorldSettings& settings, std::uint64_t seed, int frames) {
+    if (fs::is_regular_file(root / "world.json")) {
+        const auto info = sim::read_world_json(root);
+        if (info.seed == seed && info.frames == frames && sim::to_json(info.settings) == sim::to_json(settings))
+            return;
+    }
+    std::fprintf(stderr, "writing synthetic world %s (%d frames)\n", root.string().c_str(), frames);
+    sim::write_dataset(root, settings, seed, frames, 0.25);
+}
+
+std::vector<Frame> load(const fs::path& root, const std::string& split) {
+    data::FrameOptions opt;
+    opt.load_images = true;
+    opt.load_depth = true;
+    return data::load_frames(root, split, opt);
+}
+
+// Loads both splits and says how many of their frames with targets have no reference.
+Split load_world(const fs::path& root) {
+    Split d{load(root, "train"), load(root, "val")};
+    const auto without_references = [](const std::vector<Frame>& frames) {
+        return std::count_if(frames.begin(), frames.end(),
+                             [](const Frame& f) { return !f.targets.empty() && f.references.empty(); });
+    };
+    std::fprintf(stderr, "world %s: %zu train frames (%td with targets and no reference), %zu val frames (%td)\n",
+                 root.string().c_str(), d.train.size(), without_references(d.train), d.val.size(),
+                 without_references(d.val));
+    return d;
+}
+
+eval::MethodRow method_row(const Row& r) { return {r.name, r.ev, r.train_seconds}; }
+
+// The metrics schema's method row (eval/table.hpp, docs/data.md) and the job's own fields.
+json row_json(const Row& r) {
+    json j = method_row(r);
+    for (auto& [k, v] : r.extra.items()) j[k] = v;
+    return j;
+}
+
+std::string markdown_table(const std::string& title, const std::vector<Row>& rows) {
+    std::vector<eval::MethodRow> list;
+    for (const Row& r : rows) list.push_back(method_row(r));
+    return eval::markdown_table(title, list);
+}
+
+std::string bin_label(double lo, double hi) {
+    char s[64];
+    if (std::isinf(hi)) std::snprintf(s, sizeof s, "%g+ m", lo);
+    else std::snprintf(s, sizeof s, "%g-%g m", lo, hi);
+    return s;
+}
+
+// The lines of per-target results (`spread` as reported, `raw` before the calibration `factor`):
+// `condition` over all of them, or with `bins` one line per distance bin.
+std::vector<IntervalLine> interval_lines(const std::string& model, const std::string& condition,
+                                         std::span<const double> pred, std::span<const double> truth,
+                                         std::span<const double> spread, std::span<const double> raw, double factor,
+                                         const std::vector<double>& bins) {
+    std::vector<IntervalLine> lines;
+    const auto add = [&](const std::string& cond, const std::vector<std::size_t>& idx) {
+        if (idx.empty()) return;
+        std::vector<double> p, t, sp, unc;
+        for (std::size_t i : idx) p.push_back(pred[i]), t.push_back(truth[i]), sp.push_back(spread[i]), unc.push_back(raw[i]);
+        lines.push_back({model, cond, eval::compute_metrics(p, t).abs_rel, eval::interval_metrics(p, t, sp),
+                         eval::interval_metrics(p, t, unc), factor});
+    };
+    if (bins.empty()) {
+        std::vector<std::size_t> all(pred.size());
+        std::iota(all.begin(), all.end(), 0);
+        add(condition, all);
+    }
+    for (std::size_t b = 0; b + 1 < bins.size(); ++b) {
+        std::vector<std::size_t> idx;
+        for (std::size_t i = 0; i < truth.size(); ++i)
+            if (truth[i] >= bins[b] && truth[i] < bins[b + 1]) idx.push_back(i);
+        add(bin_label(bins[b], bins[b + 1]), idx);
+    }
+    return lines;
+}
+
+json interval_lines_json(const std::vector<IntervalLine>& lines) {
+    json out = json::array();
+    for (const IntervalLine& l : lines)
+        out.push_back({{"model", l.model}, {"condition", l.condition}, {"abs_rel", l.abs_rel}, {"factor", l.factor},
+                       {"calibrated", json(l.calibrated)}, {"raw", json(l.raw)}});
+    return out;
+}
+
+std::string interval_markdown(const std::string& title, const std::vector<IntervalLine>& lines) {
+    std::ostringstream os;
+    os.setf(std::ios::fixed);
+    os.precision(1);
+    os << "### " << title << "\n\n| model | condition | targets | Abs Rel | 80 % covers | 90 % covers | 90 % width | "
+       << "90 % width (m) | 90 % covers, uncalibrated | factor |\n|---|---|---|---|---|---|---|---|---|---|\n";
+    for (const IntervalLine& l : lines) {
+        os << "| " << l.model << " | " << l.condition << " | " << l.calibrated.count << " | " << 100 * l.abs_rel << " | "
+           << 100 * l.calibrated.coverage80 << " | " << 100 * l.calibrated.coverage90 << " | "
+           << 100 * l.calibrated.width90 << " | " << l.calibrated.metres90 << " | " << 100 * l.raw.coverage90 << " | ";
+        os.precision(2);
+        os << l.factor << " |\n";
+        os.precision(1);
+    }
+    os << "\n(shares, Abs Rel and widths in %; a width is the interval's length over the true distance; the factor "
+          "multiplies the spread, fitted on held-out frames)\n\n";
+    return os.str();
+}
+
+// ---- training runs --------------------------------------------------------------------------
+train::TrainerOptions trainer_options(const Scale& s, const std::string& label, std::optional<double> sigma) {
+    train::TrainerOptions t = models::world_image_recipe(s.epochs, sigma.value_or(0), s.reference_dropout);
+    t.warmup_iters = s.warmup;
+    t.label = s.table.empty() ? label : s.table + ": " + label;
+    return t;
+}
+
+void finish(Report& rep, std::chrono::steady_clock::time_point start) {
+    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    rep.markdown += "Run time: " + std::to_string(int(seconds)) + " s\n";
+    rep.write();
+    check_sanity(rep);
+}
+
+void check_sanity(const Report& rep) {
+    // What CI asserts of a quick run: every metric finite and in range, and R4D not worse than Zhu.
+    std::map<std::string, double> abs_rel;
+    for (auto& [key, list] : rep.tables.items())
+        for (const auto& m : list) {
+            for (const char* k : {"lt5", "lt10", "lt15"})
+                require(m[k].get<double>() >= 0 && m[k].get<double>() <= 1, "r4d-reproduce", m["name"].get<std::string>(),
+                        ": ", k, " outside [0, 1]");
+            for (const char* k : {"abs_rel", "sq_rel", "rmse", "rmse_log"})
+                require(std::isfinite(m[k].get<double>()) && m[k].get<double>() >= 0, "r4d-reproduce",
+                        m["name"].get<std::string>(), ": ", k, " not finite");
+            if (key == "main") abs_rel[m["name"].get<std::string>()] = m["abs_rel"].get<double>();
+        }
+    if (abs_rel.count("R4D") && abs_rel.count("Zhu"))
+        require(abs_rel["R4D"] <= abs_rel["Zhu"], "r4d-reproduce", "sanity: R4D (Abs Rel ", abs_rel["R4D"],
+                ") is worse than Zhu (", abs_rel["Zhu"], ")");
+}
+
+}  // namespace reproduce

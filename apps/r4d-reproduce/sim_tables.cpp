@@ -1,0 +1,407 @@
+// r4d-reproduce sim: the paper's tables (and r4d's own) on the synthetic world.
+#include "reproduce.hpp"
+
+namespace reproduce {
+
+namespace {
+
+// ---- the tables -----------------------------------------------------------------------------
+void table_main(const Split& d, const Scale& all, Report& rep, const fs::path& out, bool with_picture) {
+    const Scale s = all.in("main");
+    std::vector<Row> rows;
+    rows.push_back(run_baseline("SVR", baselines::SVR{}, d));
+    rows.push_back(run_baseline("DisNet", baselines::DisNet{}, d));
+    run_fp32_and_bf16<Zhu>(rows, "Zhu", d, s, {});
+    run_fp32_and_bf16<Zhu>(rows, "Zhu + LiDAR", d, s, {.in_channels = 4});
+    rows.push_back(run<R4D_Geometry>("R4D, geometry only (KITTI's ratio pairs)", d, s, {.sigma = s.sigma}));
+    rows.push_back(run<R4D_GeometryGeo>("R4D, geometry only (paper pairs)", d, s, {.sigma = s.sigma}));
+    rows.push_back(run<R4D_NA>("R4D-NA", d, s, {.sigma = s.sigma}));
+    RunOptions o{.sigma = s.sigma};
+    if (with_picture)
+        o.inspect = [&](const Frame& f, const std::vector<TargetPrediction>& p, int i) {
+            figures::attention_picture(f, p, out / ("attention_" + std::to_string(i) + ".png"));
+        };
+    run_fp32_and_bf16<R4D>(rows, "R4D", d, s, o);
+    rep.add("main", "Main comparison (paper Tables 1 and 2)", rows);
+}
+
+// How sure a difference of Abs Rel between two models on the same targets is: the 95 % interval
+// of Abs Rel(a) - Abs Rel(b) over 2000 paired bootstrap resamples of the validation targets.
+std::pair<double, double> paired_abs_rel_interval(const eval::Evaluation& a, const eval::Evaluation& b) {
+    require(a.ground_truths == b.ground_truths, "r4d-reproduce", "paired comparison of different targets");
+    const std::size_t n = a.ground_truths.size();
+    std::vector<double> gain(n);
+    for (std::size_t i = 0; i < n; ++i)
+        gain[i] = (std::abs(a.predictions[i] - a.ground_truths[i]) - std::abs(b.predictions[i] - b.ground_truths[i])) /
+                  a.ground_truths[i];
+    Rng rng(2022);
+    std::vector<double> means;
+    for (int r = 0; r < 2000; ++r) {
+        double sum = 0;
+        for (std::size_t i = 0; i < n; ++i) sum += gain[rng.below(n)];
+        means.push_back(sum / static_cast<double>(n));
+    }
+    std::sort(means.begin(), means.end());
+    return {means[50], means[1949]};
+}
+
+// Where the accuracy goes: the box-size baseline, geometry alone, the paper's node against R4D's
+// (ROI + box geometry), KITTI's ratio cues, and a frozen (randomly initialised) trunk.
+void table_sources(const Split& d, const Scale& all, Report& rep) {
+    const Scale s = all.in("sources");
+    std::vector<Row> rows;
+    rows.push_back(run_baseline("DisNet (box size and class)", baselines::DisNet{}, d));
+    rows.push_back(run<Zhu>("Zhu (ROI feature)", d, s, {}));
+    rows.push_back(run<TargetOnly>("ROI feature + box geometry, no references", d, s, {}));
+    rows.push_back(run<R4D_Geometry>("R4D, geometry only (ratio pairs)", d, s, {.sigma = s.sigma}));
+    rows.push_back(run<R4D_GeometryGeo>("R4D, geometry only (paper pairs)", d, s, {.sigma = s.sigma}));
+    rows.push_back(run<R4D_PaperNode>("R4D, paper node (ROI feature only)", d, s, {.sigma = s.sigma}));
+    rows.push_back(run<R4D>("R4D (ROI feature + box geometry)", d, s, {.sigma = s.sigma}));
+    rows.push_back(run<R4D_RatioPairs>("R4D, ratio pairs", d, s, {.sigma = s.sigma}));
+    rows.push_back(run<R4D>("R4D, frozen random trunk", d, s, {.sigma = s.sigma, .freeze_trunk = true}));
+    // Image R4D against geometry-only R4D: the spread over training seeds and over targets.
+    std::vector<double> image{rows[6].ev.metrics.abs_rel}, geometry{rows[3].ev.metrics.abs_rel},
+        geometry_paper{rows[4].ev.metrics.abs_rel};
+    for (std::uint64_t seed : {2, 3}) {
+        const std::string of = ", seed " + std::to_string(seed);
+        rows.push_back(run<R4D>("R4D (ROI feature + box geometry)" + of, d, s, {.sigma = s.sigma}, seed));
+        image.push_back(rows.back().ev.metrics.abs_rel);
+        rows.push_back(run<R4D_Geometry>("R4D, geometry only (ratio pairs)" + of, d, s, {.sigma = s.sigma}, seed));
+        geometry.push_back(rows.back().ev.metrics.abs_rel);
+        rows.push_back(run<R4D_GeometryGeo>("R4D, geometry only (paper pairs)" + of, d, s, {.sigma = s.sigma}, seed));
+        geometry_paper.push_back(rows.back().ev.metrics.abs_rel);
+    }
+    rep.add("sources", "Where the accuracy goes (issue 15)", rows);
+    const auto mean_sd = [](const std::vector<double>& v) {
+        double m = 0, q = 0;
+        for (double x : v) m += x / static_cast<double>(v.size());
+        for (double x : v) q += (x - m) * (x - m) / static_cast<double>(v.size() - 1);
+        return std::pair{100 * m, 100 * std::sqrt(q)};
+    };
+    const auto [lo, hi] = paired_abs_rel_interval(rows[6].ev, rows[3].ev);
+    const auto [plo, phi] = paired_abs_rel_interval(rows[6].ev, rows[4].ev);
+    const auto [im, isd] = mean_sd(image);
+    const auto [gm, gsd] = mean_sd(geometry);
+    const auto [pm, psd] = mean_sd(geometry_paper);
+    char text[1024];
+    std::snprintf(text, sizeof text,
+                  "Image R4D minus geometry-only R4D (seed 1), Abs Rel, with the 95 %% paired bootstrap interval over "
+                  "the %zu validation targets: ratio pairs %+.2f points (%+.2f to %+.2f), paper pairs %+.2f points "
+                  "(%+.2f to %+.2f). Over training seeds 1-3 (mean +- sd): image R4D %.2f +- %.2f, geometry only "
+                  "with ratio pairs %.2f +- %.2f, with paper pairs %.2f +- %.2f.\n\n",
+                  rows[6].ev.ground_truths.size(), 100 * (rows[6].ev.metrics.abs_rel - rows[3].ev.metrics.abs_rel),
+                  100 * lo, 100 * hi, 100 * (rows[6].ev.metrics.abs_rel - rows[4].ev.metrics.abs_rel), 100 * plo,
+                  100 * phi, im, isd, gm, gsd, pm, psd);
+    rep.markdown += text;
+    std::cout << text;
+    rep.fields["image_minus_geometry"] = {{"ratio_pairs_abs_rel", rows[6].ev.metrics.abs_rel - rows[3].ev.metrics.abs_rel},
+                                          {"ratio_pairs_bootstrap_95", {lo, hi}},
+                                          {"paper_pairs_abs_rel", rows[6].ev.metrics.abs_rel - rows[4].ev.metrics.abs_rel},
+                                          {"paper_pairs_bootstrap_95", {plo, phi}},
+                                          {"image_seeds", image},
+                                          {"geometry_ratio_seeds", geometry},
+                                          {"geometry_paper_seeds", geometry_paper}};
+    rep.write();
+}
+
+// Learning curves: validation Abs Rel after every epoch, and against the number of training frames.
+void table_learning(const Split& d, const Scale& all, Report& rep) {
+    const Scale s = all.in("learning");
+    train::TrainReport report;
+    train_model<R4D>("R4D, per epoch", d.train, s, {.sigma = s.sigma}, 1, report, d.val);
+    std::ostringstream md;
+    md << "### Learning curve: R4D's validation metrics after each epoch\n\n| epoch | <10% | Abs Rel | train loss |\n"
+       << "|---|---|---|---|\n";
+    json curve = json::array();
+    md.setf(std::ios::fixed);
+    for (const auto& e : report.epochs) {
+        md.precision(1);
+        md << "| " << e.epoch << " | " << 100 * e.val->lt10 << " | " << 100 * e.val->abs_rel << " | ";
+        md.precision(4);
+        md << e.train_loss << " |\n";
+        curve.push_back({{"epoch", e.epoch}, {"lt10", e.val->lt10}, {"abs_rel", e.val->abs_rel}, {"train_loss", e.train_loss}});
+    }
+    rep.fields["learning_curve_epochs"] = curve;
+    rep.markdown += md.str() + "\n";
+    std::cout << md.str() << "\n";
+    std::vector<Row> rows;
+    for (int part : {8, 4, 2, 1}) {
+        const Split sub{std::vector<Frame>(d.train.begin(), d.train.begin() + static_cast<std::ptrdiff_t>(d.train.size() / part)),
+                        d.val};
+        const std::string of = " (" + std::to_string(sub.train.size()) + " frames)";
+        for (Row r : {run_baseline("DisNet" + of, baselines::DisNet{}, sub),
+                      run<R4D_GeometryGeo>("R4D, geometry only (paper pairs)" + of, sub, s, {.sigma = s.sigma}),
+                      run<R4D>("R4D" + of, sub, s, {.sigma = s.sigma})}) {
+            r.extra["train_frames"] = sub.train.size();
+            rows.push_back(std::move(r));
+        }
+    }
+    rep.add("learning", "Learning curve: against the number of training frames", rows);
+}
+
+void table_embeddings(const Split& d, const Scale& all, Report& rep) {
+    const Scale s = all.in("embeddings");
+    std::vector<Row> rows;
+    rows.push_back(run<TargetOnly>("target only", d, s, {}));
+    rows.push_back(run<WithReference>("+ reference", d, s, {.sigma = s.sigma}));
+    rows.push_back(run<WithUnion>("+ reference + union", d, s, {.sigma = s.sigma}));
+    rows.push_back(run<WithGeo>("+ reference + geo-distance", d, s, {.sigma = s.sigma}));
+    rows.push_back(run<R4D>("all (R4D)", d, s, {.sigma = s.sigma}));
+    rep.add("embeddings", "Embeddings (paper Table 3)", rows);
+}
+
+void table_relative(const Split& d, const Scale& all, Report& rep) {
+    const Scale s = all.in("relative");
+    std::vector<Row> rows;
+    rows.push_back(run<Zhu>("Zhu, no augmentation", d, s, {}));
+    rows.push_back(run<Zhu>("Zhu, augmentation", d, s, {.sigma = s.sigma}));
+    rows.push_back(run<R4D_Relative>("R4D-Relative, no augmentation", d, s, {}));
+    rows.push_back(run<R4D_Relative>("R4D-Relative, augmentation", d, s, {.sigma = s.sigma}));
+    rows.push_back(run<R4D_OneRef>("R4D-One-Ref, no augmentation", d, s, {}));
+    rows.push_back(run<R4D_OneRef>("R4D-One-Ref, augmentation", d, s, {.sigma = s.sigma}));
+    rows.push_back(run<R4D>("R4D, no augmentation", d, s, {}));
+    rows.push_back(run<R4D>("R4D, augmentation", d, s, {.sigma = s.sigma}));
+    rep.add("relative", "Relative distance and augmentation (paper Table 4)", rows);
+}
+
+void table_refs(const Split& d, const Scale& all, Report& rep) {
+    const Scale s = all.in("refs");
+    std::vector<Row> rows;
+    for (int n : {0, 1, 2, 5, 10, 20, 50}) {
+        Row r = run<R4D>("R4D, at most " + std::to_string(n) + " references", d, s, {.sigma = s.sigma, .max_refs = n});
+        r.extra["max_refs"] = n;
+        rows.push_back(std::move(r));
+    }
+    rep.add("refs", "Number of references and latency (paper Table 7)", rows);
+}
+
+void table_sigma(const Split& d, const Scale& all, Report& rep) {
+    const Scale s = all.in("sigma");
+    std::vector<Row> rows;
+    rows.push_back(run<R4D>("R4D, no augmentation", d, s, {}));
+    for (double sigma : {50.0, 100.0, 200.0, 400.0}) {
+        Row r = run<R4D>("R4D, sigma " + std::to_string(int(sigma)) + " m", d, s, {.sigma = sigma});
+        r.extra["sigma"] = sigma;
+        rows.push_back(std::move(r));
+    }
+    rep.add("sigma", "Augmentation sigma (paper Table 6)", rows);
+}
+
+// Reference dropout (the full scale's recipe): chosen on a development world, never on a reported
+// one. Each row also gives < 10 %, Abs Rel and RMSE of the validation targets with their frames'
+// references removed: a frame whose every vehicle is beyond LiDAR's range has none, and few
+// worlds have enough such frames to measure.
+void table_dropout(const Split& d, const Scale& all, Report& rep) {
+    std::vector<Frame> without = d.val;
+    for (Frame& f : without) f.references.clear();
+    std::vector<Row> rows;
+    const auto add = [&]<class Est>(const std::string& name) {
+        for (double p : {0.0, 0.25, 0.5}) {
+            Scale s = all.in("dropout");
+            s.reference_dropout = p;
+            const std::string of = ", reference dropout " + std::to_string(p).substr(0, 4);
+            train::TrainReport report;
+            auto est = train_model<Est>(name + of, d.train, s, {.sigma = s.sigma}, 1, report);
+            Row r = evaluate_row(name + of, *est, d, {}, report.seconds);
+            r.extra["reference_dropout"] = p;
+            const eval::Metrics& m = eval::evaluate(*est, without, 8, world_bins).metrics;
+            r.extra["without_references"] = m;  // the metrics schema
+            const eval::Metrics& v = r.ev.metrics;
+            std::fprintf(stderr,
+                         "dropout: %s: < 10 %% %.1f, Abs Rel %.1f %%, RMSE %.2f m; references removed: < 10 %% %.1f, "
+                         "Abs Rel %.1f %%, RMSE %.2f m\n",
+                         (name + of).c_str(), 100 * v.lt10, 100 * v.abs_rel, v.rmse, 100 * m.lt10, 100 * m.abs_rel, m.rmse);
+            rows.push_back(std::move(r));
+        }
+    };
+    add.template operator()<R4D_Geometry>("R4D, geometry only (ratio pairs)");
+    add.template operator()<R4D_GeometryGeo>("R4D, geometry only (paper pairs)");
+    add.template operator()<R4D>("R4D");
+    rep.add("dropout", "Reference dropout", rows);
+}
+
+void table_per_range(const Split& d, const Scale& all, Report& rep, const fs::path& out) {
+    const Scale s = all.in("per-range");
+    std::vector<Row> rows;
+    run_fp32_and_bf16<Zhu>(rows, "Zhu", d, s, {});
+    run_fp32_and_bf16<Zhu>(rows, "Zhu + LiDAR", d, s, {.in_channels = 4});
+    rows.push_back(run<R4D>("R4D", d, s, {.sigma = s.sigma}));
+    std::vector<figures::RangeSeries> series;
+    for (const Row& r : rows) series.push_back({r.name, r.ev.by_distance});
+    figures::per_range_chart(series, out / "per_range.svg");
+    rep.add("per_range", "Per-range (paper Figure 5; chart: per_range.svg)", rows);
+}
+
+void table_attention(const Split& d, const Scale& all, Report& rep, const fs::path& out) {
+    const Scale s = all.in("attention");
+    train::TrainReport report;
+    auto r4d = train_model<R4D>("R4D", d.train, s, {.sigma = s.sigma}, 1, report);
+    for (std::size_t i = 0; i < d.val.size() && i < 3; ++i)
+        figures::attention_picture(d.val[i], r4d->predict(d.val[i]), out / ("attention_" + std::to_string(i) + ".png"));
+    best_and_worst_picture(*r4d, d.val, out / "attention_best_worst.png");
+    rep.add("attention", "Attention pictures (paper Figure 8: attention_*.png)", {evaluate_row("R4D", *r4d, d, {}, report.seconds)});
+}
+
+// Table 5: trained on day frames only (once per model), evaluated on day, dawn/dusk and night.
+void table_ood(const fs::path& worlds, const Scale& all, Report& rep) {
+    const Scale s = all.in("ood");
+    const fs::path day = worlds / "day";
+    ensure_world(day, world_settings(s, sim::Lighting::day), 11, s.frames);
+    const Split train = load_world(day);
+    std::vector<std::pair<std::string, std::vector<Frame>>> domains{{"day", train.val}};
+    for (const auto& [name, lighting] : {std::pair{"dawn_dusk", sim::Lighting::dawn_dusk}, {"night", sim::Lighting::night}}) {
+        const fs::path root = worlds / name;
+        ensure_world(root, world_settings(s, lighting), 12, std::max(20, s.frames / 4));
+        domains.emplace_back(name, load(root, "trainval"));
+    }
+    train::TrainReport zhu_report, r4d_report;
+    auto zhu = train_model<Zhu>("Zhu, day", train.train, s, {}, 1, zhu_report);
+    auto r4d = train_model<R4D>("R4D, day", train.train, s, {.sigma = s.sigma}, 1, r4d_report);
+    std::vector<Row> rows;
+    for (const auto& [name, frames] : domains) {
+        rows.push_back({"Zhu, " + name, eval::evaluate(*zhu, frames, 8, world_bins), zhu_report.seconds});
+        rows.push_back({"R4D, " + name, eval::evaluate(*r4d, frames, 8, world_bins), r4d_report.seconds});
+    }
+    rep.add("ood", "Trained on day, evaluated per lighting (paper Table 5)", rows);
+}
+
+// r4d's own: trained on one camera (focal length, mounting height), evaluated on another.
+void table_camera(const fs::path& worlds, const Scale& all, Report& rep) {
+    const Scale s = all.in("camera");
+    sim::WorldSettings a = world_settings(s, sim::Lighting::mixed), b = a;
+    a.focal_scale = {0.52, 0.55};
+    a.camera_height = {1.3, 1.45};
+    b.focal_scale = {0.61, 0.64};
+    b.camera_height = {1.75, 1.9};
+    ensure_world(worlds / "camera_a", a, 21, s.frames);
+    ensure_world(worlds / "camera_b", b, 22, std::max(20, s.frames / 4));
+    const Split d{load(worlds / "camera_a", "trainval"), load(worlds / "camera_b", "trainval")};
+    rep.add("camera", "Trained on camera A, evaluated on camera B (r4d's own)",
+            {run<Zhu>("Zhu", d, s, {}), run<R4D>("R4D", d, s, {.sigma = s.sigma})});
+}
+
+// r4d's own: an uncertainty head (LaplaceHead) on image R4D and on geometry-only R4D. Each trains
+// on four fifths of the training frames; its spread is calibrated (one factor, 90 % intervals)
+// on the last fifth, which it never trained on; it is reported on the validation split as it is,
+// with every reference removed, on a night world and on a camera the world never had (longer
+// lens, higher mount), and per distance. Chart: calibration.svg (expected against observed
+// coverage).
+void table_uncertainty(const Split& d, const Scale& all, Report& rep, const fs::path& out) {
+    const Scale s = all.in("uncertainty");
+    const auto held = static_cast<std::ptrdiff_t>(d.train.size() / 5);
+    const std::vector<Frame> fit(d.train.begin(), d.train.end() - held), calibration(d.train.end() - held, d.train.end());
+    std::vector<std::pair<std::string, std::vector<Frame>>> conditions{{"validation", d.val}, {"no references", d.val}};
+    for (Frame& f : conditions[1].second) f.references.clear();
+    const fs::path night = out / "worlds" / "night", camera = out / "worlds" / "camera_new";
+    ensure_world(night, world_settings(s, sim::Lighting::night), 12, std::max(20, s.frames / 4));
+    sim::WorldSettings new_camera = world_settings(s, sim::Lighting::mixed);
+    new_camera.focal_scale = {0.70, 0.74};  // the world's cameras: 0.52-0.64
+    new_camera.camera_height = {2.1, 2.3};  // the world's: 1.3-1.9 m
+    ensure_world(camera, new_camera, 23, std::max(20, s.frames / 4));
+    conditions.emplace_back("night", load(night, "trainval"));
+    conditions.emplace_back("new camera", load(camera, "trainval"));
+
+    std::vector<Row> rows;
+    std::vector<IntervalLine> lines, by_distance;
+    std::vector<figures::CoverageSeries> series;
+    const auto add = [&]<class Est>(const std::string& name) {
+        train::TrainReport report;
+        auto est = train_model<Est>(name, fit, s, {.sigma = s.sigma}, 1, report);
+        const double factor = eval::calibrate_spread(*est, std::span<const Frame>(calibration));
+        std::fprintf(stderr, "uncertainty: %s: spread calibrated on %zu frames: x %.3f\n", name.c_str(),
+                     calibration.size(), factor);
+        for (const auto& [condition, frames] : conditions) {
+            Row r{name + ", " + condition, eval::evaluate(*est, frames, 8, world_bins), report.seconds};
+            r.extra["spread_factor"] = factor;
+            const auto& e = r.ev;
+            std::vector<double> raw;
+            for (double v : e.spreads) raw.push_back(v / factor);
+            auto l = interval_lines(name, condition, e.predictions, e.ground_truths, e.spreads, raw, factor);
+            lines.insert(lines.end(), l.begin(), l.end());
+            if (condition == "validation") {
+                auto b = interval_lines(name, "", e.predictions, e.ground_truths, e.spreads, raw, factor, world_bins);
+                by_distance.insert(by_distance.end(), b.begin(), b.end());
+                series.push_back({name, e.intervals->curve});
+            }
+            rows.push_back(std::move(r));
+        }
+    };
+    add.template operator()<models::ImageR4DLaplace>("R4D + LaplaceHead");
+    add.template operator()<models::GeometryR4DLaplace>("R4D, geometry only + LaplaceHead");
+    figures::calibration_chart(series, out / "calibration.svg");
+    rep.add("uncertainty", "Uncertainty head: the metrics per condition", rows);
+    rep.fields["intervals"] = interval_lines_json(lines);
+    rep.fields["intervals_by_distance"] = interval_lines_json(by_distance);
+    const std::string md = interval_markdown("Uncertainty head: intervals per condition (calibration chart: calibration.svg)", lines) +
+                           interval_markdown("Uncertainty head: intervals per true distance (validation split)", by_distance);
+    rep.markdown += md;
+    std::cout << md << std::flush;
+    rep.write();
+}
+
+}  // namespace
+
+int sim_tables(const Args& a) {
+    const fs::path out = a.get("--out");
+    const Scale s = scale(a, out);
+    // The full scale writes its own world unless --root names one.
+    fs::path root;
+    if (s.name == "full" && !a.has("--root")) {
+        root = out / "world";
+        ensure_world(root, world_settings(s, sim::Lighting::mixed), 6, s.frames);
+    } else {
+        root = a.get("--root");
+    }
+    // One table, a comma-separated list of tables, or all.
+    const std::string table = a.get("--table");
+    static const std::vector<std::string> names{"main", "sources", "learning", "embeddings", "relative", "refs",
+                                                "ood", "sigma", "camera", "per-range", "attention", "dropout",
+                                                "uncertainty"};
+    std::vector<std::string> chosen;
+    for (std::size_t b = 0; b <= table.size();) {
+        const std::size_t e = std::min(table.find(',', b), table.size());
+        const std::string t = table.substr(b, e - b);
+        if (t != "all" && std::find(names.begin(), names.end(), t) == names.end())
+            throw UsageError{"unknown table '" + t + "'"};
+        chosen.push_back(t);
+        b = e + 1;
+    }
+    const auto wants = [&](const char* t) {
+        return std::find(chosen.begin(), chosen.end(), "all") != chosen.end() ||
+               std::find(chosen.begin(), chosen.end(), t) != chosen.end();
+    };
+    Report rep{out};
+    rep.fields["scale"] = {{"name", s.name}, {"epochs", s.epochs}, {"world", root.string()}};
+    // --box-noise: detector-like boxes, every target and reference box of both splits jittered
+    // once (core/box_noise.hpp), as in the KITTI run.
+    const double box_noise = a.number("--box-noise", 0);
+    check_box_noise_fraction(box_noise);
+    rep.fields["box_noise"] = box_noise;
+    std::optional<Split> d;
+    const auto data = [&]() -> const Split& {
+        if (!d) {
+            d = load_world(root);
+            apply_box_noise(d->train, box_noise, 0xb0c5ULL);
+            apply_box_noise(d->val, box_noise, 0xe7a1ULL);
+        }
+        return *d;
+    };
+    const auto t0 = std::chrono::steady_clock::now();
+    if (wants("main")) table_main(data(), s, rep, out, !wants("attention"));
+    if (wants("sources")) table_sources(data(), s, rep);
+    if (wants("learning")) table_learning(data(), s, rep);
+    if (wants("embeddings")) table_embeddings(data(), s, rep);
+    if (wants("relative")) table_relative(data(), s, rep);
+    if (wants("refs")) table_refs(data(), s, rep);
+    if (wants("sigma")) table_sigma(data(), s, rep);
+    if (wants("dropout")) table_dropout(data(), s, rep);
+    if (wants("per-range")) table_per_range(data(), s, rep, out);
+    if (wants("attention")) table_attention(data(), s, rep, out);
+    if (wants("ood")) table_ood(out / "worlds", s, rep);
+    if (wants("camera")) table_camera(out / "worlds", s, rep);
+    if (wants("uncertainty")) table_uncertainty(data(), s, rep, out);
+    finish(rep, t0);
+    return 0;
+}
+
+}  // namespace reproduce

@@ -1,0 +1,77 @@
+#pragma once
+// The r4d command's arguments: its subcommands and their flags (apps/common/args.hpp parses them;
+// the fuzzer, fuzz/tool_args.cpp, parses with the same declarations).
+#include "common/args.hpp"
+
+namespace r4d_cli {
+
+constexpr const char* usage =
+    "usage: r4d models\n"
+    "       r4d train --root DIR --split S [--val-split S] --model NAME --out FILE\n"
+    "                 [--epochs N] [--sigma METRES] [--seed N] [--cutoff METRES] [--radar] [--map] [--resume]\n"
+    "                 [--calibration-split S]\n"
+    "       r4d predict --model FILE|NAME --root DIR --split S --out DIR [--draw DIR] [--targets DIR]\n"
+    "                   [--no-sample-check] [--precision fp32|bf16]\n"
+    "       r4d evaluate --model FILE|NAME --root DIR --split S [--out DIR] [--targets DIR] [--no-sample-check]\n"
+    "                    [--precision fp32|bf16]\n"
+    "\n"
+    "  models    the compositions train knows, what each needs, and the bundled trained models\n"
+    "  train     trains NAME with its recipe (models/recipes.hpp) on the split's pseudo long-range targets and\n"
+    "            writes FILE (safetensors); the training state is written after every epoch to\n"
+    "            FILE.state, and --resume continues an interrupted run from it (without --resume an\n"
+    "            old state is discarded); --val-split reports validation metrics after every epoch;\n"
+    "            --calibration-split (models with an uncertainty head, *-laplace): after training, scales\n"
+    "            the spread so that 90 % intervals cover 90 % of that split's targets (frames the model\n"
+    "            did not train on, and not those you report)\n"
+    "  predict   writes DIR/<id>.txt (KITTI label lines of the targets, the predicted distance as the\n"
+    "            location's z) and DIR/<id>.json (references used, fusion weights; with an uncertainty\n"
+    "            head the spread and the 80 % and 90 % intervals) per frame, and with ground truth\n"
+    "            DIR/metrics.json and metrics.md; --draw writes attention pictures\n"
+    "  evaluate  prints the seven metrics and per-range bins (with an uncertainty head also the\n"
+    "            intervals' coverage and width); --out writes metrics.json and metrics.md\n"
+    "  --no-sample-check  loads the model without re-running its parity sample (a check that the\n"
+    "            file's weights compute what they computed when saved; it costs one small prediction)\n"
+    "  --precision  bf16: the model's trunk and ROI FCs run in bf16 (oneDNN; AVX512_BF16 or AMX), where\n"
+    "            this build and CPU can (else a note, and fp32); fp32 (default): r4d's reference code\n"
+    "  --model   a file, or the name of a bundled model (r4d models lists them)\n"
+    "  --cutoff  the pseudo long-range rule: targets at z >= METRES, LiDAR references nearer (40)\n"
+    "  --targets a detector's boxes as the targets: DIR/<id>.txt in KITTI format; those of Car, Van, Truck\n"
+    "            that no reference covers (IoU >= 0.5); ground truth from the label target each overlaps\n";
+
+inline const tool::args::Spec& arguments() {
+    using namespace tool::args;
+    const Flag root = required(path("--root", "DIR", "a KITTI object-format folder"));
+    const Flag split = required(text("--split", "S", "an image set: DIR/ImageSets/S.txt"));
+    const Flag model = required(text("--model", "FILE|NAME", "a file, or the name of a bundled model (r4d models)"));
+    const Flag targets = path("--targets", "DIR", "a detector's boxes as the targets: DIR/<id>.txt (KITTI format)");
+    const Flag no_check = on("--no-sample-check", "load the model without re-running its parity sample");
+    const Flag precision = choice("--precision", {"fp32", "bf16"}, "bf16: the trunk and ROI FCs in bf16 where they can");
+    static const Spec spec{
+        "r4d",
+        usage,
+        {{"models", {}, {}, "the compositions train knows, what each needs, and the bundled trained models"},
+         {"train",
+          {root, split, text("--val-split", "S", "validation metrics after every epoch"),
+           required(text("--model", "NAME", "the composition (r4d models lists them)")),
+           required(path("--out", "FILE", "the model file (safetensors); its training state goes to FILE.state")),
+           integer("--epochs", "N", 1, 100000), number("--sigma", "METRES", 0, 10000, "distance augmentation (0: none)"),
+           integer("--seed", "N", 0, 1e9),
+           number("--cutoff", "METRES", 1, 1000, "targets at z >= METRES, LiDAR references nearer (default 40)"),
+           on("--radar", "references from radar/"), on("--map", "references from map/"),
+           on("--resume", "continue from FILE.state"),
+           text("--calibration-split", "S", "calibrate the uncertainty head's spread on S (*-laplace models)")},
+          {},
+          "trains NAME with its recipe on the split's pseudo long-range targets and writes FILE"},
+         {"predict",
+          {model, root, split, required(path("--out", "DIR", "per frame DIR/<id>.txt and DIR/<id>.json")),
+           path("--draw", "DIR", "attention pictures"), targets, no_check, precision},
+          {},
+          "predicts the distance of every target"},
+         {"evaluate",
+          {model, root, split, path("--out", "DIR", "writes metrics.json and metrics.md"), targets, no_check, precision},
+          {},
+          "prints the seven metrics and per-range bins"}}};
+    return spec;
+}
+
+}  // namespace r4d_cli

@@ -1,0 +1,121 @@
+#pragma once
+// models::open(path): a model file (or a bundled model's name) as a ready predictor of the
+// right composition, without naming its type:
+//
+//   const r4d::models::Predictor p = r4d::models::open("my.safetensors");
+//   auto frames = r4d::data::load_frames(root, split, p.frame_options());  // read as training did
+//   for (const r4d::Frame& f : frames) auto out = p.predict(f);            // const, thread-safe
+//   auto e = r4d::eval::evaluate(p, frames);                               // p is a predictor
+//
+// The handle is cheap to copy (copies share one estimator); predict is const and may run on
+// several threads at once (Estimator::predict). set_precision converts the weights: not while
+// another thread predicts.
+#include <filesystem>
+#include <map>
+#include <memory>
+#include <span>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "r4d/models/model_file.hpp"
+
+namespace r4d::models {
+
+enum class SampleCheck { on, off };  // Estimator::load's check of the file's parity sample
+
+struct OpenOptions {
+    SampleCheck sample_check = SampleCheck::on;
+    nn::Precision precision = nn::Precision::fp32;  // bf16 where the build and CPU can (set_precision)
+    std::vector<std::filesystem::path> folders{};   // bundled-model folders after the usual ones
+    std::string where{};                            // names the model in a not-found error
+};
+
+namespace detail {
+struct PredictorModel {
+    virtual ~PredictorModel() = default;
+    virtual std::vector<std::vector<TargetPrediction>> predict(std::span<const Frame* const> frames) const = 0;
+    virtual nn::Precision set_precision(nn::Precision p) = 0;
+    virtual nn::Precision precision() const = 0;
+};
+
+template <class Est>
+struct EstimatorModel final : PredictorModel {
+    Est est = make<Est>();
+    std::vector<std::vector<TargetPrediction>> predict(std::span<const Frame* const> frames) const override {
+        return est.predict(frames);
+    }
+    nn::Precision set_precision(nn::Precision p) override { return est.set_weight_precision(p); }
+    nn::Precision precision() const override { return est.weight_precision(); }
+};
+}  // namespace detail
+
+class Predictor {
+public:
+    std::vector<TargetPrediction> predict(const Frame& frame) const {
+        const Frame* p = &frame;
+        return std::move(model_->predict(std::span<const Frame* const>(&p, 1)).front());
+    }
+    std::vector<std::vector<TargetPrediction>> predict(std::span<const Frame* const> frames) const {
+        return model_->predict(frames);
+    }
+    std::vector<std::vector<TargetPrediction>> predict(std::span<const Frame> frames) const {
+        std::vector<const Frame*> p;
+        p.reserve(frames.size());
+        for (const Frame& f : frames) p.push_back(&f);
+        return model_->predict(std::span<const Frame* const>(p));
+    }
+
+    const ModelInfo& info() const { return *info_; }
+    const ModelFile& file() const { return file_; }  // path, catalogue name, data options, metadata
+    const DataOptions& data() const { return file_.data; }
+    const std::map<std::string, std::string>& metadata() const { return file_.metadata; }
+    // The options that read a root as training did (models::frame_options).
+    data::FrameOptions frame_options(bool keep_frames_without_targets = false) const {
+        return models::frame_options(*info_, file_.data, keep_frames_without_targets);
+    }
+    // Whether load ran the parity sample, and why not when it did not (empty when it did).
+    bool sample_checked() const { return sample_checked_; }
+    const std::string& load_note() const { return load_note_; }
+
+    // Estimator::set_weight_precision: returns the precision in effect (fp32 where no part of
+    // the model can run bf16 here).
+    nn::Precision set_precision(nn::Precision p) { return model_->set_precision(p); }
+    nn::Precision precision() const { return model_->precision(); }
+
+    // The estimator itself when it is an Est; else nullptr.
+    template <class Est>
+    const Est* estimator() const {
+        const auto* m = dynamic_cast<const detail::EstimatorModel<Est>*>(model_.get());
+        return m ? &m->est : nullptr;
+    }
+
+private:
+    friend Predictor open(const std::string& model, const OpenOptions& options);
+    std::shared_ptr<detail::PredictorModel> model_;
+    const ModelInfo* info_ = nullptr;
+    ModelFile file_;
+    bool sample_checked_ = false;
+    std::string load_note_;
+};
+
+// Opens `model` (a file, or a bundled model's name: read_model_file) as its composition and
+// loads its weights (Estimator::load, with the parity sample unless options say off).
+inline Predictor open(const std::string& model, const OpenOptions& options = {}) {
+    Predictor p;
+    p.file_ = read_model_file(model, options.folders, options.where);
+    with_model(p.file_.name, [&](const ModelInfo& info, auto* tag) {
+        using Est = std::remove_pointer_t<decltype(tag)>;
+        auto m = std::make_shared<detail::EstimatorModel<Est>>();
+        const auto report = m->est.load(p.file_.path, options.sample_check == SampleCheck::off ? Est::SampleCheck::off
+                                                                                                : Est::SampleCheck::on);
+        p.sample_checked_ = report.sample_checked;
+        p.load_note_ = report.note;
+        p.info_ = &info;
+        p.model_ = std::move(m);
+    });
+    if (options.precision != nn::Precision::fp32) p.set_precision(options.precision);
+    return p;
+}
+
+}  // namespace r4d::models
