@@ -35,6 +35,7 @@ namespace detail {
 struct PredictorModel {
     virtual ~PredictorModel() = default;
     virtual std::vector<std::vector<TargetPrediction>> predict(std::span<const Frame* const> frames) const = 0;
+    virtual std::vector<std::vector<TargetPrediction>> predict(std::span<const Frame> frames) const = 0;
     virtual nn::Precision set_precision(nn::Precision p) = 0;
     virtual nn::Precision precision() const = 0;
 };
@@ -43,6 +44,9 @@ template <class Est>
 struct EstimatorModel final : PredictorModel {
     Est est = make<Est>();
     std::vector<std::vector<TargetPrediction>> predict(std::span<const Frame* const> frames) const override {
+        return est.predict(frames);
+    }
+    std::vector<std::vector<TargetPrediction>> predict(std::span<const Frame> frames) const override {
         return est.predict(frames);
     }
     nn::Precision set_precision(nn::Precision p) override { return est.set_weight_precision(p); }
@@ -60,10 +64,7 @@ public:
         return model_->predict(frames);
     }
     std::vector<std::vector<TargetPrediction>> predict(std::span<const Frame> frames) const {
-        std::vector<const Frame*> p;
-        p.reserve(frames.size());
-        for (const Frame& f : frames) p.push_back(&f);
-        return model_->predict(std::span<const Frame* const>(p));
+        return model_->predict(frames);
     }
 
     const ModelInfo& info() const { return *info_; }
