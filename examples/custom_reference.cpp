@@ -6,8 +6,9 @@
 // one frame, which it reads from the frame's SceneRecord (under extra["v2v"]), with the GPS error
 // drawn from the frame's generator. Both meet r4d's concepts (ReferenceLike, ReferenceSource), so
 // Combined merges the source with the library's LiDAR and the estimator reads the result like any
-// other reference. On a KITTI-format root the loader does the same per frame:
-//     data::load_frames(root, "train", r4d::Combined(r4d::LidarSource(), v2v::Source()),
+// other reference. On a KITTI-format root the loader does the same per frame (a source given to
+// load_frames adds to the LiDAR, radar and map sources its options ask for):
+//     data::load_frames(root, "train", v2v::Source(),
 //                       {.read_scene = [](const auto& root, r4d::SceneRecord& s) { s.extra["v2v"] = read_inbox(root, s.id); }});
 #include <r4d/estimator.hpp>
 #include <r4d/references/references.hpp>

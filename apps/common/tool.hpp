@@ -10,6 +10,7 @@
 #include <new>
 #include <string>
 #include <system_error>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -69,10 +70,11 @@ int run(const char* name, Body&& body) noexcept {
 
 // An output folder, made and proven writable before the work that fills it: an existing file
 // there, or a folder that cannot be written, is an error now rather than after hours of training.
-inline void require_output_folder(const fs::path& dir, const std::string& flag = "--out") {
+// `help` (e.g. "r4d predict --help") is where a usage error points; empty: "<tool> --help".
+inline void require_output_folder(const fs::path& dir, const std::string& flag = "--out", const std::string& help = {}) {
     std::error_code ec;
     if (fs::exists(dir, ec) && !fs::is_directory(dir, ec))
-        throw UsageError{flag + ": '" + dir.string() + "' exists and is not a folder"};
+        throw UsageError{flag + ": '" + dir.string() + "' exists and is not a folder", help};
     fs::create_directories(dir, ec);
     if (ec) throw r4d::Error(dir.string(), "cannot create the output folder: " + ec.message());
     const fs::path probe = dir / ".r4d-write-check";
@@ -81,6 +83,67 @@ inline void require_output_folder(const fs::path& dir, const std::string& flag =
         if (!out.good()) throw r4d::Error(dir.string(), "the output folder is not writable");
     }
     fs::remove(probe, ec);
+}
+
+// An output file (a model), proven before the work that writes it: a file name (not empty, not
+// ending in '/', not an existing folder), in a folder that is made and writable, with `siblings`
+// (FILE.state, ...) free of folders of those names too.
+inline void require_output_file(const fs::path& file, const std::string& flag,
+                                const std::vector<std::string>& siblings = {}, const std::string& help = {}) {
+    const std::string text = file.string();
+    if (text.empty()) throw UsageError{flag + " needs a file name, got ''", help};
+    if (!file.has_filename() || file.filename() == "." || file.filename() == "..")
+        throw UsageError{flag + ": '" + text + "' names a folder, not a file", help};
+    std::error_code ec;
+    for (const std::string& suffix : siblings)
+        if (fs::is_directory(text + suffix, ec))
+            throw UsageError{flag + ": '" + text + suffix + "' is a folder", help};
+    if (fs::is_directory(file, ec)) throw UsageError{flag + ": '" + text + "' is a folder, not a file", help};
+    require_output_folder(file.has_parent_path() ? file.parent_path() : fs::path("."), flag + "'s folder", help);
+}
+
+// The folders and files a KITTI-format root is read from (real KITTI or an r4d world).
+inline std::vector<fs::path> root_inputs(const fs::path& root) {
+    std::vector<fs::path> in;
+    for (const char* part : {"label_2", "calib", "image_2", "ImageSets", "lidar", "radar", "map", "depth", "world.json"})
+        in.push_back(root / part);
+    return in;
+}
+
+namespace detail {
+inline fs::path resolved(const fs::path& p) {  // absolute, with the symbolic links of its existing part resolved
+    std::error_code ec;
+    fs::path r = fs::weakly_canonical(fs::absolute(p, ec), ec);
+    return ec ? fs::absolute(p).lexically_normal() : r;
+}
+inline bool within(const fs::path& inner, const fs::path& outer) {  // of resolved paths
+    auto i = inner.begin();
+    for (auto o = outer.begin(); o != outer.end(); ++o, ++i) {
+        if (o->empty()) continue;  // a trailing separator
+        if (i == inner.end() || *i != *o) return false;
+    }
+    return true;
+}
+}  // namespace detail
+
+// Whether `inner` is `outer` or lies inside it (symbolic links resolved).
+inline bool lies_within(const fs::path& inner, const fs::path& outer) {
+    return detail::within(detail::resolved(inner), detail::resolved(outer));
+}
+
+// Outputs never land on inputs: `out` may not be, lie inside or contain any of `inputs` (symbolic
+// links resolved), so that no output replaces a label, a calibration or a model a command reads.
+inline void require_apart(const fs::path& out, const std::string& flag, const std::vector<fs::path>& inputs,
+                          const std::string& help = {}) {
+    using detail::within;
+    const fs::path o = detail::resolved(out);
+    for (const fs::path& input : inputs) {
+        const fs::path i = detail::resolved(input);
+        if (within(o, i) || within(i, o))
+            throw UsageError{flag + ": '" + out.string() + "' " + (o == i ? "is" : within(o, i) ? "lies inside" : "contains") +
+                             " '" + input.string() + "', which this command reads",
+                             help};
+    }
 }
 
 }  // namespace tool

@@ -194,7 +194,10 @@ int main(int argc, char** argv) {
             return 0;
         }
         const Options o = options(a);
-        if (a.command == "splits") tool::require_output_folder(o.out);
+        if (a.command == "splits") {
+            tool::require_apart(o.out, "--out", tool::root_inputs(o.root), a.help);
+            tool::require_output_folder(o.out, "--out", a.help);
+        }
         std::cout << (a.command == "stats" ? stats(o) : splits(o)).dump(2) << '\n';
         return 0;
     });

@@ -25,7 +25,13 @@ int main(int argc, char** argv) {
             std::cout << *a.reply;
             return 0;
         }
-        tool::require_output_folder(a.command == "demo" ? a.get("--out", "out/demo") : a.get("--out"));
+        const fs::path out = a.command == "demo" ? a.get("--out", "out/demo") : a.get("--out");
+        // A root the job reads (KITTI's; a world given with --root, unless it is the job's own
+        // inside --out) stays apart from what the job writes.
+        if (const auto root = a.find("--root"); root && (a.command == "kitti" || !tool::lies_within(*root, out)))
+            tool::require_apart(out, "--out", tool::root_inputs(*root), a.help);
+        if (const auto folds = a.find("--folds")) tool::require_apart(out, "--out", {*folds}, a.help);
+        tool::require_output_folder(out, "--out", a.help);
         if (a.command == "demo") return demo(a);
         if (a.command == "sim") return sim_tables(a);
         return kitti_table(a);

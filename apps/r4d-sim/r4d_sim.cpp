@@ -50,7 +50,7 @@ GenerateOptions generate_options(const tool::args::Parsed& a) {
 
 int generate(const tool::args::Parsed& a) {
     const GenerateOptions o = generate_options(a);
-    tool::require_output_folder(o.out);
+    tool::require_output_folder(o.out, "--out", a.help);
     // On a terminal one line redrawn in place, in a log one line per tenth of the frames.
     const bool terminal = isatty(STDERR_FILENO);
     const int every = terminal ? 100 : std::max(1, o.frames / 10);

@@ -71,6 +71,9 @@ std::vector<fs::path> source_model_folders() {
 }
 
 // ---- output ----------------------------------------------------------------------------------
+// Below this many targets a calibration factor is noted as rough (its 90 % quantile rests on a few).
+constexpr std::size_t min_calibration_targets = 30;
+
 const std::vector<double> range_bins{0, 40, 50, 60, 70, 80, 100, 150, std::numeric_limits<double>::infinity()};
 
 void write_metrics(const fs::path& dir, const std::string& title, const eval::Evaluation& e, const ModelFile& m) {
@@ -145,11 +148,15 @@ int train_command(const Args& a, const models::ModelInfo& info) {
     const auto seed = a.integer<std::uint64_t>("--seed", 1);
     t.seed = models::trainer_seed(seed);
     t.label = std::string(info.name);
-    // The output must be writable before hours of training.
-    const fs::path dir = out.has_parent_path() ? out.parent_path() : fs::path(".");
-    tool::require_output_folder(dir, "--out's folder");
+    // The output is proven before hours of training: a file name in a writable folder, apart
+    // from the root's data; the trainer takes FILE.state's lock at once (another live run on
+    // this --out stops here) and holds it until the model file is written.
+    tool::require_output_file(out, "--out", {".state", ".state.lock"}, a.help);
+    tool::require_apart(out, "--out", tool::root_inputs(root), a.help);
     t.resume = out.string() + ".state";
-    if (!a.on("--resume")) fs::remove(t.resume);
+    t.restart = !a.on("--resume");
+    t.keep_best = a.find("--val-split").has_value();  // the model file gets the best epoch on it
+    train::Trainer<Est> trainer(t);
 
     const auto fo = frame_options(info, d, false);
     const std::vector<Frame> frames = data::load_frames(root, split, fo);
@@ -158,20 +165,33 @@ int train_command(const Args& a, const models::ModelInfo& info) {
     require(targets > 0, root.string(), "split '", split, "' has no target under the pseudo long-range rule (cutoff ",
             d.cutoff, " m)");
     std::vector<Frame> val;
-    if (const auto v = a.find("--val-split")) val = data::load_frames(root, *v, fo);
-    std::fprintf(stderr, "r4d train: %s on %zu frames (%zu targets) of %s, split %s, %d epochs\n", t.label.c_str(),
-                 frames.size(), targets, root.string().c_str(), split.c_str(), t.epochs);
-
+    if (const auto v = a.find("--val-split")) {
+        val = data::load_frames(root, *v, fo);
+        require(!val.empty(), root.string(), "validation split '", *v, "' has no target");
+    }
     std::vector<Frame> calibration;
     if (const auto c = a.find("--calibration-split")) {
         require(info.spread, "--calibration-split", "model '", info.name,
                 "' has no uncertainty head (the *-laplace models have one)");
         calibration = data::load_frames(root, *c, fo);
         require(!calibration.empty(), root.string(), "calibration split '", *c, "' has no target");
+        // Calibrating on frames the model trained on would scale its spread to its training error.
+        const kitti::Dataset trained(root, split);
+        const std::set<std::string> trained_ids(trained.ids().begin(), trained.ids().end());
+        for (const Frame& f : calibration)
+            require(!trained_ids.contains(f.id), "--calibration-split " + *c, "frame ", f.id,
+                    " is in the training split '", split, "': calibrate on frames the model does not train on");
+        std::size_t n = 0;
+        for (const Frame& f : calibration) n += f.targets.size();
+        if (n < min_calibration_targets)
+            std::fprintf(stderr, "r4d train: note: calibration split '%s' has %zu targets (under %zu): its factor is a rough one\n",
+                         c->c_str(), n, min_calibration_targets);
     }
+    std::fprintf(stderr, "r4d train: %s on %zu frames (%zu targets) of %s, split %s, %d epochs\n", t.label.c_str(),
+                 frames.size(), targets, root.string().c_str(), split.c_str(), t.epochs);
 
     Est est = models::make<Est>({.seed = seed});
-    const train::TrainReport report = train::Trainer<Est>(t).fit(est, frames, val);
+    const train::TrainReport report = trainer.fit(est, frames, val);
     double spread_factor = 1;
     if (!calibration.empty()) {
         spread_factor = eval::calibrate_spread(est, std::span<const Frame>(calibration));
@@ -194,8 +214,12 @@ int train_command(const Args& a, const models::ModelInfo& info) {
     models::save(est, out, {.data = d, .trained_on = provenance.dump()});
     fs::remove(t.resume);  // the finished model replaces its training state
     json summary = {{"model", info.name}, {"out", out.string()}, {"train_seconds", report.seconds}};
-    if (!report.epochs.empty() && report.epochs.back().val)
-        summary["val"] = *report.epochs.back().val;
+    if (t.keep_best && report.best_epoch > 0) {  // the saved weights are the best epoch's on --val-split
+        std::fprintf(stderr, "r4d train: saved epoch %d of %zu, the best on the validation split (Abs Rel %.4f)\n",
+                     report.best_epoch, report.epochs.size(), report.best_abs_rel);
+        summary["best_epoch"] = report.best_epoch;
+        summary["val"] = *report.epochs[static_cast<std::size_t>(report.best_epoch - 1)].val;
+    }
     std::cout << summary.dump() << "\n";
     return 0;
 }
@@ -208,14 +232,22 @@ int predict_or_evaluate(const Args& a, bool predict) {
     if (const auto v = a.find("--out")) out = *v;
     if (const auto v = a.find("--draw")) draw = *v;
     if (const auto v = a.find("--targets")) detections = *v;
-    if (out) tool::require_output_folder(*out);
-    if (draw) tool::require_output_folder(*draw, "--draw");
+    // Outputs are proven before loading, and apart from what the command reads: the root's data,
+    // the detections and the model file.
+    const std::string model = a.get("--model");
+    std::vector<fs::path> inputs = tool::root_inputs(root);
+    if (detections) inputs.push_back(*detections);
+    if (fs::exists(model)) inputs.push_back(model);
+    for (const auto& [dir, flag] : {std::pair{out, "--out"}, std::pair{draw, "--draw"}})
+        if (dir) {
+            tool::require_apart(*dir, flag, inputs, a.help);
+            tool::require_output_folder(*dir, flag, a.help);
+        }
 
     const auto precision = a.find("--precision");
     if (precision && *precision != "fp32" && *precision != "bf16")
         throw tool::UsageError{"--precision is fp32 or bf16, got '" + *precision + "'"};
 
-    const std::string model = a.get("--model");
     models::OpenOptions open_options{.folders = source_model_folders(), .where = "--model " + model};
     if (a.on("--no-sample-check")) open_options.sample_check = models::SampleCheck::off;
     models::Predictor predictor = models::open(model, open_options);

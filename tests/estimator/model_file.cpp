@@ -249,4 +249,14 @@ TEST_CASE("a model file records its reference kinds by number; load refuses a fi
     other.metadata.erase("r4d.reference_kinds");
     io::write_weight_file(other, renumbered, other.metadata);
     CHECK_NOTHROW(loaded.load(renumbered));
+
+    // A model saved where user kinds exist has its parity sample exercise them (one reference each).
+    const fs::path with_kind = dir.path / "with_kind.safetensors";
+    est.save(with_kind);
+    const auto sample = nlohmann::json::parse(io::read_safetensors(with_kind).metadata.at("r4d.sample"));
+    bool exercised = false;
+    for (const auto& r : sample.at("frame").at("references"))
+        exercised = exercised || r.at("kind") == "model-file-test-kind-here";
+    CHECK(exercised);
+    CHECK_NOTHROW(loaded.load(with_kind));
 }

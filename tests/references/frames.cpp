@@ -110,6 +110,29 @@ TEST_CASE("load_frames: LiDAR noise is seeded per frame, images give the frame s
     images.load_images = true;
     CHECK_THROWS_WITH_AS(data::load_frames(sample_root(), "sample", images), doctest::Contains("image"), Error);
 
+    // A user's source adds to the options' sources (issue 30: it used to replace LiDAR without a
+    // word); with LiDAR switched off it is the only one.
+    struct OneMore {
+        std::vector<Reference> references(const SceneRecord&, Rng&) const {
+            Reference r;
+            r.box = Box2D(10, 10, 20, 20);
+            r.distance = 5;
+            r.kind = ReferenceKind::map;
+            r.type = "Pole";
+            return {r};
+        }
+    };
+    const auto with_source = data::load_frames(sample_root(), "sample", OneMore{});
+    const auto lidar_only = data::load_frames(sample_root(), "sample");
+    REQUIRE(with_source.size() == lidar_only.size());
+    for (std::size_t i = 0; i < with_source.size(); ++i) {
+        REQUIRE(with_source[i].references.size() == lidar_only[i].references.size() + 1);
+        for (std::size_t r = 0; r < lidar_only[i].references.size(); ++r)
+            CHECK(with_source[i].references[r].distance == lidar_only[i].references[r].distance);
+        CHECK(with_source[i].references.back().type == "Pole");
+    }
+    for (const Frame& f : data::load_frames(sample_root(), "sample", OneMore{}, none)) CHECK(f.references.size() == 1);
+
     // KITTI's images differ in size: frame 000000 is 1224 x 370.
     const fs::path kitti = test::kitti_dir();
     if (fs::is_regular_file(kitti / "image_2" / "000000.png") && fs::is_regular_file(kitti / "ImageSets/train.txt")) {

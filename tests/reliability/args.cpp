@@ -2,10 +2,12 @@
 // (apps/<command>/args.hpp): what it accepts, what it refuses and the one line it says.
 #include <doctest/doctest.h>
 
+#include <filesystem>
 #include <string>
 #include <vector>
 
 #include "common/args.hpp"
+#include "common/tool.hpp"
 #include "r4d-kitti/args.hpp"
 #include "r4d-reproduce/args.hpp"
 #include "r4d-sim/args.hpp"
@@ -106,4 +108,55 @@ TEST_CASE("each command's declarations") {
     CHECK(refusal(reproduce, {"sim", "--table", "main", "--out", "o", "--box-noise", "0.6"}) ==
           "--box-noise must lie in [0, 0.5], got 0.6 (r4d-reproduce sim --help)");
     CHECK(refusal(reproduce, {"kitti", "--out", "o"}) == "kitti needs --root (r4d-reproduce kitti --help)");
+}
+
+TEST_CASE("outputs apart from inputs: whole path components, symbolic links resolved, both directions") {
+    namespace fs = std::filesystem;
+    const fs::path root = fs::temp_directory_path() / "r4d_test_apart";
+    fs::remove_all(root);
+    fs::create_directories(root / "kitti" / "label_2");
+    fs::create_directory_symlink(root / "kitti" / "label_2", root / "link");
+    const auto why = [&](const fs::path& out) {
+        try {
+            tool::require_apart(out, "--out", tool::root_inputs(root / "kitti"));
+        } catch (const tool::UsageError& e) {
+            return e.message;
+        }
+        return std::string("apart");
+    };
+    CHECK(why(root / "kitti" / "label_2").find("' is '") != std::string::npos);
+    CHECK(why(root / "kitti" / "label_2" / "x").find("lies inside") != std::string::npos);
+    CHECK(why(root / "kitti" / "label_2" / ".." / "calib").find("' is '") != std::string::npos);
+    CHECK(why(root / "kitti").find("contains") != std::string::npos);
+    CHECK(why(root / "link" / "deeper").find("lies inside") != std::string::npos);
+    CHECK(why(root / "kitti" / "label_2_predictions") == "apart");  // a name that only begins the same
+    CHECK(why(root / "kitti" / "predictions") == "apart");
+    CHECK(why(root / "elsewhere") == "apart");
+    CHECK(tool::lies_within(root / "kitti" / "label_2", root / "kitti"));
+    CHECK(!tool::lies_within(root / "kitti2", root / "kitti"));
+    fs::remove_all(root);
+}
+
+TEST_CASE("an output file is a file name in a writable folder, checked before any work") {
+    namespace fs = std::filesystem;
+    const fs::path root = fs::temp_directory_path() / "r4d_test_output_file";
+    fs::remove_all(root);
+    fs::create_directories(root / "folder");
+    const auto why = [&](const fs::path& out) {
+        try {
+            tool::require_output_file(out, "--out", {".state"});
+        } catch (const tool::UsageError& e) {
+            return e.message;
+        }
+        return std::string("ok");
+    };
+    CHECK(why("") == "--out needs a file name, got ''");
+    CHECK(why(root / "folder").find("is a folder, not a file") != std::string::npos);
+    CHECK(why(root.string() + "/new/").find("names a folder, not a file") != std::string::npos);
+    CHECK(why(root / "new" / "..").find("names a folder") != std::string::npos);
+    fs::create_directories(root / "m.safetensors.state");
+    CHECK(why(root / "m.safetensors").find("m.safetensors.state' is a folder") != std::string::npos);
+    CHECK(why(root / "sub" / "model.safetensors") == "ok");
+    CHECK(fs::is_directory(root / "sub"));  // made, and proven writable
+    fs::remove_all(root);
 }

@@ -3,6 +3,8 @@
 #include <doctest/doctest.h>
 
 #include <r4d/estimator.hpp>
+#include <r4d/io/file_lock.hpp>
+#include <r4d/io/safetensors.hpp>
 #include <r4d/train/trainer.hpp>
 
 #include "r4d/core/eigen.hpp"
@@ -19,6 +21,7 @@
 
 #include <csignal>
 #include <iterator>
+#include <limits>
 
 using namespace r4d;
 namespace fs = std::filesystem;
@@ -197,5 +200,108 @@ TEST_CASE("a training run interrupted and resumed from its state gives the unint
     Geo other({.seed = 1});
     CHECK_THROWS_WITH_AS(train::Trainer<Geo>(opt).fit(other, train, val),
                          doctest::Contains("training state of another run"), r4d::Error);
+    fs::remove_all(dir);
+}
+
+// ---- issue 30: out of memory, one run per state, what training keeps --------------------------
+
+#if defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define R4D_TEST_ASAN 1
+#endif
+#endif
+#if defined(__SANITIZE_ADDRESS__)
+#define R4D_TEST_ASAN 1
+#endif
+
+#ifndef R4D_TEST_ASAN  // AddressSanitizer ends the process on an allocation of this size
+TEST_CASE("a failed allocation leaves a matrix empty, not holding the freed buffer") {
+    // 2^40 floats (4 TiB): more than this machine's memory, so malloc fails and Eigen throws.
+    // Eigen's own resize would free the 3 x 3 buffer first and keep its pointer, which the
+    // destructor would free again (abort: double free).
+    Matrix m = Matrix::Ones(3, 3);
+    CHECK_THROWS_AS(resize(m, Eigen::Index(1) << 20, Eigen::Index(1) << 20), std::bad_alloc);
+    CHECK(m.size() == 0);
+    resize(m, 2, 2);  // usable again
+    m.setConstant(1);
+    CHECK(m.sum() == 4);
+}
+#endif
+
+namespace {
+// A short quiet run that writes its state to `state`.
+train::TrainerOptions resumable(int epochs, const fs::path& state) {
+    train::TrainerOptions opt{.epochs = epochs, .batch_frames = 4, .lr = 3e-3, .warmup_iters = 2};
+    opt.progress = train::TrainerOptions::Progress::never;
+    opt.resume = state;
+    return opt;
+}
+}  // namespace
+
+TEST_CASE("a second training run on the same state is refused, naming the first run's process") {
+    const fs::path dir = fresh_dir("lock");
+    const auto train = frames(8, 31);
+    const train::TrainerOptions opt = resumable(1, dir / "model.safetensors.state");
+    {
+        // The first run's lock, as a live run holds it while it trains.
+        const io::FileLock live(opt.resume.string() + ".lock", "a live run", io::FileLock::File::remove);
+        Geo est({.seed = 1});
+        const std::string refusal = "another training run is using this training state, process " + std::to_string(::getpid());
+        CHECK_THROWS_WITH_AS(train::Trainer<Geo>(opt).fit(est, train), doctest::Contains(refusal.c_str()), r4d::Error);
+    }
+    Geo est({.seed = 1});
+    train::Trainer<Geo>(opt).fit(est, train);  // the lock released: the run goes ahead
+    CHECK(fs::is_regular_file(opt.resume));
+    CHECK(!fs::exists(opt.resume.string() + ".lock"));  // a finished run leaves no lock file
+    fs::remove_all(dir);
+}
+
+TEST_CASE("a training state with a non-finite or negative optimiser moment is refused on resume") {
+    const fs::path dir = fresh_dir("bad_state");
+    const auto train = frames(8, 41);
+    train::TrainerOptions opt = resumable(2, dir / "state.safetensors");
+    opt.on_epoch = [](const train::EpochReport&) { return false; };  // interrupted after epoch 1
+    Geo first({.seed = 1});
+    train::Trainer<Geo>(opt).fit(first, train);
+    opt.on_epoch = nullptr;
+    const io::SafeTensors good = io::read_safetensors(opt.resume);
+    std::string moment;
+    for (const auto& [name, t] : good.tensors)
+        if (name.ends_with(".exp_avg_sq")) moment = name;
+    REQUIRE(!moment.empty());
+    for (const float bad : {-1.0f, std::numeric_limits<float>::quiet_NaN()}) {
+        io::SafeTensors st = good;
+        st.tensors[moment].values[0] = bad;
+        io::write_safetensors(opt.resume, st);
+        Geo resumed({.seed = 1});
+        const std::string refusal = opt.resume.string() + ": " + moment + ": value";
+        CHECK_THROWS_WITH_AS(train::Trainer<Geo>(opt).fit(resumed, train), doctest::Contains(refusal.c_str()), r4d::Error);
+    }
+    fs::remove_all(dir);
+}
+
+TEST_CASE("keep_best ends training with the best validation epoch's weights, also when resumed") {
+    const fs::path dir = fresh_dir("keep_best");
+    const auto train = frames(24, 51), val = frames(8, 52);
+    train::TrainerOptions opt{.epochs = 6, .batch_frames = 4, .lr = 2e-2, .warmup_iters = 2, .keep_best = true};
+    opt.progress = train::TrainerOptions::Progress::never;
+    opt.checkpoint = dir / "best.safetensors";  // the trainer's own copy of the best epoch, to compare with
+    Geo whole({.seed = 1});
+    const auto report = train::Trainer<Geo>(opt).fit(whole, train, val);
+    REQUIRE(report.best_epoch >= 1);
+    Geo best({.seed = 9});
+    best.load(opt.checkpoint);
+    CHECK(all_weights(whole) == all_weights(best));
+    CHECK(eval::evaluate(whole, val).metrics.abs_rel == doctest::Approx(report.best_abs_rel));
+
+    // Interrupted after every epoch and resumed: the same weights (the best so far is in the state).
+    opt.checkpoint.clear();
+    opt.resume = dir / "state.safetensors";
+    opt.on_epoch = [](const train::EpochReport&) { return false; };
+    Geo resumed({.seed = 1});
+    for (int e = 0; e < opt.epochs; ++e) train::Trainer<Geo>(opt).fit(resumed, train, val);
+    opt.on_epoch = nullptr;
+    train::Trainer<Geo>(opt).fit(resumed, train, val);
+    CHECK(all_weights(resumed) == all_weights(whole));
     fs::remove_all(dir);
 }

@@ -168,6 +168,132 @@ expect "r4d-kitti: --folds 2.9" 2 "--folds needs an integer, got '2.9'" \
     "$bin/r4d-kitti" splits --root "$work/kitti" --split sample --out "$work/folds" --folds 2.9
 expect "r4d-kitti: a cutoff of 0" 2 "--cutoff must be > 0, got 0" "$bin/r4d-kitti" stats --root "$work/kitti" --split sample --cutoff 0
 
+# ---- issue 30: nothing lost, nothing silently wrong ---------------------------------------------
+# unchanged NAME DIR DIGEST: DIR's files are as they were (DIGEST from digest DIR before the case).
+digest() { (cd "$1" && find . -type f ! -name '.r4d-write-check' -print0 | sort -z | xargs -0 md5sum | md5sum); }
+unchanged() {
+    if [ "$(digest "$2")" = "$3" ]; then echo "ok   $1: unchanged"; else
+        echo "FAIL $1: changed"; failures=$((failures + 1)); fi
+}
+# far_cars N FILE: N far Car lines (targets under the pseudo long-range rule) written to FILE.
+far_cars() { awk -v n="$1" 'BEGIN { for (i = 0; i < n; ++i) printf "Car 0.00 0 0.0 %d.00 180.00 %d.00 200.00 1.5 1.6 3.9 0.0 1.5 %d.00 0.0\n", 10 + i % 1200, 30 + i % 1200, 45 + i % 50 }' > "$2"; }
+
+# Limits (docs/reliability.md, "Limits"): refused when read, before buffers grow.
+fresh_kitti
+far_cars 20000 "$work/kitti/label_2/000001.txt"
+expect "a label file of 20000 objects" 1 "000001.txt: 20000 lines: over the limit of 10000 objects per file" \
+    "$bin/r4d" evaluate --model kitti-geometry --root "$work/kitti" --split sample
+fresh_kitti
+far_cars 1500 "$work/kitti/label_2/000001.txt"
+expect "a frame of 1500 targets" 1 "frame '000001': 1500 targets: over the limit of 1000 per frame" \
+    "$bin/r4d" evaluate --model kitti-geometry --root "$work/kitti" --split sample
+fresh_kitti
+mkdir -p "$work/boxes" && for id in $(cat "$work/kitti/ImageSets/sample.txt"); do : > "$work/boxes/$id.txt"; done
+far_cars 20000 "$work/boxes/000001.txt"
+expect "a detection file of 20000 boxes" 1 "000001.txt: 20000 lines: over the limit of 10000 objects per file" \
+    "$bin/r4d" predict --model kitti-geometry --root "$work/kitti" --split sample --out "$work/pred" --targets "$work/boxes"
+# Memory that runs out within the limits: one line and exit 1, not an abort (a double free in
+# Eigen's resize while the exception unwound). 900 targets and 60 references a frame (within the
+# limits: a batch of 8 such frames needs about 3 GB).
+fresh_kitti
+for f in "$work"/kitti/label_2/*.txt; do far_cars 900 "$f"; awk 'BEGIN { for (i = 0; i < 60; ++i) printf "Car 0.00 0 0.0 %d.00 170.00 %d.00 230.00 1.5 1.6 3.9 0.0 1.5 %d.00 0.0\n", 5 + 20 * i, 40 + 20 * i, 8 + i % 30 }' >> "$f"; done
+expect_oom() {  # expect_oom NAME COMMAND...: under a small address space
+    local name=$1
+    shift
+    (ulimit -v "$oom_kb"; timeout 60 "$@") > /dev/null 2> "$work/stderr.txt" < /dev/null
+    local got=$?
+    # The progress lines of predict and train come first; the error is the last line.
+    if [ "$got" = 1 ] && [ "$(tail -n 1 "$work/stderr.txt")" = "r4d: out of memory" ]; then
+        echo "ok   $name: exit 1: $(tail -n 1 "$work/stderr.txt")"
+    else
+        echo "FAIL $name: expected exit 1 and 'r4d: out of memory' last, got exit $got:"
+        sed 's/^/       /' "$work/stderr.txt" | head -n 5
+        failures=$((failures + 1))
+    fi
+}
+oom_kb=900000  # KB: the binaries start in it, such a batch does not fit
+expect_oom "evaluate out of memory" "$bin/r4d" evaluate --model kitti-geometry --root "$work/kitti" --split sample
+expect_oom "predict out of memory" "$bin/r4d" predict --model kitti-geometry --root "$work/kitti" --split sample --out "$work/pred"
+expect_oom "train out of memory" "$bin/r4d" train --model geometry --root "$work/kitti" --split sample --out "$work/oom.safetensors" --epochs 1
+
+# Outputs never land on inputs: refused before anything is written, the root unchanged.
+fresh_kitti
+before=$(digest "$work/kitti")
+for sub in label_2 calib ImageSets; do
+    expect "predict --out into $sub" 2 "--out: '.*kitti/$sub' is '.*kitti/$sub', which this command reads" \
+        "$bin/r4d" predict --model kitti-geometry --root "$work/kitti" --split sample --out "$work/kitti/$sub"
+done
+expect "predict --out is the root" 2 "--out: '.*kitti' contains '.*kitti/label_2', which this command reads \(r4d predict --help\)" \
+    "$bin/r4d" predict --model kitti-geometry --root "$work/kitti" --split sample --out "$work/kitti"
+expect "predict --draw inside label_2" 2 "--draw: '.*label_2/pictures' lies inside '.*kitti/label_2'" \
+    "$bin/r4d" predict --model kitti-geometry --root "$work/kitti" --split sample --out "$work/pred" --draw "$work/kitti/label_2/pictures"
+ln -sfn "$work/kitti/calib" "$work/calib_link"
+expect "evaluate --out through a symbolic link to calib" 2 "--out: '.*calib_link' is '.*kitti/calib'" \
+    "$bin/r4d" evaluate --model kitti-geometry --root "$work/kitti" --split sample --out "$work/calib_link"
+expect "predict --out into the detections" 2 "--out: '.*boxes' is '.*boxes', which this command reads" \
+    "$bin/r4d" predict --model kitti-geometry --root "$work/kitti" --split sample --out "$work/boxes" --targets "$work/boxes"
+expect "train --out inside label_2" 2 "--out: '.*label_2/m.safetensors' lies inside '.*kitti/label_2'" \
+    "$bin/r4d" train --model geometry --root "$work/kitti" --split sample --out "$work/kitti/label_2/m.safetensors"
+expect "r4d-kitti splits --out into ImageSets" 2 "--out: '.*kitti/ImageSets' is '.*kitti/ImageSets'" \
+    "$bin/r4d-kitti" splits --root "$work/kitti" --split sample --out "$work/kitti/ImageSets"
+expect "r4d-reproduce kitti --out into label_2" 2 "--out: '.*kitti/label_2' is '.*kitti/label_2'" \
+    "$bin/r4d-reproduce" kitti --root "$work/kitti" --train-split sample --eval-split sample --out "$work/kitti/label_2" --quick
+expect "r4d-sim --out over a KITTI root" 1 "kitti: the folder holds files and is not an r4d world" \
+    "$bin/r4d-sim" --out "$work/kitti" --frames 2 --seed 1 --lighting day --size 64x32
+unchanged "the KITTI root after every refused output" "$work/kitti" "$before"
+
+# Every output path proven before work: no training runs, no state is left behind.
+mkdir -p "$work/a_folder"
+expect "train --out is a folder" 2 "--out: '.*a_folder' is a folder, not a file \(r4d train --help\)" \
+    "$bin/r4d" train --model geometry --root "$work/kitti" --split sample --out "$work/a_folder"
+expect "train --out ends in /" 2 "--out: '.*new/' names a folder, not a file" \
+    "$bin/r4d" train --model geometry --root "$work/kitti" --split sample --out "$work/new/"
+expect "train --out ''" 2 "--out needs a path, got ''" \
+    "$bin/r4d" train --model geometry --root "$work/kitti" --split sample --out ""
+mkdir -p "$work/m2.safetensors.state"
+expect "train --out whose .state is a folder" 2 "--out: '.*m2.safetensors.state' is a folder" \
+    "$bin/r4d" train --model geometry --root "$work/kitti" --split sample --out "$work/m2.safetensors"
+if [ -e "$work/new" ] || [ -n "$(find "$work" -maxdepth 1 -name '*.state' -type f)" ]; then
+    echo "FAIL a refused train left files"; failures=$((failures + 1)); fi
+
+# One run per output: a second train on a live run's --out is refused, naming the live process;
+# the live run's state is untouched.
+"$bin/r4d" train --model geometry --root "$work/kitti" --split sample --out "$work/live.safetensors" --epochs 100000 \
+    > /dev/null 2>&1 &
+live=$!
+for _ in $(seq 100); do [ -s "$work/live.safetensors.state.lock" ] && [ -e "$work/live.safetensors.state" ] && break; sleep 0.2; done
+expect "a second train on a live run's --out" 1 "another training run is using this training state, process $live" \
+    "$bin/r4d" train --model geometry --root "$work/kitti" --split sample --out "$work/live.safetensors" --seed 2
+[ -e "$work/live.safetensors.state" ] || { echo "FAIL the second run removed the live run's state"; failures=$((failures + 1)); }
+kill $live 2> /dev/null
+wait $live 2> /dev/null
+
+# Training that does what it says: notes on stderr, exit 0.
+expect_note() {  # expect_note NAME PATTERN COMMAND...: exit 0 and a stderr line matching PATTERN
+    local name=$1 pattern=$2
+    shift 2
+    (timeout 120 "$@") > /dev/null 2> "$work/stderr.txt" < /dev/null
+    local got=$?
+    if [ "$got" = 0 ] && grep -Eq -- "$pattern" "$work/stderr.txt"; then
+        echo "ok   $name: $(grep -E -- "$pattern" "$work/stderr.txt" | head -n 1)"
+    else
+        echo "FAIL $name: expected exit 0 and /$pattern/ on stderr, got exit $got:"
+        sed 's/^/       /' "$work/stderr.txt" | tail -n 5
+        failures=$((failures + 1))
+    fi
+}
+fresh_kitti
+head -n 10 "$work/kitti/ImageSets/sample.txt" > "$work/kitti/ImageSets/first.txt"
+tail -n +11 "$work/kitti/ImageSets/sample.txt" > "$work/kitti/ImageSets/second.txt"
+expect_note "a short run's warm-up" "warm-up of 100 iterations shortened to [0-9]+, half of this run's [0-9]+" \
+    "$bin/r4d" train --model geometry --root "$work/kitti" --split sample --out "$work/short.safetensors" --epochs 3
+expect_note "--val-split keeps the best epoch" "saved epoch [0-9]+ of 4, the best on the validation split" \
+    "$bin/r4d" train --model geometry --root "$work/kitti" --split sample --val-split sample --out "$work/best.safetensors" --epochs 4
+expect_note "a calibration split of few targets" "has [0-9]+ targets \(under 30\): its factor is a rough one" \
+    "$bin/r4d" train --model geometry-laplace --root "$work/kitti" --split first --calibration-split second --out "$work/cal.safetensors" --epochs 2
+expect "a calibration split that is the training split" 1 "--calibration-split sample: frame [0-9]+ is in the training split 'sample'" \
+    "$bin/r4d" train --model geometry-laplace --root "$work/kitti" --split sample --calibration-split sample --out "$work/cal.safetensors" --epochs 2
+
 # expect_reply NAME PATTERN COMMAND...: exit 0, nothing on stderr, stdout's first line matches PATTERN.
 expect_reply() {
     local name=$1 pattern=$2

@@ -130,9 +130,13 @@ assert d["count"] == targets and abs(d["abs_rel"] - m["abs_rel"]) < 1e-9, (d["co
 print("r4d command: %d frames, %d targets, Abs Rel %.3f; from detections the same" % (len(ids), targets, m["abs_rel"]))
 PY
 
-# The uncertainty head: trained with a calibration split (here the training split itself: this
-# checks the mechanics, not the calibration), intervals in predict's JSON and evaluate's metrics.
-"$r4d" train --root "$root" --split sample --model geometry-laplace --calibration-split sample \
+# The uncertainty head: trained on the sample's first ten frames, calibrated on the other ten
+# (train refuses a calibration split that shares frames with the training split; this checks the
+# mechanics, not the calibration), intervals in predict's JSON and evaluate's metrics.
+cp -r "$root" "$work/halves"
+head -n 10 "$root/ImageSets/sample.txt" > "$work/halves/ImageSets/first.txt"
+tail -n +11 "$root/ImageSets/sample.txt" > "$work/halves/ImageSets/second.txt"
+"$r4d" train --root "$work/halves" --split first --model geometry-laplace --calibration-split second \
     --out "$work/laplace.safetensors" --epochs 4 > "$work/laplace.json" 2> "$work/laplace.log" ||
     { cat "$work/laplace.log"; fail "train geometry-laplace"; }
 grep -q "spread calibrated on" "$work/laplace.log" || fail "no calibration line"

@@ -116,8 +116,8 @@ public:
             double sum = 0;
             for (Eigen::Index b = 0; b < n; b += opt_.batch) {
                 const Eigen::Index rows = std::min<Eigen::Index>(opt_.batch, n - b);
-                xb.resize(rows, input_count);
-                yb.resize(rows, 1);
+                resize(xb, rows, input_count);
+                resize(yb, rows, 1);
                 for (Eigen::Index r = 0; r < rows; ++r) {
                     xb.row(r) = x.row(order[static_cast<std::size_t>(b + r)]);
                     yb(r, 0) = y(order[static_cast<std::size_t>(b + r)], 0);

@@ -91,15 +91,15 @@ public:
             for (Eigen::Index r = 0; r < m; ++r)
                 sq += (xm.row(r).transpose().cast<double>().array() - mean).square();
             const Eigen::ArrayXd var = sq / double(m);
-            mean_ = mean.cast<float>().matrix().transpose();
-            inv_std_ = (var + eps_).rsqrt().cast<float>().matrix().transpose();
+            assign(mean_, mean.cast<float>().matrix().transpose());
+            assign(inv_std_, (var + eps_).rsqrt().cast<float>().matrix().transpose());
             running_mean.value.row(0) =
                 (1.0f - momentum_) * running_mean.value.row(0) + momentum_ * mean_;
             running_var.value.row(0) = (1.0f - momentum_) * running_var.value.row(0) +
                                        momentum_ * (var * (double(m) / double(m - 1))).cast<float>().matrix().transpose();
         } else {
-            mean_ = running_mean.value.row(0);
-            inv_std_ = (running_var.value.row(0).array() + eps_).rsqrt().matrix();
+            assign(mean_, running_mean.value.row(0));
+            assign(inv_std_, (running_var.value.row(0).array() + eps_).rsqrt().matrix());
         }
         xhat_.resize(x.shape());
         out_.resize(x.shape());

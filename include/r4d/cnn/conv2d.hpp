@@ -169,7 +169,7 @@ public:
         require(grad_out.shape() == run_.out.shape(), "Conv2d::backward", "gradient ", shape_string(grad_out),
                 " differs from the output ", shape_string(run_.out));
         const bool weight_grad = !weight.frozen;
-        if (weight_grad) grad_gemm_.setZero(run_.gemm_weight.rows(), cout_);
+        if (weight_grad) set_zero(grad_gemm_, run_.gemm_weight.rows(), cout_);
         if (input_grad) {
             dx_.resize(input_.shape());
             if (!pointwise()) dx_.fill(0.0f);
@@ -214,7 +214,7 @@ private:
     void for_each_block(Scratch& sc, F&& f) const {
         const Eigen::Index total = sc.n * sc.oh * sc.ow;
         const Eigen::Index block = std::min(total, std::max<Eigen::Index>(256, kBlockFloats / depth()));
-        if (!pointwise() && (sc.col.rows() < block || sc.col.cols() != depth())) sc.col.resize(block, depth());
+        if (!pointwise() && (sc.col.rows() < block || sc.col.cols() != depth())) resize(sc.col, block, depth());
         for (Eigen::Index r0 = 0; r0 < total; r0 += block) f(r0, std::min(block, total - r0));
     }
 
@@ -284,7 +284,7 @@ private:
     void permute_weight(Matrix& gemm) const {
         require(weight.value.rows() == cout_ && weight.value.cols() == depth(), "Conv2d", "weight value ",
                 shape_of(weight.value), " should be [", cout_, " x ", depth(), "]");
-        gemm.resize(depth(), cout_);
+        resize(gemm, depth(), cout_);
         for (int co = 0; co < cout_; ++co) {
             const float* src = weight.value.data() + co * depth();
             for (int ci = 0; ci < cin_; ++ci)

@@ -138,7 +138,7 @@ public:
         make_plan(features, boxes, s);
         const Plan& plan = s.plan;
         const Eigen::Index c = plan.channels;
-        out.resize(static_cast<Eigen::Index>(boxes.size()), output_columns(c));
+        resize(out, static_cast<Eigen::Index>(boxes.size()), output_columns(c));
         out.setZero();
         const float* in = features.data();
         float* o = out.data();

@@ -97,6 +97,12 @@ struct Reference {
     std::string type{};               // class name when known
 };
 
+// The largest frame r4d takes (graph::validate refuses larger ones before any buffer grows;
+// docs/reliability.md, "Limits"): bounds on one batch's memory, far above a camera frame's
+// objects (KITTI's training labels hold at most 22 lines a frame). A frame at both limits is, with
+// graph::GraphOptions::max_refs = 50, a batch of 50 000 target-reference pairs.
+inline constexpr std::size_t max_targets_per_frame = 1000, max_references_per_frame = 10000;
+
 struct Frame {
     std::string id;                   // e.g. the KITTI frame id "000123"
     Camera camera;

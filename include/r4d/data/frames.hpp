@@ -3,11 +3,13 @@
 // Frames an estimator consumes.
 //
 // Targets follow the pseudo long-range rule (data/pseudo_long_range.hpp): label objects of the
-// target classes at z >= cutoff, with their distance. References come from any ReferenceSource
-// (load_frames(root, split, source, options)) reading each frame's SceneRecord: its detections
-// (the labels, or the synthetic world's lidar/<id>.txt), radar and map sidecars when the options
-// ask for them, and whatever FrameOptions::read_scene adds. Without a source, the library's
-// sources the options ask for, in this order (OptionSources):
+// target classes at z >= cutoff, with their distance. References come from the library's sources
+// the options ask for, reading each frame's SceneRecord (its detections: the labels, or the
+// synthetic world's lidar/<id>.txt; radar and map sidecars when the options ask for them), in
+// this order (OptionSources), and then from the user's ReferenceSource when one is given
+// (load_frames(root, split, source, options)): a source adds to the library's, it replaces none
+// (to leave LiDAR out, set FrameOptions::lidar to nullopt). The source reads the same
+// SceneRecord, with whatever FrameOptions::read_scene adds to it:
 //   LiDAR  LidarSource over the labels (real KITTI: no lidar/ folder) or over the synthetic
 //          world's lidar/<id>.txt detections; on KITTI with the defaults this reproduces
 //          build_pseudo_long_range exactly;
@@ -138,6 +140,8 @@ inline Image depth_image(const sim::DepthMap& d) {
 
 }  // namespace detail
 
+// The frames with the library's sources the options ask for (OptionSources) and then `source`'s
+// references (after the library's; a source adds, it replaces none).
 template <ReferenceSource Source>
 std::vector<Frame> load_frames(const fs::path& root, std::string_view split, const Source& source,
                                const FrameOptions& options = {}) {
@@ -162,6 +166,7 @@ std::vector<Frame> load_frames(const fs::path& root, std::string_view split, con
         options.lidar_input == LidarInput::labels ||
         (options.lidar_input == LidarInput::automatic && (!options.lidar || !fs::is_directory(root / "lidar")));
 
+    const OptionSources library(options);
     std::vector<Frame> frames;
     for (std::size_t i = 0; i < dataset.size(); ++i) {
         const std::string& id = dataset.ids()[i];
@@ -200,7 +205,8 @@ std::vector<Frame> load_frames(const fs::path& root, std::string_view split, con
         if (options.read_scene) options.read_scene(root, scene);
 
         Rng rng(detail::frame_seed(options.seed, id));
-        frame.references = collect_references(source, scene, rng);
+        frame.references = library.references(scene, rng);
+        for (Reference& r : collect_references(source, scene, rng)) frame.references.push_back(std::move(r));
 
         graph::validate(frame);
         frames.push_back(std::move(frame));
@@ -208,9 +214,15 @@ std::vector<Frame> load_frames(const fs::path& root, std::string_view split, con
     return frames;
 }
 
+namespace detail {
+struct NoSource {  // load_frames without a user's source
+    std::vector<Reference> references(const SceneRecord&, Rng&) const { return {}; }
+};
+}  // namespace detail
+
 // The frames with the library's sources the options ask for (OptionSources).
 inline std::vector<Frame> load_frames(const fs::path& root, std::string_view split, const FrameOptions& options = {}) {
-    return load_frames(root, split, OptionSources(options), options);
+    return load_frames(root, split, detail::NoSource{}, options);
 }
 
 }  // namespace r4d::data

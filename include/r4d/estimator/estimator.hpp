@@ -347,7 +347,7 @@ public:
         losses.pairs = P;
         if (T == 0) return losses;
         // Labels in network units.
-        label_.resize(T, 1);
+        resize(label_, T, 1);
         {
             int t = 0;
             for (const Frame* f : frames)
@@ -361,7 +361,7 @@ public:
                     ++t;
                 }
         }
-        d_head_in_.setZero(T, width_);
+        set_zero(d_head_in_, T, width_);
         if (P > 0) d_pairs_.reset(train_.pair_rows_);
         const HeadInput in = head_input(*this, train_);
         HeadGrads d{d_head_in_, P > 0 ? &d_pairs_ : nullptr};
@@ -386,9 +386,11 @@ public:
     void save(const std::filesystem::path& path, std::map<std::string, std::string> metadata = {}) {
         for (const auto& [key, value] : kept_metadata_) metadata.emplace(key, value);
         metadata["r4d.signature"] = signature();
-        metadata[reference_kinds_key] = nlohmann::json(reference_kind_table()).dump();
+        const std::vector<std::string> kinds = reference_kind_table();
+        metadata[reference_kinds_key] = nlohmann::json(kinds).dump();
         io::SafeTensors file = io::collect_weights(*this);
-        const Frame f = sample::make_sample_frame(B::has_features, B::has_features && backbone_.in_channels() == 4);
+        const Frame f = sample::make_sample_frame(B::has_features, B::has_features && backbone_.in_channels() == 4,
+                                                  kinds.size());
         const Inference chosen = inference_;  // the sample's predictions are the fp32 reference's
         apply_inference({nn::Precision::fp32, nn::Engine::reference});
         const auto predictions = predict(f);
@@ -573,14 +575,14 @@ private:
         // Node embeddings of targets, and of references when an edge reads them: one batched call.
         node_boxes(g, ws.boxes_, ws.box_frames_, ws.box_classes_);
         const NodeBoxes boxes{ws.boxes_, ws.box_frames_, ws.box_classes_};
-        ws.node_emb_.resize(static_cast<Eigen::Index>(ws.boxes_.size()), self.node_width_);
+        resize(ws.node_emb_, static_cast<Eigen::Index>(ws.boxes_.size()), self.node_width_);
         Eigen::Index col = 0;
         zip(self.nodes_, ws.nodes_, [&](auto& n, auto& s) {
             ws.node_emb_.middleCols(col, n.dim()) = output(n, s, ctx, boxes);
             col += n.dim();
         });
         if constexpr (embeds_references) {
-            ws.ref_nodes_ = ws.node_emb_.bottomRows(g.references());
+            assign(ws.ref_nodes_, ws.node_emb_.bottomRows(g.references()));
             ctx.reference_nodes = &ws.ref_nodes_;
             if constexpr (training) ctx.reference_node_grad = &self.d_ref_nodes_;
         }
@@ -589,7 +591,7 @@ private:
         // Pair embeddings [target | edge parts], fusion and heads (a batch without pairs gives
         // every target zeros in the reference part).
         const int P = g.pairs();
-        ws.head_in_.setZero(T, self.width_);
+        set_zero(ws.head_in_, T, self.width_);
         ws.head_in_.leftCols(self.node_width_) = target_emb;
         if constexpr (has_pairs) {
             if (P > 0) {
@@ -672,14 +674,14 @@ private:
         if constexpr (embeds_references) {
             ctx.reference_nodes = &train_.ref_nodes_;
             ctx.reference_node_grad = &d_ref_nodes_;
-            d_ref_nodes_.setZero(g.references(), node_width_);
+            set_zero(d_ref_nodes_, g.references(), node_width_);
         }
-        d_node_emb_.setZero(train_.node_emb_.rows(), node_width_);
+        set_zero(d_node_emb_, train_.node_emb_.rows(), node_width_);
         d_node_emb_.topRows(T) = d_head_in_.leftCols(node_width_);
         if constexpr (has_pairs) {
             if (P > 0) {
                 const Eigen::Index ref_width = width_ - node_width_;
-                d_fused_.setZero(T, width_);
+                set_zero(d_fused_, T, width_);
                 d_fused_.rightCols(ref_width) = d_head_in_.rightCols(ref_width);
                 fusion_.backward(d_fused_, d_pairs_);
                 d_node_emb_.topRows(T) += d_pairs_[0];

@@ -42,8 +42,10 @@ inline constexpr const char* depth_key = "r4d.sample.depth";
 inline constexpr double tolerance = 1e-3;
 
 // 3 far targets and 6 nearer references (LiDAR, radar, map) on a 192 x 64 frame; with `image`
-// a uniform-noise image, with `depth` a sparse depth image (5 % of the pixels, 5 to 80 m).
-inline Frame make_sample_frame(bool image, bool depth) {
+// a uniform-noise image, with `depth` a sparse depth image (5 % of the pixels, 5 to 80 m); one
+// more reference of every user kind below `known_kinds` (the kinds a model knows: a model trained
+// with its own kinds has its sample exercise them).
+inline Frame make_sample_frame(bool image, bool depth, std::size_t known_kinds = reference_kind_count) {
     Rng rng(0x5a3b1e);
     Frame f;
     f.id = "r4d.sample";
@@ -70,6 +72,9 @@ inline Frame make_sample_frame(bool image, bool depth) {
             if (rng.bernoulli(0.05)) v = static_cast<float>(rng.uniform(5, 80));
         f.depth = std::move(d);
     }
+    for (std::size_t k = reference_kind_count; k < known_kinds; ++k)
+        f.references.push_back(
+            {box(18, 40), rng.uniform(15, 70), static_cast<ReferenceKind>(k), rng.uniform(0.5, 1.0), "Car"});
     return f;
 }
 

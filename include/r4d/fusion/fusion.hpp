@@ -59,7 +59,7 @@ private:
 struct MeanRule {
     static constexpr const char* name = "Mean";
     static void fill(const nn::Sets& sets, Eigen::Index pairs, Matrix& w) {
-        w.resize(pairs, 1);
+        resize(w, pairs, 1);
         for (Eigen::Index s = 0; s < sets.count(); ++s)
             w.middleRows(sets.begin(s), sets.size(s)).setConstant(1.0f / static_cast<float>(sets.size(s)));
     }
@@ -67,7 +67,7 @@ struct MeanRule {
 struct NearestRule {
     static constexpr const char* name = "Nearest";
     static void fill(const nn::Sets& sets, Eigen::Index pairs, Matrix& w) {
-        w.setZero(pairs, 1);
+        set_zero(w, pairs, 1);
         for (Eigen::Index s = 0; s < sets.count(); ++s)
             if (sets.size(s) > 0) w(sets.begin(s), 0) = 1.0f;
     }
@@ -121,7 +121,7 @@ public:
             concat_pooled(h, layer.pool.forward(h, sets), pair_set_, layer.out);
             x = &layer.out;
         }
-        softmax_out_ = softmax_.forward(score_.forward(*x), sets);
+        assign(softmax_out_, softmax_.forward(score_.forward(*x), sets));
         nn::weighted_sum(pairs, softmax_out_, sets, fused_);
         return fused_;
     }
@@ -163,10 +163,10 @@ public:
         for (std::size_t l = layers_.size(); l-- > 0;) {
             auto& layer = layers_[l];
             // out = [h | pooled(set of row)]: the pooled half's gradient sums over the set's rows.
-            d_pooled_.setZero(sets_.count(), Hidden);
+            set_zero(d_pooled_, sets_.count(), Hidden);
             for (Eigen::Index i = 0; i < d->rows(); ++i)
                 d_pooled_.row(pair_set_[static_cast<std::size_t>(i)]) += d->row(i).rightCols(Hidden);
-            d_h_ = d->leftCols(Hidden);
+            assign(d_h_, d->leftCols(Hidden));
             d_h_ += layer.pool.backward(d_pooled_);
             const Matrix& dz = layer.norm.backward(layer.relu.backward(d_h_));
             if (l > 0) d = &layer.linear.backward(dz);
@@ -182,7 +182,7 @@ private:
     }
     // out = [h | the pooled row of each row's set] (VectorNet's global-local embedding).
     static void concat_pooled(const Matrix& h, const Matrix& pooled, const std::vector<Eigen::Index>& set_of, Matrix& out) {
-        out.resize(h.rows(), 2 * Hidden);
+        resize(out, h.rows(), 2 * Hidden);
         out.leftCols(Hidden) = h;
         for (Eigen::Index i = 0; i < h.rows(); ++i) out.row(i).rightCols(Hidden) = pooled.row(set_of[static_cast<std::size_t>(i)]);
     }

@@ -102,6 +102,10 @@ inline void validate(const Frame& f) {
     check_frame(f.width > 0 && f.height > 0, f, "", 0, "image size must be positive, got ", f.width, " x ", f.height);
     check_frame(f.width <= 100000 && f.height <= 100000, f, "", 0, "image size ", f.width, " x ", f.height,
                 " exceeds 100000 pixels a side");
+    check_frame(f.targets.size() <= max_targets_per_frame, f, "", 0, f.targets.size(),
+                " targets: over the limit of ", max_targets_per_frame, " per frame");
+    check_frame(f.references.size() <= max_references_per_frame, f, "", 0, f.references.size(),
+                " references: over the limit of ", max_references_per_frame, " per frame");
     // The camera enters the box features (focal length, principal point): bounded like the boxes.
     const double span = 10.0 * std::max(f.width, f.height);
     check_frame(f.camera.fx() <= 1e6 && std::abs(f.camera.cx()) <= span && std::abs(f.camera.cy()) <= span, f, "", 0,

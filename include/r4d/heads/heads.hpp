@@ -105,7 +105,7 @@ public:
     HeadLoss loss(const HeadInput& in, const Matrix& labels, const LossWeights& w, HeadGrads& d) {
         if (!in.pairs) return {0.0, w.relative};
         const auto& g = in.graph;
-        label_.resize(g.pairs(), 1);
+        resize(label_, g.pairs(), 1);
         for (int q = 0; q < g.pairs(); ++q)
             label_(q, 0) = labels(g.pair_target[q], 0) - static_cast<float>(g.pair_ref_distance[q] / in.distance_scale);
         nn::SmoothL1Loss loss(static_cast<float>(w.beta));
@@ -174,7 +174,7 @@ public:
         const double distance_loss = smooth.forward(*out_, labels);
         d.targets += this->mlp_.backward(smooth.grad() * static_cast<float>(w.absolute));
         const Eigen::Index T = labels.rows();
-        ds_.resize(T, 1);
+        resize(ds_, T, 1);
         double nll = 0;
         for (Eigen::Index t = 0; t < T; ++t) {
             const float b = scale((*s_)(t, 0)), db = scale_derivative((*s_)(t, 0));

@@ -152,6 +152,10 @@ inline constexpr std::span<const std::string_view> any_class{};
 // label is at 94 m, the synthetic world's at 250 m) or a size beyond max_label_size is not a
 // measurement (a z of 1e9 would reach the metrics as an RMSE of 1e8).
 inline constexpr double max_label_coordinate = 1000.0, max_label_size = 100.0;
+// A label or detection file of more lines than this is not one camera frame's objects (KITTI's
+// training labels have at most 22 lines a file; docs/reliability.md, "Limits"): refused before
+// its objects take memory.
+inline constexpr std::size_t max_objects_per_file = 10000;
 
 // Parses one label line. DontCare lines carry placeholders (-1, -10, -1000) in every field but
 // the box, so only the box and number syntax are checked for them.
@@ -209,12 +213,20 @@ inline Object3D parse_label_line(std::string_view line, std::string_view where,
     return o;
 }
 
+namespace detail {
+inline void check_object_count(std::size_t lines, std::string_view source) {
+    require(lines <= max_objects_per_file, source, lines, " lines: over the limit of ", max_objects_per_file,
+            " objects per file");
+}
+}  // namespace detail
+
 // Parses a whole label file's text; `source` names it in errors. An empty text has no objects;
 // an empty line anywhere else is an error (a final newline is not an empty line).
 inline std::vector<Object3D> parse_labels(std::string_view text, std::string_view source,
                                           std::span<const std::string_view> classes = object_classes) {
     std::vector<Object3D> objects;
     const auto lines = detail::split_lines(text);
+    detail::check_object_count(lines.size(), source);
     objects.reserve(lines.size());
     for (std::size_t i = 0; i < lines.size(); ++i) {
         objects.push_back(parse_label_line(lines[i], detail::location(source, i + 1), classes));
@@ -232,6 +244,8 @@ inline std::vector<Object3D> read_detections(const fs::path& path) {
     const std::string text = io::read_file(path, "detection file");
     std::vector<Object3D> objects;
     const auto lines = detail::split_lines(text);
+    detail::check_object_count(lines.size(), path.string());
+    objects.reserve(lines.size());
     for (std::size_t i = 0; i < lines.size(); ++i)
         objects.push_back(parse_label_line(lines[i], detail::location(path.string(), i + 1), object_classes, true));
     return objects;

@@ -26,14 +26,14 @@ public:
     const Matrix& forward(const Matrix& x) { return infer(x, y_); }
     const Matrix& infer(const Matrix& x, Matrix& y) const {
         require_finite(x, "nn::ReLU::forward");
-        y.resize(x.rows(), x.cols());
+        resize(y, x.rows(), x.cols());
         y = (x.array() > 0.0f).select(x, 0.0f);
         return y;
     }
     // The derivative at 0 is taken as 0, as PyTorch does.
     const Matrix& backward(const Matrix& dy) {
         detail::check_upstream(dy, y_, "nn::ReLU::backward");
-        dx_.resize(dy.rows(), dy.cols());
+        resize(dx_, dy.rows(), dy.cols());
         dx_ = (y_.array() > 0.0f).select(dy, 0.0f);
         return dx_;
     }
@@ -54,18 +54,18 @@ public:
     using Scratch = Matrix;
     const Matrix& forward(const Matrix& x) {
         infer(x, y_);
-        x_ = x;
+        assign(x_, x);
         return y_;
     }
     const Matrix& infer(const Matrix& x, Matrix& y) const {
         require_finite(x, "nn::SELU::forward");
-        y.resize(x.rows(), x.cols());
+        resize(y, x.rows(), x.cols());
         y = scale * (x.array() > 0.0f).select(x.array(), alpha * (x.array().exp() - 1.0f));
         return y;
     }
     const Matrix& backward(const Matrix& dy) {
         detail::check_upstream(dy, x_, "nn::SELU::backward");
-        dx_.resize(dy.rows(), dy.cols());
+        resize(dx_, dy.rows(), dy.cols());
         dx_ = dy.array() * (x_.array() > 0.0f).select(scale, scale * alpha * x_.array().exp());
         return dx_;
     }
@@ -90,12 +90,12 @@ public:
     using Scratch = Matrix;
     const Matrix& forward(const Matrix& x) {
         infer(x, y_);
-        x_ = x;
+        assign(x_, x);
         return y_;
     }
     const Matrix& infer(const Matrix& x, Matrix& y) const {
         require_finite(x, "nn::Softplus::forward");
-        y.resize(x.rows(), x.cols());
+        resize(y, x.rows(), x.cols());
         for (Eigen::Index i = 0; i < x.size(); ++i) {
             const float bx = beta_ * x.data()[i];
             y.data()[i] = bx > threshold_ ? x.data()[i] : std::log1p(std::exp(bx)) / beta_;
@@ -105,7 +105,7 @@ public:
     // d/dx = sigmoid(beta x), and 1 above the threshold.
     const Matrix& backward(const Matrix& dy) {
         detail::check_upstream(dy, x_, "nn::Softplus::backward");
-        dx_.resize(dy.rows(), dy.cols());
+        resize(dx_, dy.rows(), dy.cols());
         for (Eigen::Index i = 0; i < dy.size(); ++i) {
             const float bx = beta_ * x_.data()[i];
             dx_.data()[i] = bx > threshold_ ? dy.data()[i] : dy.data()[i] / (1.0f + std::exp(-bx));

@@ -59,7 +59,7 @@ public:
     const Matrix& backward(const Matrix& dy) {
         detail::check_same_shape(dy, xhat_, "nn::LayerNorm::backward", "upstream gradient", "expected");
         const Eigen::Index n = dy.rows();
-        dx_.resize(n, width_);
+        resize(dx_, n, width_);
         for (Eigen::Index r = 0; r < n; ++r) {
             if (affine_) {
                 weight.grad.row(0).array() += dy.row(r).array() * xhat_.row(r).array();
@@ -78,9 +78,9 @@ public:
 private:
     void normalize(const Matrix& x, Matrix& xhat, Vector& rstd, Matrix& y) const {
         const Eigen::Index n = x.rows();
-        xhat.resize(n, width_);
-        rstd.resize(n);
-        y.resize(n, width_);
+        resize(xhat, n, width_);
+        resize(rstd, n);
+        resize(y, n, width_);
         for (Eigen::Index r = 0; r < n; ++r) {
             const float mean = x.row(r).mean();
             xhat.row(r) = x.row(r).array() - mean;  // two passes: stable for large means

@@ -82,7 +82,7 @@ public:
     // (valid until the next forward).
     const Matrix& forward(const Matrix& x, bool cache_input = true) {
         detail::check_input(x, in_features(), "nn::Linear::forward");
-        if (cache_input) x_ = x;
+        if (cache_input) assign(x_, x);
         require(!(cache_input && weight_bf16_.size()), "nn::Linear::forward",
                 "bf16 weights are for inference; a training forward (cache_input) needs fp32: call "
                 "set_weight_precision(Precision::fp32) first");
@@ -111,7 +111,7 @@ public:
         require(dy.rows() == x_.rows() && dy.cols() == out_features(), "nn::Linear::backward", "upstream gradient ",
                 shape_of(dy), " vs expected ", shape_string(x_.rows(), out_features()));
         if (bias_) bias.grad.row(0) += dy.colwise().sum();
-        dx_.resize(dy.rows(), in_features());
+        resize(dx_, dy.rows(), in_features());
         detail::eigen_product(2 * macs(dy.rows()), [&] {
             weight.grad.noalias() += dy.transpose() * x_;
             dx_.noalias() = dy * weight.value;
@@ -141,7 +141,7 @@ private:
         } else if (x.rows() <= detail::stream_rows) {
             detail::small_rows_product(x, weight.value, y);
         } else {
-            y.resize(x.rows(), out_features());
+            resize(y, x.rows(), out_features());
             detail::eigen_product(macs(x.rows()), [&] { y.noalias() = x * weight.value.transpose(); });
         }
         if (bias_) y.rowwise() += bias.value.row(0);

@@ -186,7 +186,7 @@ inline void split_outputs(Eigen::Index out, double macs, F&& f) {
 // y = x w^T (y resized to [n x out], overwritten), w row-major [out x in], x row-major [n x in],
 // meant for n <= stream_rows. Reads w once, in its own order (x is re-read from L2).
 inline void small_rows_product(const Matrix& x, const Matrix& w, Matrix& y) {
-    y.setZero(x.rows(), w.rows());
+    set_zero(y, x.rows(), w.rows());
     if (x.rows() == 0) return;
     const Eigen::Index n = x.rows(), in = x.cols();
     // Column blocks keep n x block floats of x (256 KB) in L2 while the weights stream past; the
@@ -216,7 +216,7 @@ inline bool bf16_available() {
 // a rounded to bf16 (nearest even), [rows x cols padded to 32]; out is resized.
 inline void to_bf16(const Matrix& a, Bf16Matrix& out) {
     const Eigen::Index cols = a.cols(), padded = (cols + 31) / 32 * 32;
-    out.setZero(a.rows(), padded);
+    set_zero(out, a.rows(), padded);
     for (Eigen::Index i = 0; i < a.rows(); ++i) {
         const float* src = a.data() + i * cols;
         auto* dst = reinterpret_cast<__m512bh*>(out.data() + i * padded);
@@ -237,7 +237,7 @@ inline void to_bf16(const Matrix& a, Bf16Matrix& out) {
 // xb: the caller's buffer for x in bf16 (kept across calls).
 inline void bf16_product(const Matrix& x, const Bf16Matrix& w, Matrix& y, Bf16Matrix& xb) {
     const Eigen::Index n = x.rows(), out = w.rows(), in = w.cols();
-    y.setZero(n, out);
+    set_zero(y, n, out);
     to_bf16(x, xb);
     for (Eigen::Index i0 = 0; i0 < n; i0 += stream_rows) {
         const Eigen::Index rows = std::min(stream_rows, n - i0);

@@ -64,8 +64,8 @@ public:
             require_finite(*mask, where);
         }
         const Eigen::Index n = prediction.rows(), c = prediction.cols();
-        elements_.resize(n, c);
-        grad_.resize(n, c);
+        resize(elements_, n, c);
+        resize(grad_, n, c);
         double total = 0.0, weight = 0.0;
         for (Eigen::Index r = 0; r < n; ++r)
             for (Eigen::Index k = 0; k < c; ++k) {

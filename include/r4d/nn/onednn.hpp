@@ -79,7 +79,7 @@ public:
     void multiply(const Matrix& x, Matrix& y, Scratch& s) const {
         require(x.cols() == k_, "onednn::Bf16Matmul", "input ", shape_of(x), " for weights of ", k_, " columns");
         const std::int64_t m = x.rows();
-        y.resize(m, n_);
+        resize(y, m, n_);
         nn::ThreadScope threads;
         // (the scratch keeps the weights it was made for alive: a new matmul never looks the same)
         if (s.m != m || s.threads != nn::threads() || s.weights.get(true) != weights_.get()) {

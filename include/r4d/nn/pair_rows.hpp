@@ -72,7 +72,7 @@ public:
     // The whole pair matrix [rows x cols] (for tests, and for fusion policies of one's own that
     // want a plain matrix; PairGrads::add takes its gradient back).
     void materialise(Matrix& out) const {
-        out.resize(pairs_, cols_);
+        resize(out, pairs_, cols_);
         for (const Block& b : blocks_)
             for (Eigen::Index p = 0; p < pairs_; ++p) out.row(p).segment(b.col, b.width) = b.source().row(b.row_of(p));
     }
@@ -105,7 +105,7 @@ public:
     void reset(const PairRows& x) {
         grads_.resize(x.blocks().size());
         for (std::size_t i = 0; i < grads_.size(); ++i)
-            grads_[i].setZero(x.blocks()[i].source_rows, x.blocks()[i].width);
+            set_zero(grads_[i], x.blocks()[i].source_rows, x.blocks()[i].width);
     }
     std::size_t size() const { return grads_.size(); }
     Matrix& operator[](std::size_t block) { return grads_[block]; }
@@ -160,7 +160,7 @@ public:
                 });
                 continue;
             }
-            dz_.setZero(b.source_rows, dy.cols());
+            set_zero(dz_, b.source_rows, dy.cols());
             for (Eigen::Index p = 0; p < x_.rows(); ++p) dz_.row(b.row_of(p)) += dy.row(p);
             detail::eigen_product(macs, [&] {
                 gw.noalias() += dz_.transpose() * b.source();
@@ -175,7 +175,7 @@ private:
         require(x.cols() == layer.in_features(), "nn::PairProduct::forward", "pairs ", shape_string(x.rows(), x.cols()),
                 " vs expected in=", layer.in_features());
         const Matrix& w = layer.weight.value;
-        y.resize(x.rows(), layer.out_features());
+        resize(y, x.rows(), layer.out_features());
         if (layer.has_bias()) y.rowwise() = layer.bias.value.row(0);
         else y.setZero();
         for (const auto& b : x.blocks()) {
@@ -201,7 +201,7 @@ inline void weighted_sum(const PairRows& x, const Matrix& w, const Sets& sets, M
     require(w.rows() == x.rows() && w.cols() == 1, where, "weights ", shape_of(w), " for ", x.rows(), " pairs");
     require(sets.rows() == x.rows(), where, "sets cover ", sets.rows(), " rows, pairs are ", x.rows());
     require_finite(w, where);
-    fused.setZero(sets.count(), x.cols());
+    set_zero(fused, sets.count(), x.cols());
     for (Eigen::Index s = 0; s < sets.count(); ++s)
         for (Eigen::Index p = sets.begin(s); p < sets.begin(s + 1); ++p)
             for (const auto& b : x.blocks()) fused.row(s).segment(b.col, b.width) += w(p, 0) * b.source().row(b.row_of(p));
@@ -213,7 +213,7 @@ inline void weighted_sum_backward(const PairRows& x, const Matrix& w, const Sets
     require(d_fused.rows() == sets.count() && d_fused.cols() == x.cols() && dx.size() == x.blocks().size(),
             "nn::weighted_sum_backward", "upstream gradient ", shape_of(d_fused), " vs expected ",
             shape_string(sets.count(), x.cols()));
-    dw.setZero(x.rows(), 1);
+    set_zero(dw, x.rows(), 1);
     for (Eigen::Index s = 0; s < sets.count(); ++s)
         for (Eigen::Index p = sets.begin(s); p < sets.begin(s + 1); ++p)
             for (std::size_t i = 0; i < x.blocks().size(); ++i) {

@@ -29,7 +29,7 @@ public:
         constexpr const char* where = "nn::SetSoftmax::forward";
         sets.check_covers(x, where, "scores");
         require_finite(x, where);
-        y.resize(x.rows(), x.cols());
+        resize(y, x.rows(), x.cols());
         for (Eigen::Index s = 0; s < sets.count(); ++s) {
             if (sets.size(s) == 0) continue;
             auto xs = x.middleRows(sets.begin(s), sets.size(s));
@@ -43,7 +43,7 @@ public:
     // dx = y * (dy - sum_set(dy * y)) per column.
     const Matrix& backward(const Matrix& dy) {
         detail::check_same_shape(dy, y_, "nn::SetSoftmax::backward", "upstream gradient", "expected");
-        dx_.resize(dy.rows(), dy.cols());
+        resize(dx_, dy.rows(), dy.cols());
         for (Eigen::Index s = 0; s < sets_.count(); ++s) {
             if (sets_.size(s) == 0) continue;
             auto ys = y_.middleRows(sets_.begin(s), sets_.size(s));
@@ -76,7 +76,7 @@ public:
         constexpr const char* where = "nn::MeanPool::forward";
         sets.check_covers(x, where, "input");
         require_finite(x, where);
-        y.resize(sets.count(), x.cols());
+        resize(y, sets.count(), x.cols());
         for (Eigen::Index s = 0; s < sets.count(); ++s) {
             if (sets.size(s) == 0)
                 y.row(s).setZero();
@@ -89,7 +89,7 @@ public:
     const Matrix& backward(const Matrix& dy) {
         require(dy.rows() == sets_.count() && dy.cols() == width_, "nn::MeanPool::backward", "upstream gradient ",
                 shape_of(dy), " vs expected ", shape_string(sets_.count(), width_));
-        dx_.resize(sets_.rows(), width_);
+        resize(dx_, sets_.rows(), width_);
         for (Eigen::Index s = 0; s < sets_.count(); ++s)
             for (Eigen::Index i = sets_.begin(s); i < sets_.begin(s + 1); ++i)
                 dx_.row(i) = dy.row(s) / static_cast<float>(sets_.size(s));
@@ -123,11 +123,11 @@ public:
                 shape_of(weights), ": the input width must be a multiple of the number of heads");
         require_finite(x, where);
         require_finite(weights, where);
-        x_ = x;
-        w_ = weights;
+        assign(x_, x);
+        assign(w_, weights);
         sets_ = sets;
         const Eigen::Index heads = w_.cols(), block = x.cols() / heads;
-        y_.setZero(sets.count(), x.cols());
+        set_zero(y_, sets.count(), x.cols());
         for (Eigen::Index s = 0; s < sets.count(); ++s)
             for (Eigen::Index i = sets.begin(s); i < sets.begin(s + 1); ++i)
                 for (Eigen::Index k = 0; k < heads; ++k)
@@ -140,8 +140,8 @@ public:
         require(dy.rows() == sets_.count() && dy.cols() == x_.cols(), "nn::WeightedSumPool::backward",
                 "upstream gradient ", shape_of(dy), " vs expected ", shape_string(sets_.count(), x_.cols()));
         const Eigen::Index heads = w_.cols(), block = x_.cols() / heads;
-        dx_.resize(x_.rows(), x_.cols());
-        dw_.resize(w_.rows(), heads);
+        resize(dx_, x_.rows(), x_.cols());
+        resize(dw_, w_.rows(), heads);
         for (Eigen::Index s = 0; s < sets_.count(); ++s)
             for (Eigen::Index i = sets_.begin(s); i < sets_.begin(s + 1); ++i)
                 for (Eigen::Index k = 0; k < heads; ++k) {

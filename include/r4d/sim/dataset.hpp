@@ -2,10 +2,6 @@
 // Writes the synthetic world as a KITTI object-format root (image_2, label_2, calib, ImageSets)
 // with its sidecars (lidar, radar, map, depth) and world.json. The same settings and seed give
 // byte-identical files.
-#include <fcntl.h>
-#include <sys/file.h>
-#include <unistd.h>
-
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
@@ -21,6 +17,7 @@
 #include "r4d/core/tensor.hpp"
 #include "r4d/io/atomic_file.hpp"
 #include "r4d/io/file.hpp"
+#include "r4d/io/file_lock.hpp"
 #include "r4d/io/kitti.hpp"
 #include "r4d/io/png.hpp"
 #include "r4d/sim/frame.hpp"
@@ -61,30 +58,6 @@ inline std::vector<bool> validation_frames(int frames, double val_fraction, std:
     return val;
 }
 
-// An exclusive lock on <root>/.r4d-sim.lock for one writer of a world (flock: released when the
-// process ends, even when it is killed).
-class WriterLock {
-public:
-    explicit WriterLock(const fs::path& root) {
-        std::error_code ec;
-        fs::create_directories(root, ec);
-        require(!ec, root.string(), "cannot create the world's folder: ", ec.message());
-        const fs::path path = root / ".r4d-sim.lock";
-        fd_ = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
-        require(fd_ >= 0, path.string(), "cannot open the writer lock");
-        if (::flock(fd_, LOCK_EX | LOCK_NB) != 0) {
-            ::close(fd_);
-            throw Error(root.string(), "another process is writing a world into this folder");
-        }
-    }
-    ~WriterLock() { ::close(fd_); }  // closing releases the lock
-    WriterLock(const WriterLock&) = delete;
-    WriterLock& operator=(const WriterLock&) = delete;
-
-private:
-    int fd_ = -1;
-};
-
 // Generates and writes `frames` frames; `progress(done)` is called after each one.
 inline void write_dataset(const fs::path& root, const WorldSettings& cfg, std::uint64_t seed, int frames,
                           double val_fraction, const std::function<void(int)>& progress = {}) {
@@ -95,7 +68,17 @@ inline void write_dataset(const fs::path& root, const WorldSettings& cfg, std::u
     // world.json is the completion marker: removed first (with the old split lists), written
     // last, so that a run killed midway never leaves an old marker or index beside new files;
     // a lock refuses a second writer.
-    const WriterLock lock(root);
+    // Only an r4d world (world.json, or the lock file of a writer that stopped) is rewritten: a
+    // folder of other files (a KITTI root) would lose its labels and calibration.
+    std::error_code error;
+    const bool other_files = fs::is_directory(root, error) && !fs::is_empty(root, error) &&
+                             !fs::exists(root / "world.json", error) && !fs::exists(root / ".r4d-sim.lock", error);
+    require(!other_files, root.string(), "the folder holds files and is not an r4d world (no world.json): ",
+            "refusing to write a world over them");
+    fs::create_directories(root, error);
+    require(!error, root.string(), "cannot create the world's folder: ", error.message());
+    // Kept after the run: beside no world.json it marks a world whose writer stopped midway.
+    const io::FileLock lock(root / ".r4d-sim.lock", "another process is writing a world into this folder");
     for (const fs::path& old : {root / "world.json", root / "ImageSets" / "train.txt", root / "ImageSets" / "val.txt",
                                root / "ImageSets" / "trainval.txt"}) {  // the marker and the old index
         std::error_code ec;

@@ -31,6 +31,7 @@
 #include "r4d/core/random.hpp"
 #include "r4d/core/frame.hpp"
 #include "r4d/eval/evaluate.hpp"
+#include "r4d/io/file_lock.hpp"
 #include "r4d/io/weights.hpp"
 #include "r4d/model/losses.hpp"
 #include "r4d/nn/parameter.hpp"
@@ -58,6 +59,8 @@ struct TrainerOptions {
     int batch_frames = 4;
     double lr = 1e-3;
     double weight_decay = 1e-4;       // AdamW's decoupled decay
+    // Linear warm-up over this many iterations, at most half of the run's (a short run would
+    // otherwise never leave it: fit() says so when it shortens the warm-up).
     int warmup_iters = 50;
     Decay decay = Decay::cosine;
     std::vector<std::int64_t> step_epochs{16, 22};  // x0.1 at these epochs (Decay::step)
@@ -74,11 +77,17 @@ struct TrainerOptions {
     double reference_dropout = 0;
     std::uint64_t seed = 7;
     std::filesystem::path checkpoint{};         // when set: the best epoch's weights, by val abs_rel
+    // With validation frames: fit() ends with the best epoch's weights (by val abs_rel), not the
+    // last epoch's; TrainReport::best_epoch says which.
+    bool keep_best = false;
     // When set: after every epoch the whole training state (weights, optimiser moments, random
     // state, the epochs' reports) is written there atomically, and fit() on the same options and
     // frames continues from it: an interrupted run resumed gives the uninterrupted run's numbers
-    // bit for bit. A state of other options or frames is an error (delete it to start over).
+    // bit for bit. A state of other options or frames is an error. The Trainer holds a lock on
+    // <resume>.lock from its construction to its end: a second one on the same state is refused
+    // when it is made, naming the first's process.
     std::filesystem::path resume{};
+    bool restart = false;  // true: an existing state at `resume` is discarded (once the lock is held)
     // Called after every epoch (after the state is written); false stops training there: early
     // stopping, or a tool's interrupt (the run then continues from `resume`).
     std::function<bool(const EpochReport&)> on_epoch{};
@@ -160,6 +169,11 @@ public:
         check_box_noise_fraction(opt_.box_jitter);
         require(opt_.reference_dropout >= 0 && opt_.reference_dropout < 1, "train::Trainer",
                 "reference_dropout must be in [0, 1), got ", opt_.reference_dropout);
+        if (!opt_.resume.empty()) {
+            lock_.emplace(opt_.resume.string() + ".lock", "another training run is using this training state",
+                          io::FileLock::File::remove);
+            if (opt_.restart) std::filesystem::remove(opt_.resume);
+        }
     }
 
     // Trains on `train_frames` (frames without targets are skipped); evaluates on `val_frames`
@@ -174,8 +188,12 @@ public:
         const nn::Schedule decay = opt_.decay == Decay::cosine
                                        ? nn::cosine_decay(total, 0.01)
                                        : nn::step_decay_epochs(opt_.step_epochs, batches_per_epoch);
-        const nn::Schedule schedule =
-            opt_.warmup_iters > 0 ? nn::sequence(nn::linear_warmup(opt_.warmup_iters), opt_.warmup_iters, decay) : decay;
+        const int warmup = static_cast<int>(std::min<std::int64_t>(opt_.warmup_iters, total / 2));
+        if (warmup < opt_.warmup_iters && opt_.progress != TrainerOptions::Progress::never)
+            std::fprintf(stderr, "%s%swarm-up of %d iterations shortened to %d, half of this run's %lld\n",
+                         opt_.label.c_str(), opt_.label.empty() ? "" : ": ", opt_.warmup_iters, warmup,
+                         static_cast<long long>(total));
+        const nn::Schedule schedule = warmup > 0 ? nn::sequence(nn::linear_warmup(warmup), warmup, decay) : decay;
         nn::AdamW optimizer({.lr = opt_.lr, .weight_decay = opt_.weight_decay});
         Rng rng(opt_.seed);
         TrainReport report;
@@ -184,6 +202,7 @@ public:
         double resumed_seconds = 0;  // spent before the restart
         const std::string run = fingerprint(est, usable);
         const std::vector<const Frame*> original = usable;  // each epoch shuffles the last epoch's order
+        best_.clear();
         if (!opt_.resume.empty() && std::filesystem::exists(opt_.resume))
             restore(est, optimizer, rng, iter, report, resumed_seconds, run, original, usable);
         const int first_epoch = static_cast<int>(report.epochs.size()) + 1;
@@ -216,6 +235,7 @@ public:
                     report.best_abs_rel = er.val->abs_rel;
                     report.best_epoch = epoch;
                     if (!opt_.checkpoint.empty()) est.save(opt_.checkpoint);
+                    if (opt_.keep_best) best_ = weights_of(est);
                 }
             }
             er.seconds = seconds_since(epoch_start);
@@ -225,6 +245,7 @@ public:
             show(epoch, iter, total, er.train_loss, optimizer.lr(), start, true, er.val ? &*er.val : nullptr);
             if (opt_.on_epoch && !opt_.on_epoch(er)) break;
         }
+        if (opt_.keep_best && !best_.empty()) set_weights(est, best_);
         est.train(false);
         const bool trained = static_cast<int>(report.epochs.size()) > first_epoch - 1;
         report.seconds = resumed_seconds + (trained ? seconds_since(start) : 0.0);  // a finished state: its own time
@@ -267,6 +288,7 @@ private:
             st.tensors["optimizer." + slot.name + ".exp_avg"] = tensor(slot.a);
             st.tensors["optimizer." + slot.name + ".exp_avg_sq"] = tensor(slot.b);
         }
+        for (const auto& [name, value] : best_) st.tensors["best." + name] = tensor(value);
         const Rng::State rs = rng.state();
         nlohmann::json epochs = nlohmann::json::array();
         for (const EpochReport& e : report.epochs) {
@@ -288,7 +310,7 @@ private:
 
     void restore(Estimator& est, nn::AdamW& optimizer, Rng& rng, std::int64_t& iter, TrainReport& report,
                  double& seconds, const std::string& run, const std::vector<const Frame*>& original,
-                 std::vector<const Frame*>& order) const {
+                 std::vector<const Frame*>& order) {
         const std::string where = opt_.resume.string();
         const io::SafeTensors st = io::read_safetensors(opt_.resume);
         const auto it = st.metadata.find("r4d.trainer.state");
@@ -296,22 +318,43 @@ private:
         try {
             const auto state = nlohmann::json::parse(it->second);
             require(state.at("run").get<std::string>() == run, where,
-                    "training state of another run (other options, frames or model): delete it to start over");
-            io::load_weights(est, st.tensors, {.prefix = "model", .ignore = io::names_matching({"optimizer."})}, where);
+                    "training state of another run (other options, frames or model): start without resuming to "
+                    "replace it, or write to another output");
+            io::load_weights(est, st.tensors, {.prefix = "model", .ignore = io::names_matching({"optimizer.", "best."})},
+                             where);
             nn::OptimizerState os{state.at("optimizer_steps").get<std::int64_t>(), {}};
             est.visit_parameters([&](const std::string& name, nn::Parameter& p) {
                 if (p.frozen) return;
                 const auto a = st.tensors.find("optimizer." + name + ".exp_avg");
                 const auto b = st.tensors.find("optimizer." + name + ".exp_avg_sq");
                 require(a != st.tensors.end() && b != st.tensors.end(), where, "no optimiser state for '", name, "'");
-                const auto matrix = [&](const io::TensorData& t) {
-                    require(static_cast<Eigen::Index>(t.values.size()) == p.value.size(), where, "optimiser state of '",
-                            name, "' has the wrong size");
+                // A moment that is not finite, or a negative second moment, would surface epochs
+                // later as a non-finite activation naming neither the file nor the tensor.
+                const auto matrix = [&](const io::TensorData& t, const std::string& tensor, bool non_negative) {
+                    require(static_cast<Eigen::Index>(t.values.size()) == p.value.size(), where, tensor,
+                            ": has the wrong size");
+                    for (const float v : t.values)
+                        require(std::isfinite(v) && (!non_negative || v >= 0), where, tensor, ": value ", v,
+                                non_negative ? " (a second moment must be finite and >= 0)" : " is not finite");
                     return Matrix(Eigen::Map<const Matrix>(t.values.data(), p.value.rows(), p.value.cols()));
                 };
-                os.slots.push_back({name, p.value.rows(), p.value.cols(), matrix(a->second), matrix(b->second)});
+                os.slots.push_back({name, p.value.rows(), p.value.cols(),
+                                    matrix(a->second, "optimizer." + name + ".exp_avg", false),
+                                    matrix(b->second, "optimizer." + name + ".exp_avg_sq", true)});
             });
             if (os.steps > 0) optimizer.set_state(std::move(os));
+            const bool has_best = std::any_of(st.tensors.begin(), st.tensors.end(),
+                                              [](const auto& t) { return t.first.starts_with("best."); });
+            if (has_best)  // keep_best's weights so far
+                est.visit_parameters([&](const std::string& name, nn::Parameter& p) {
+                    const auto t = st.tensors.find("best." + name);
+                    require(t != st.tensors.end() && static_cast<Eigen::Index>(t->second.values.size()) == p.value.size(),
+                            where, "best.", name, ": missing or of the wrong size");
+                    for (const float v : t->second.values)
+                        require(std::isfinite(v), where, "best.", name, ": value ", v, " is not finite");
+                    best_.emplace_back(name, Matrix(Eigen::Map<const Matrix>(t->second.values.data(), p.value.rows(),
+                                                                             p.value.cols())));
+                });
             rng.set_state({state.at("rng").get<std::array<std::uint64_t, 4>>(), state.at("rng_spare").get<double>(),
                            state.at("rng_has_spare").get<bool>()});
             const auto at = state.at("order").get<std::vector<std::size_t>>();
@@ -399,8 +442,25 @@ private:
         std::fflush(stderr);
     }
 
+    // The parameters' values by name (the best epoch's, with keep_best).
+    using Weights = std::vector<std::pair<std::string, Matrix>>;
+    static Weights weights_of(Estimator& est) {
+        Weights w;
+        est.visit_parameters([&](const std::string& name, nn::Parameter& p) { w.emplace_back(name, p.value); });
+        return w;
+    }
+    static void set_weights(Estimator& est, const Weights& w) {
+        std::size_t i = 0;
+        est.visit_parameters([&](const std::string& name, nn::Parameter& p) {
+            require(i < w.size() && w[i].first == name, "train::Trainer", "best weights do not match '", name, "'");
+            p.value = w[i++].second;
+        });
+    }
+
     TrainerOptions opt_;
-    std::vector<Frame> perturbed_;  // the batch's perturbed copies (box_jitter, reference_dropout)
+    std::optional<io::FileLock> lock_;  // on <resume>.lock
+    Weights best_;                       // keep_best: the best epoch's weights so far
+    std::vector<Frame> perturbed_;       // the batch's perturbed copies (box_jitter, reference_dropout)
 };
 
 }  // namespace r4d::train
