@@ -176,8 +176,9 @@ int train_command(const Args& a, const models::ModelInfo& info) {
         calibration = data::load_frames(root, *c, fo);
         require(!calibration.empty(), root.string(), "calibration split '", *c, "' has no target");
         // Calibrating on frames the model trained on would scale its spread to its training error.
-        const kitti::Dataset trained(root, split);
-        const std::set<std::string> trained_ids(trained.ids().begin(), trained.ids().end());
+        // (A frame of both splits has the same targets in both, so it is among `frames`.)
+        std::set<std::string> trained_ids;
+        for (const Frame& f : frames) trained_ids.insert(f.id);
         for (const Frame& f : calibration)
             require(!trained_ids.contains(f.id), "--calibration-split " + *c, "frame ", f.id,
                     " is in the training split '", split, "': calibrate on frames the model does not train on");

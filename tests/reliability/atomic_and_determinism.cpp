@@ -289,6 +289,7 @@ TEST_CASE("keep_best ends training with the best validation epoch's weights, als
     Geo whole({.seed = 1});
     const auto report = train::Trainer<Geo>(opt).fit(whole, train, val);
     REQUIRE(report.best_epoch >= 1);
+    REQUIRE(report.best_epoch < opt.epochs);  // an earlier epoch than the last: keep_best must restore it
     Geo best({.seed = 9});
     best.load(opt.checkpoint);
     CHECK(all_weights(whole) == all_weights(best));

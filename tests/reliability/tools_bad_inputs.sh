@@ -194,7 +194,7 @@ expect "a detection file of 20000 boxes" 1 "000001.txt: 20000 lines: over the li
     "$bin/r4d" predict --model kitti-geometry --root "$work/kitti" --split sample --out "$work/pred" --targets "$work/boxes"
 # Memory that runs out within the limits: one line and exit 1, not an abort (a double free in
 # Eigen's resize while the exception unwound). 900 targets and 60 references a frame (within the
-# limits: a batch of 8 such frames needs about 3 GB).
+# limits; a batch of 8 such frames needs far more than the limit below).
 fresh_kitti
 for f in "$work"/kitti/label_2/*.txt; do far_cars 900 "$f"; awk 'BEGIN { for (i = 0; i < 60; ++i) printf "Car 0.00 0 0.0 %d.00 170.00 %d.00 230.00 1.5 1.6 3.9 0.0 1.5 %d.00 0.0\n", 5 + 20 * i, 40 + 20 * i, 8 + i % 30 }' >> "$f"; done
 expect_oom() {  # expect_oom NAME COMMAND...: under a small address space

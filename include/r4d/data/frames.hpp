@@ -140,8 +140,7 @@ inline Image depth_image(const sim::DepthMap& d) {
 
 }  // namespace detail
 
-// The frames with the library's sources the options ask for (OptionSources) and then `source`'s
-// references (after the library's; a source adds, it replaces none).
+// The frames with the library's sources the options ask for, then `source`'s references.
 template <ReferenceSource Source>
 std::vector<Frame> load_frames(const fs::path& root, std::string_view split, const Source& source,
                                const FrameOptions& options = {}) {

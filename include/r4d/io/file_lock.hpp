@@ -49,8 +49,8 @@ public:
         }
         // The process id serves a refused process's message only: the lock holds without it.
         const std::string pid = std::to_string(::getpid()) + "\n";
-        if (::ftruncate(fd_, 0) == 0 && ::pwrite(fd_, pid.data(), pid.size(), 0) < 0) {
-        }
+        [[maybe_unused]] const bool written =
+            ::ftruncate(fd_, 0) == 0 && ::pwrite(fd_, pid.data(), pid.size(), 0) == static_cast<ssize_t>(pid.size());
     }
     ~FileLock() {
         if (file_ == File::remove) ::unlink(path_.c_str());  // while still held: see the constructor

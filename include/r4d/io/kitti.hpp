@@ -213,24 +213,19 @@ inline Object3D parse_label_line(std::string_view line, std::string_view where,
     return o;
 }
 
-namespace detail {
-inline void check_object_count(std::size_t lines, std::string_view source) {
-    require(lines <= max_objects_per_file, source, lines, " lines: over the limit of ", max_objects_per_file,
-            " objects per file");
-}
-}  // namespace detail
-
 // Parses a whole label file's text; `source` names it in errors. An empty text has no objects;
-// an empty line anywhere else is an error (a final newline is not an empty line).
+// an empty line anywhere else is an error (a final newline is not an empty line). `detection`: a
+// detector's lines (parse_label_line).
 inline std::vector<Object3D> parse_labels(std::string_view text, std::string_view source,
-                                          std::span<const std::string_view> classes = object_classes) {
+                                          std::span<const std::string_view> classes = object_classes,
+                                          bool detection = false) {
     std::vector<Object3D> objects;
     const auto lines = detail::split_lines(text);
-    detail::check_object_count(lines.size(), source);
+    require(lines.size() <= max_objects_per_file, source, lines.size(), " lines: over the limit of ",
+            max_objects_per_file, " objects per file");
     objects.reserve(lines.size());
-    for (std::size_t i = 0; i < lines.size(); ++i) {
-        objects.push_back(parse_label_line(lines[i], detail::location(source, i + 1), classes));
-    }
+    for (std::size_t i = 0; i < lines.size(); ++i)
+        objects.push_back(parse_label_line(lines[i], detail::location(source, i + 1), classes, detection));
     return objects;
 }
 
@@ -241,14 +236,7 @@ inline std::vector<Object3D> read_labels(const fs::path& path, std::span<const s
 // A detector's boxes in the label format (KITTI's object results: 16 fields with a score, 3D
 // fields possibly unknown, see parse_label_line).
 inline std::vector<Object3D> read_detections(const fs::path& path) {
-    const std::string text = io::read_file(path, "detection file");
-    std::vector<Object3D> objects;
-    const auto lines = detail::split_lines(text);
-    detail::check_object_count(lines.size(), path.string());
-    objects.reserve(lines.size());
-    for (std::size_t i = 0; i < lines.size(); ++i)
-        objects.push_back(parse_label_line(lines[i], detail::location(path.string(), i + 1), object_classes, true));
-    return objects;
+    return parse_labels(io::read_file(path, "detection file"), path.string(), object_classes, true);
 }
 
 inline std::string format_label_line(const Object3D& o) {

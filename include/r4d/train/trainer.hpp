@@ -325,35 +325,16 @@ private:
             nn::OptimizerState os{state.at("optimizer_steps").get<std::int64_t>(), {}};
             est.visit_parameters([&](const std::string& name, nn::Parameter& p) {
                 if (p.frozen) return;
-                const auto a = st.tensors.find("optimizer." + name + ".exp_avg");
-                const auto b = st.tensors.find("optimizer." + name + ".exp_avg_sq");
-                require(a != st.tensors.end() && b != st.tensors.end(), where, "no optimiser state for '", name, "'");
-                // A moment that is not finite, or a negative second moment, would surface epochs
-                // later as a non-finite activation naming neither the file nor the tensor.
-                const auto matrix = [&](const io::TensorData& t, const std::string& tensor, bool non_negative) {
-                    require(static_cast<Eigen::Index>(t.values.size()) == p.value.size(), where, tensor,
-                            ": has the wrong size");
-                    for (const float v : t.values)
-                        require(std::isfinite(v) && (!non_negative || v >= 0), where, tensor, ": value ", v,
-                                non_negative ? " (a second moment must be finite and >= 0)" : " is not finite");
-                    return Matrix(Eigen::Map<const Matrix>(t.values.data(), p.value.rows(), p.value.cols()));
-                };
                 os.slots.push_back({name, p.value.rows(), p.value.cols(),
-                                    matrix(a->second, "optimizer." + name + ".exp_avg", false),
-                                    matrix(b->second, "optimizer." + name + ".exp_avg_sq", true)});
+                                    state_matrix(st, where, "optimizer." + name + ".exp_avg", p, false),
+                                    state_matrix(st, where, "optimizer." + name + ".exp_avg_sq", p, true)});
             });
             if (os.steps > 0) optimizer.set_state(std::move(os));
             const bool has_best = std::any_of(st.tensors.begin(), st.tensors.end(),
                                               [](const auto& t) { return t.first.starts_with("best."); });
             if (has_best)  // keep_best's weights so far
                 est.visit_parameters([&](const std::string& name, nn::Parameter& p) {
-                    const auto t = st.tensors.find("best." + name);
-                    require(t != st.tensors.end() && static_cast<Eigen::Index>(t->second.values.size()) == p.value.size(),
-                            where, "best.", name, ": missing or of the wrong size");
-                    for (const float v : t->second.values)
-                        require(std::isfinite(v), where, "best.", name, ": value ", v, " is not finite");
-                    best_.emplace_back(name, Matrix(Eigen::Map<const Matrix>(t->second.values.data(), p.value.rows(),
-                                                                             p.value.cols())));
+                    best_.emplace_back(name, state_matrix(st, where, "best." + name, p, false));
                 });
             rng.set_state({state.at("rng").get<std::array<std::uint64_t, 4>>(), state.at("rng_spare").get<double>(),
                            state.at("rng_has_spare").get<bool>()});
@@ -379,6 +360,21 @@ private:
         }
         require(static_cast<int>(report.epochs.size()) <= opt_.epochs, where, "training state has more epochs (",
                 report.epochs.size(), ") than this run (", opt_.epochs, ")");
+    }
+
+    // A tensor of a training state, shaped as parameter p: present, of p's size and finite (with
+    // `non_negative`, also >= 0: a second moment). A bad value would otherwise surface epochs later
+    // as a non-finite activation naming neither the file nor the tensor.
+    static Matrix state_matrix(const io::SafeTensors& st, const std::string& where, const std::string& tensor,
+                               const nn::Parameter& p, bool non_negative) {
+        const auto t = st.tensors.find(tensor);
+        require(t != st.tensors.end(), where, tensor, ": missing");
+        require(static_cast<Eigen::Index>(t->second.values.size()) == p.value.size(), where, tensor,
+                ": has the wrong size");
+        for (const float v : t->second.values)
+            require(std::isfinite(v) && (!non_negative || v >= 0), where, tensor, ": value ", v,
+                    non_negative ? " (a second moment must be finite and >= 0)" : " is not finite");
+        return Matrix(Eigen::Map<const Matrix>(t->second.values.data(), p.value.rows(), p.value.cols()));
     }
 
     static double seconds_since(std::chrono::steady_clock::time_point t) {
