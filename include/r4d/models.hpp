@@ -21,6 +21,7 @@
 #include <cstdint>
 #include <memory>
 #include <string_view>
+#include <type_traits>
 
 #include "r4d/estimator.hpp"
 
@@ -30,26 +31,30 @@ inline constexpr int width = 64;  // node, ROI, union and pair embedding widths
 using Heads = heads<BasicAbsoluteHead<128>, BasicRelativeHead<128>>;
 using LaplaceHeads = heads<BasicLaplaceHead<128>, BasicRelativeHead<128>>;
 
-using GeometryR4D = Estimator<backbone::None, nodes<BoxEmbedding<width>>, edges<SharedReference, GeoRatio<width>>,
-                              fusion::Attention<2, width>, Heads>;
-using GeometryR4DNA = Estimator<backbone::None, nodes<BoxEmbedding<width>>, edges<SharedReference, GeoRatio<width>>,
-                                fusion::Mean, Heads>;
-using GeometryR4DLaplace = Estimator<backbone::None, nodes<BoxEmbedding<width>>,
-                                     edges<SharedReference, GeoRatio<width>>, fusion::Attention<2, width>, LaplaceHeads>;
+using Attention = fusion::Attention<2, width>;
+using GeometryNode = nodes<BoxEmbedding<width>>;
+using GeometryPairs = edges<SharedReference, GeoRatio<width>>;
+using GeometryR4D = Estimator<backbone::None, GeometryNode, GeometryPairs, Attention, Heads>;
+using GeometryR4DNA = Estimator<backbone::None, GeometryNode, GeometryPairs, fusion::Mean, Heads>;
+using GeometryR4DLaplace = Estimator<backbone::None, GeometryNode, GeometryPairs, Attention, LaplaceHeads>;
 
 using SmallTrunk = backbone::ResNet<18>;
-inline SmallTrunk small_trunk(std::uint64_t seed, int in_channels = 3) {
-    return SmallTrunk({.in_channels = in_channels, .width = 0.125, .last_stage = 2, .seed = seed});
+// A template only so that a unit which never calls it does not compile the trunk's code.
+template <class Trunk = SmallTrunk>
+Trunk small_trunk(std::uint64_t seed, int in_channels = 3) {
+    return Trunk({.in_channels = in_channels, .width = 0.125, .last_stage = 2, .seed = seed});
 }
 // R4D's node on images: the ROI feature and the box geometry. ROIAlign resamples every box to
 // 7 x 7, which takes the box's size away from the ROI feature (docs/results.md, "where the
 // accuracy goes").
 using ImageNode = nodes<RoiEmbedding<width>, BoxEmbedding<width>>;
 using ImagePairs = edges<SharedReference, UnionEmbedding<width>, GeoDistance<width>>;
-using ImageR4D = Estimator<SmallTrunk, ImageNode, ImagePairs, fusion::Attention<2, width>, Heads>;
+using ZhuNode = nodes<RoiEmbedding<width>>;
+using ZhuHeads = heads<BasicAbsoluteHead<128>>;
+using ImageR4D = Estimator<SmallTrunk, ImageNode, ImagePairs, Attention, Heads>;
 using ImageR4DNA = Estimator<SmallTrunk, ImageNode, ImagePairs, fusion::Mean, Heads>;
-using ImageR4DLaplace = Estimator<SmallTrunk, ImageNode, ImagePairs, fusion::Attention<2, width>, LaplaceHeads>;
-using ZhuFang = Estimator<SmallTrunk, nodes<RoiEmbedding<width>>, edges<>, fusion::Mean, heads<BasicAbsoluteHead<128>>>;
+using ImageR4DLaplace = Estimator<SmallTrunk, ImageNode, ImagePairs, Attention, LaplaceHeads>;
+using ZhuFang = Estimator<SmallTrunk, ZhuNode, edges<>, fusion::Mean, ZhuHeads>;
 
 // An estimator of a composition, its trunk (if any) seeded like its other parameters and reading
 // `in_channels` image channels (4: RGB and a sparse LiDAR depth channel). make_unique: the same on
@@ -112,3 +117,41 @@ bool with_model(std::string_view name, Fn&& f) {
 }
 
 }  // namespace r4d::models
+
+// ---- compiled once ---------------------------------------------------------------------------
+// Each unit that uses a composition compiles its members again (about 40 % of such a unit's time;
+// docs/estimator.md, "Compile time"). A program of several units can compile them once: define
+// R4D_EXTERN_MODELS in every unit (each then only declares them) and include
+// r4d/models/instantiate.hpp in one. R4D_EXTERN_GEOMETRY_MODELS declares the geometry
+// compositions only: declaring an image composition instantiates its class, trunk included,
+// which costs a unit that uses none of them about 5 s. The lists name each composition's parts
+// (an explicit instantiation cannot name an alias); the static_asserts keep them equal to the
+// aliases above.
+#define R4D_GEOMETRY_MODELS(X)                                                                    \
+    X(GeometryR4D, backbone::None, models::GeometryNode, models::GeometryPairs, models::Attention,  \
+      models::Heads)                                                                               \
+    X(GeometryR4DNA, backbone::None, models::GeometryNode, models::GeometryPairs, fusion::Mean,     \
+      models::Heads)                                                                               \
+    X(GeometryR4DLaplace, backbone::None, models::GeometryNode, models::GeometryPairs,              \
+      models::Attention, models::LaplaceHeads)
+#define R4D_IMAGE_MODELS(X)                                                                       \
+    X(ImageR4D, models::SmallTrunk, models::ImageNode, models::ImagePairs, models::Attention,       \
+      models::Heads)                                                                               \
+    X(ImageR4DNA, models::SmallTrunk, models::ImageNode, models::ImagePairs, fusion::Mean,          \
+      models::Heads)                                                                               \
+    X(ImageR4DLaplace, models::SmallTrunk, models::ImageNode, models::ImagePairs, models::Attention, \
+      models::LaplaceHeads)                                                                        \
+    X(ZhuFang, models::SmallTrunk, models::ZhuNode, edges<>, fusion::Mean, models::ZhuHeads)
+#define R4D_MODELS_SAME(name, ...) static_assert(std::is_same_v<models::name, Estimator<__VA_ARGS__>>);
+#define R4D_MODELS_DECLARE(name, ...) extern template class Estimator<__VA_ARGS__>;
+#define R4D_MODELS_DEFINE(name, ...) template class Estimator<__VA_ARGS__>;
+namespace r4d {
+R4D_GEOMETRY_MODELS(R4D_MODELS_SAME)
+R4D_IMAGE_MODELS(R4D_MODELS_SAME)
+#if defined(R4D_EXTERN_MODELS) || defined(R4D_EXTERN_GEOMETRY_MODELS)
+R4D_GEOMETRY_MODELS(R4D_MODELS_DECLARE)
+#endif
+#ifdef R4D_EXTERN_MODELS
+R4D_IMAGE_MODELS(R4D_MODELS_DECLARE)
+#endif
+}  // namespace r4d
