@@ -167,26 +167,8 @@ public:
     }
 
     // One setup call per part, in composition order; SetupInfo grows with what each stage fixes.
-    explicit Estimator(EstimatorOptions options = {}, B backbone = B{}) : opt_(options), backbone_(std::move(backbone)) {
-        require(opt_.distance_scale > 0 && std::isfinite(opt_.distance_scale), "Estimator",
-                "distance_scale must be positive");
-        require(opt_.threads >= 0, "Estimator", "threads must be >= 0 (0: the caller's), got ", opt_.threads);
-        Rng rng(opt_.seed);
-        SetupInfo info{.distance_scale = opt_.distance_scale};
-        backbone_.setup(info, rng);
-        if constexpr (B::has_features) info.feature_channels = backbone_.out_channels(), info.feature_stride = backbone_.stride();
-        std::apply([&](auto&... n) { (n.setup(info, rng), ...); }, nodes_);
-        std::apply([&](auto&... n) { ((info.node_width += n.dim()), ...); }, nodes_);
-        node_width_ = info.node_width;
-        info.part_widths = {node_width_};
-        std::apply([&](auto&... e) { ((e.setup(info, rng), info.part_widths.push_back(e.dim())), ...); }, edges_);
-        for (Eigen::Index w : info.part_widths) info.pair_width += w;
-        width_ = info.pair_width;
-        fusion_.setup(info, rng);
-        std::apply([&](auto&... h) { (h.setup(info, rng), ...); }, heads_);
-        if (opt_.freeze_backbone)
-            backbone_.visit_parameters([](const std::string&, nn::Parameter& p) { p.frozen = true; });
-    }
+    explicit Estimator(EstimatorOptions options = {}, B backbone = B{});
+    ~Estimator();
 
     const EstimatorOptions& options() const { return opt_; }
     // The run-time options (EstimatorOptions); not while another thread predicts with this estimator.
@@ -298,36 +280,7 @@ public:
         return predict(frames, *lease);
     }
 
-    std::vector<std::vector<TargetPrediction>> predict(std::span<const Frame* const> frames, Workspace& ws) const {
-        std::optional<nn::ThreadScope> threads;
-        if (opt_.threads > 0) threads.emplace(opt_.threads);
-        run(*this, frames, {}, ws);
-        // Only the results allocate (each vector once, at its final size).
-        std::vector<std::vector<TargetPrediction>> out(frames.size());
-        for (std::size_t f = 0; f < frames.size(); ++f) out[f].reserve(frames[f]->targets.size());
-        const auto& g = ws.graph_;
-        const HeadInput in = head_input(*this, ws);
-        int ref_base = 0, frames_before = 0;  // the graph numbers references across the batch, results per frame
-        for (int t = 0; t < g.targets(); ++t) {
-            TargetPrediction p;
-            const int fi = g.target_frame[t];  // non-decreasing: targets are in frame order
-            for (; frames_before < fi; ++frames_before) ref_base += static_cast<int>(frames[frames_before]->references.size());
-            const double raw = std::get<0>(heads_).distance(in, t, std::get<0>(ws.heads_));
-            require(std::isfinite(raw), "Estimator::predict", "non-finite prediction for target ", t, " of frame '",
-                    frames[fi]->id, "'");
-            p.distance = std::max(opt_.min_distance, raw);
-            const auto n = static_cast<std::size_t>(g.pairs_of(t));
-            p.references.reserve(n);
-            p.weights.reserve(n);
-            for (int q = g.pair_offsets[t]; q < g.pair_offsets[t + 1]; ++q) {
-                p.references.push_back(g.pair_ref[q] - ref_base);
-                p.weights.push_back(ws.weights_(q, 0));
-            }
-            zip(heads_, ws.heads_, [&](const auto& h, const auto& s) { h.describe(in, t, p, s); });
-            out[static_cast<std::size_t>(fi)].push_back(std::move(p));
-        }
-        return out;
-    }
+    std::vector<std::vector<TargetPrediction>> predict(std::span<const Frame* const> frames, Workspace& ws) const;
 
     // ---- training --------------------------------------------------------------------------
     // Forward and backward over a batch: accumulates parameter gradients (call nn::zero_grad
@@ -335,46 +288,7 @@ public:
     // the batch in order (empty: none): added to the target's label and to every reference
     // distance that target sees. Every target needs a ground-truth distance.
     StepLosses train_step(std::span<const Frame* const> frames, std::span<const double> offsets = {},
-                          const LossWeights& w = {}) {
-        std::optional<nn::ThreadScope> threads;
-        if (opt_.threads > 0) threads.emplace(opt_.threads);
-        if (!training_) train(true);
-        run(*this, frames, offsets, train_);
-        const auto& g = train_.graph_;
-        const int T = g.targets(), P = g.pairs();
-        StepLosses losses;
-        losses.targets = T;
-        losses.pairs = P;
-        if (T == 0) return losses;
-        // Labels in network units.
-        resize(label_, T, 1);
-        {
-            int t = 0;
-            for (const Frame* f : frames)
-                for (const Target& target : f->targets) {
-                    require(target.distance && std::isfinite(*target.distance) && *target.distance > 0,
-                            "Estimator::train_step", "target ", t, " of frame '", f->id,
-                            "' needs a finite positive ground-truth distance, got ",
-                            target.distance ? std::to_string(*target.distance) : std::string("none"));
-                    label_(t, 0) = static_cast<float>((*target.distance + (offsets.empty() ? 0.0 : offsets[t])) /
-                                                      opt_.distance_scale);
-                    ++t;
-                }
-        }
-        set_zero(d_head_in_, T, width_);
-        if (P > 0) d_pairs_.reset(train_.pair_rows_);
-        const HeadInput in = head_input(*this, train_);
-        HeadGrads d{d_head_in_, P > 0 ? &d_pairs_ : nullptr};
-        std::apply([&](auto&... h) {
-            ([&] {
-                const HeadLoss l = h.loss(in, label_, w, d);
-                losses.heads.emplace_back(std::remove_cvref_t<decltype(h)>::name, l.value);
-                losses.total += l.weight * l.value;
-            }(), ...);
-        }, heads_);
-        backward();
-        return losses;
-    }
+                          const LossWeights& w = {});
 
     // ---- weight files ----------------------------------------------------------------------
     // `metadata`: the caller's own string entries (models::save records the model's name, its
@@ -383,22 +297,7 @@ public:
     // back: a loaded model saved again keeps its name and data options. The file also holds
     // the parity sample (estimator/parity_sample.hpp): a small frame and this estimator's
     // predictions for it, which load checks.
-    void save(const std::filesystem::path& path, std::map<std::string, std::string> metadata = {}) {
-        for (const auto& [key, value] : kept_metadata_) metadata.emplace(key, value);
-        metadata["r4d.signature"] = signature();
-        const std::vector<std::string> kinds = reference_kind_table();
-        metadata[reference_kinds_key] = nlohmann::json(kinds).dump();
-        io::SafeTensors file = io::collect_weights(*this);
-        const Frame f = sample::make_sample_frame(B::has_features, B::has_features && backbone_.in_channels() == 4,
-                                                  kinds.size());
-        const Inference chosen = inference_;  // the sample's predictions are the fp32 reference's
-        apply_inference({nn::Precision::fp32, nn::Engine::reference});
-        const auto predictions = predict(f);
-        inference_ = chosen;
-        apply_inference();
-        sample::store(file, f, predictions);
-        io::write_weight_file(std::move(file), path, std::move(metadata));
-    }
+    void save(const std::filesystem::path& path, std::map<std::string, std::string> metadata = {});
 
     // Loads a file `save` (or the PyTorch mirror's export) wrote: the signature must be this
     // estimator's, every parameter must fit (io::load_weights), and, unless `check` is off, the
@@ -412,15 +311,7 @@ public:
         std::string note;              // why the sample was not checked; empty when it was
     };
     enum class SampleCheck { on, off };
-    LoadReport load(const std::filesystem::path& path, SampleCheck check = SampleCheck::on) {
-        const auto file = io::read_safetensors(path);
-        LoadReport report = load_file(file, path, check);
-        kept_metadata_.clear();
-        for (const auto& [key, value] : file.metadata)
-            if (key != "r4d.signature" && key != "r4d.format" && key != sample::metadata_key && key != reference_kinds_key)
-                kept_metadata_.emplace(key, value);
-        return report;
-    }
+    LoadReport load(const std::filesystem::path& path, SampleCheck check = SampleCheck::on);
     // The caller's metadata of the file last loaded (all but the estimator's own r4d.signature,
     // r4d.format, r4d.sample and r4d.reference_kinds entries); empty before a load.
     const std::map<std::string, std::string>& metadata() const { return kept_metadata_; }
@@ -719,5 +610,143 @@ private:
     nn::PairGrads d_pairs_;
     Matrix label_, d_head_in_, d_fused_, d_node_emb_, d_ref_nodes_;
 };
+
+// The members a named composition's extern declaration keeps out of a unit (models.hpp,
+// "compiled once"), defined out of the class: g++ instantiates an inline member of an extern
+// template anyway, to inline it.
+template <class B, class... N, class... E, class F, class... H>
+Estimator<B, nodes<N...>, edges<E...>, F, heads<H...>>::Estimator(EstimatorOptions options, B backbone)
+    : opt_(options), backbone_(std::move(backbone)) {
+    require(opt_.distance_scale > 0 && std::isfinite(opt_.distance_scale), "Estimator",
+            "distance_scale must be positive");
+    require(opt_.threads >= 0, "Estimator", "threads must be >= 0 (0: the caller's), got ", opt_.threads);
+    Rng rng(opt_.seed);
+    SetupInfo info{.distance_scale = opt_.distance_scale};
+    backbone_.setup(info, rng);
+    if constexpr (B::has_features) info.feature_channels = backbone_.out_channels(), info.feature_stride = backbone_.stride();
+    std::apply([&](auto&... n) { (n.setup(info, rng), ...); }, nodes_);
+    std::apply([&](auto&... n) { ((info.node_width += n.dim()), ...); }, nodes_);
+    node_width_ = info.node_width;
+    info.part_widths = {node_width_};
+    std::apply([&](auto&... e) { ((e.setup(info, rng), info.part_widths.push_back(e.dim())), ...); }, edges_);
+    for (Eigen::Index w : info.part_widths) info.pair_width += w;
+    width_ = info.pair_width;
+    fusion_.setup(info, rng);
+    std::apply([&](auto&... h) { (h.setup(info, rng), ...); }, heads_);
+    if (opt_.freeze_backbone)
+        backbone_.visit_parameters([](const std::string&, nn::Parameter& p) { p.frozen = true; });
+}
+
+template <class B, class... N, class... E, class F, class... H>
+Estimator<B, nodes<N...>, edges<E...>, F, heads<H...>>::~Estimator() = default;
+
+template <class B, class... N, class... E, class F, class... H>
+auto Estimator<B, nodes<N...>, edges<E...>, F, heads<H...>>::predict(std::span<const Frame* const> frames,
+                                                                   Workspace& ws) const
+    -> std::vector<std::vector<TargetPrediction>> {
+    std::optional<nn::ThreadScope> threads;
+    if (opt_.threads > 0) threads.emplace(opt_.threads);
+    run(*this, frames, {}, ws);
+    // Only the results allocate (each vector once, at its final size).
+    std::vector<std::vector<TargetPrediction>> out(frames.size());
+    for (std::size_t f = 0; f < frames.size(); ++f) out[f].reserve(frames[f]->targets.size());
+    const auto& g = ws.graph_;
+    const HeadInput in = head_input(*this, ws);
+    int ref_base = 0, frames_before = 0;  // the graph numbers references across the batch, results per frame
+    for (int t = 0; t < g.targets(); ++t) {
+        TargetPrediction p;
+        const int fi = g.target_frame[t];  // non-decreasing: targets are in frame order
+        for (; frames_before < fi; ++frames_before) ref_base += static_cast<int>(frames[frames_before]->references.size());
+        const double raw = std::get<0>(heads_).distance(in, t, std::get<0>(ws.heads_));
+        require(std::isfinite(raw), "Estimator::predict", "non-finite prediction for target ", t, " of frame '",
+                frames[fi]->id, "'");
+        p.distance = std::max(opt_.min_distance, raw);
+        const auto n = static_cast<std::size_t>(g.pairs_of(t));
+        p.references.reserve(n);
+        p.weights.reserve(n);
+        for (int q = g.pair_offsets[t]; q < g.pair_offsets[t + 1]; ++q) {
+            p.references.push_back(g.pair_ref[q] - ref_base);
+            p.weights.push_back(ws.weights_(q, 0));
+        }
+        zip(heads_, ws.heads_, [&](const auto& h, const auto& s) { h.describe(in, t, p, s); });
+        out[static_cast<std::size_t>(fi)].push_back(std::move(p));
+    }
+    return out;
+}
+
+template <class B, class... N, class... E, class F, class... H>
+auto Estimator<B, nodes<N...>, edges<E...>, F, heads<H...>>::train_step(std::span<const Frame* const> frames,
+                                                                      std::span<const double> offsets,
+                                                                      const LossWeights& w) -> StepLosses {
+    std::optional<nn::ThreadScope> threads;
+    if (opt_.threads > 0) threads.emplace(opt_.threads);
+    if (!training_) train(true);
+    run(*this, frames, offsets, train_);
+    const auto& g = train_.graph_;
+    const int T = g.targets(), P = g.pairs();
+    StepLosses losses;
+    losses.targets = T;
+    losses.pairs = P;
+    if (T == 0) return losses;
+    // Labels in network units.
+    resize(label_, T, 1);
+    {
+        int t = 0;
+        for (const Frame* f : frames)
+            for (const Target& target : f->targets) {
+                require(target.distance && std::isfinite(*target.distance) && *target.distance > 0,
+                        "Estimator::train_step", "target ", t, " of frame '", f->id,
+                        "' needs a finite positive ground-truth distance, got ",
+                        target.distance ? std::to_string(*target.distance) : std::string("none"));
+                label_(t, 0) = static_cast<float>((*target.distance + (offsets.empty() ? 0.0 : offsets[t])) /
+                                                  opt_.distance_scale);
+                ++t;
+            }
+    }
+    set_zero(d_head_in_, T, width_);
+    if (P > 0) d_pairs_.reset(train_.pair_rows_);
+    const HeadInput in = head_input(*this, train_);
+    HeadGrads d{d_head_in_, P > 0 ? &d_pairs_ : nullptr};
+    std::apply([&](auto&... h) {
+        ([&] {
+            const HeadLoss l = h.loss(in, label_, w, d);
+            losses.heads.emplace_back(std::remove_cvref_t<decltype(h)>::name, l.value);
+            losses.total += l.weight * l.value;
+        }(), ...);
+    }, heads_);
+    backward();
+    return losses;
+}
+
+template <class B, class... N, class... E, class F, class... H>
+void Estimator<B, nodes<N...>, edges<E...>, F, heads<H...>>::save(const std::filesystem::path& path,
+                                                                 std::map<std::string, std::string> metadata) {
+    for (const auto& [key, value] : kept_metadata_) metadata.emplace(key, value);
+    metadata["r4d.signature"] = signature();
+    const std::vector<std::string> kinds = reference_kind_table();
+    metadata[reference_kinds_key] = nlohmann::json(kinds).dump();
+    io::SafeTensors file = io::collect_weights(*this);
+    const Frame f = sample::make_sample_frame(B::has_features, B::has_features && backbone_.in_channels() == 4,
+                                              kinds.size());
+    const Inference chosen = inference_;  // the sample's predictions are the fp32 reference's
+    apply_inference({nn::Precision::fp32, nn::Engine::reference});
+    const auto predictions = predict(f);
+    inference_ = chosen;
+    apply_inference();
+    sample::store(file, f, predictions);
+    io::write_weight_file(std::move(file), path, std::move(metadata));
+}
+
+template <class B, class... N, class... E, class F, class... H>
+auto Estimator<B, nodes<N...>, edges<E...>, F, heads<H...>>::load(const std::filesystem::path& path,
+                                                                 SampleCheck check) -> LoadReport {
+    const auto file = io::read_safetensors(path);
+    LoadReport report = load_file(file, path, check);
+    kept_metadata_.clear();
+    for (const auto& [key, value] : file.metadata)
+        if (key != "r4d.signature" && key != "r4d.format" && key != sample::metadata_key && key != reference_kinds_key)
+            kept_metadata_.emplace(key, value);
+    return report;
+}
 
 }  // namespace r4d
