@@ -124,7 +124,7 @@ bool with_model(std::string_view name, Fn&& f) {
 // R4D_EXTERN_MODELS in every unit (each then only declares them) and include
 // r4d/models/instantiate.hpp in one. R4D_EXTERN_GEOMETRY_MODELS declares the geometry
 // compositions only: declaring an image composition instantiates its class, trunk included,
-// which costs a unit that uses none of them about 5 s. The lists name each composition's parts
+// which costs a unit that uses none of them 2 to 5 s. The lists name each composition's parts
 // (an explicit instantiation cannot name an alias); the static_asserts keep them equal to the
 // aliases above.
 #define R4D_GEOMETRY_MODELS(X)                                                                    \
