@@ -4,8 +4,8 @@
 # where Debian's libdnnl-dev is installed), for
 #   estimator     #include <r4d/estimator.hpp> and an empty main
 #   predict       the same plus models::GeometryR4D's predict (one named composition)
-#   predict-ext   predict with R4D_EXTERN_GEOMETRY_MODELS: the composition's members declared,
-#                 compiled in another unit (models.hpp, "compiled once")
+#   predict-ext   predict with R4D_EXTERN_MODELS: the compositions' members declared, compiled
+#                 in another unit (models.hpp, "compiled once")
 #   instances     r4d/models/instantiate.hpp: that other unit, once per program (all seven)
 #   consumer      tests/consumer/main.cpp (train, save, load, predict)
 # With --parts instead: where estimator's time goes, as a chain of units that each include one
@@ -40,12 +40,11 @@ fi
 repeats=${1:-1}
 printf '#include <r4d/estimator.hpp>\nint main() {}\n' >"$work/estimator.cpp"
 printf '#include <r4d/estimator.hpp>\n#include <r4d/models.hpp>\nint main(int argc, char**) {\n    r4d::models::GeometryR4D est;\n    r4d::Frame f;\n    return argc > 5 ? static_cast<int>(est.predict(f).size()) : 0;\n}\n' >"$work/predict.cpp"
-{ echo '#define R4D_EXTERN_GEOMETRY_MODELS'; cat "$work/predict.cpp"; } >"$work/predict-ext.cpp"
+{ echo '#define R4D_EXTERN_MODELS'; cat "$work/predict.cpp"; } >"$work/predict-ext.cpp"
 printf '#include <r4d/models/instantiate.hpp>\n' >"$work/instances.cpp"
 cp tests/consumer/main.cpp "$work/consumer.cpp"
 printf '%-12s %12s %14s\n' "unit" "CPU seconds" "peak memory"
-units=(estimator predict predict-ext instances consumer)
-for unit in "${units[@]}"; do
+for unit in estimator predict predict-ext instances consumer; do
     for ((r = 0; r < repeats; ++r)); do
         printf '%-12s %s\n' "$unit" "$(cpu_seconds "$work/$unit.cpp")"
     done

@@ -122,9 +122,7 @@ bool with_model(std::string_view name, Fn&& f) {
 // Each unit that uses a composition compiles its members again (about 40 % of such a unit's time;
 // docs/estimator.md, "Compile time"). A program of several units can compile them once: define
 // R4D_EXTERN_MODELS in every unit (each then only declares them) and include
-// r4d/models/instantiate.hpp in one. R4D_EXTERN_GEOMETRY_MODELS declares the geometry
-// compositions only: declaring an image composition instantiates its class, trunk included,
-// which costs a unit that uses none of them 2 to 5 s. The lists name each composition's parts
+// r4d/models/instantiate.hpp in one. The lists name each composition's parts
 // (an explicit instantiation cannot name an alias); the static_asserts keep them equal to the
 // aliases above.
 #define R4D_GEOMETRY_MODELS(X)                                                                    \
@@ -148,10 +146,8 @@ bool with_model(std::string_view name, Fn&& f) {
 namespace r4d {
 R4D_GEOMETRY_MODELS(R4D_MODELS_SAME)
 R4D_IMAGE_MODELS(R4D_MODELS_SAME)
-#if defined(R4D_EXTERN_MODELS) || defined(R4D_EXTERN_GEOMETRY_MODELS)
-R4D_GEOMETRY_MODELS(R4D_MODELS_DECLARE)
-#endif
 #ifdef R4D_EXTERN_MODELS
+R4D_GEOMETRY_MODELS(R4D_MODELS_DECLARE)
 R4D_IMAGE_MODELS(R4D_MODELS_DECLARE)
 #endif
 }  // namespace r4d

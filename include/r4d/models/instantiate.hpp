@@ -1,7 +1,7 @@
 #pragma once
 // The named compositions' members, compiled here, for a program whose other units define
-// R4D_EXTERN_MODELS or R4D_EXTERN_GEOMETRY_MODELS (models.hpp, "compiled once"). Include it in
-// exactly one unit of the program, compiled with the same flags as the others.
+// R4D_EXTERN_MODELS (models.hpp, "compiled once"). Include it in exactly one unit of the
+// program, compiled with the same flags as the others.
 #include "r4d/models.hpp"
 
 namespace r4d {
