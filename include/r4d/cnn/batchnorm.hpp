@@ -24,12 +24,13 @@
 
 namespace r4d::cnn {
 
-class BatchNorm2d {
+template <class = void>  // lazy: compiled only in the units that use it
+class BasicBatchNorm2d {
 public:
     nn::Parameter weight, bias, running_mean, running_var;
 
-    BatchNorm2d() = default;
-    explicit BatchNorm2d(int channels, float eps = 1e-5f, float momentum = 0.1f)
+    BasicBatchNorm2d() = default;
+    explicit BasicBatchNorm2d(int channels, float eps = 1e-5f, float momentum = 0.1f)
         : weight(shape(channels), 1, channels), bias(shape(channels), 1, channels),
           running_mean(shape(channels), 1, channels, true), running_var(shape(channels), 1, channels, true),
           c_(channels),
@@ -156,5 +157,6 @@ private:
     RowVector mean_, inv_std_;
     Tensor4 xhat_, out_, masked_, dx_;
 };
+using BatchNorm2d = BasicBatchNorm2d<>;
 
 }  // namespace r4d::cnn

@@ -56,15 +56,16 @@ struct ConvOptions {
     bool bias = false;
 };
 
-class Conv2d {
+template <class = void>  // lazy: compiled only in the units that use it
+class BasicConv2d {
 public:
     using Options = ConvOptions;
 
     nn::Parameter weight;  // [Cout, Cin, k, k] (PyTorch order), value [Cout x Cin*k*k]
     nn::Parameter bias;    // [Cout], value [1 x Cout]; empty when the layer has no bias
 
-    Conv2d() = default;
-    Conv2d(int in_channels, int out_channels, int kernel, Options options = {})
+    BasicConv2d() = default;
+    BasicConv2d(int in_channels, int out_channels, int kernel, Options options = {})
         : weight(std::vector<std::int64_t>{out_channels, in_channels, kernel, kernel}, out_channels,
                  static_cast<Eigen::Index>(in_channels) * kernel * kernel),
           cin_(in_channels), cout_(out_channels), k_(kernel), opt_(options) {
@@ -309,5 +310,6 @@ private:
     Matrix grad_gemm_;
     Tensor4 input_, dx_;
 };
+using Conv2d = BasicConv2d<>;
 
 }  // namespace r4d::cnn

@@ -34,14 +34,15 @@ struct FoldedConv {
     std::vector<float> weight, bias;
 };
 
-class Plan {
+template <class = void>  // lazy: compiled only in the units that use it
+class BasicPlan {
 public:
     using dt = dnnl::memory::data_type;
     using tag = dnnl::memory::format_tag;
 
     // The plan's input: an fp32 NHWC image {n, h, w, c}; values are built on it by conv/maxpool.
     // Made for the calling thread's count (nn::threads()); run it with the same count.
-    Plan(std::int64_t n, std::int64_t h, std::int64_t w, std::int64_t c, bool bf16)
+    BasicPlan(std::int64_t n, std::int64_t h, std::int64_t w, std::int64_t c, bool bf16)
         : act_(bf16 ? dt::bf16 : dt::f32), threads_(nn::threads()), stream_(cpu_engine()) {
         input_desc_ = dnnl::memory::desc({n, c, h, w}, dt::f32, tag::nhwc);
         input_ = dnnl::memory(input_desc_, cpu_engine(), DNNL_MEMORY_NONE);
@@ -232,6 +233,7 @@ private:
     std::array<std::size_t, 4> out_dims_{};
     int output_id_ = -1, reorders_ = 0;
 };
+using Plan = BasicPlan<>;
 
 }  // namespace r4d::onednn
 

@@ -26,9 +26,10 @@ inline void relu_backward_inplace(Tensor4& grad, const Tensor4& relu_output) {
 
 // MaxPool2d(kernel, stride, padding), ceil_mode false, no dilation; padding counts as -inf. Ties
 // go to the first maximum in window order, as in PyTorch. Training records the argmax.
-class MaxPool2d {
+template <class = void>  // lazy: compiled only in the units that use it
+class BasicMaxPool2d {
 public:
-    MaxPool2d(int kernel = 3, int stride = 2, int padding = 1) : k_(kernel), s_(stride), p_(padding) {
+    BasicMaxPool2d(int kernel = 3, int stride = 2, int padding = 1) : k_(kernel), s_(stride), p_(padding) {
         require(kernel > 0 && stride > 0 && padding >= 0 && 2 * padding <= kernel, "MaxPool2d",
                 "invalid configuration: kernel ", kernel, ", stride ", stride, ", padding ", padding,
                 " (padding must be at most half the kernel)");
@@ -113,13 +114,15 @@ private:
     std::vector<std::uint32_t> argmax_;
     Tensor4 out_, dx_;
 };
+using MaxPool2d = BasicMaxPool2d<>;
 
 // AdaptiveAvgPool2d(out_h, out_w): output cell (i, j) averages input rows
 // [floor(i H / oh), ceil((i + 1) H / oh)) and the same for columns, as PyTorch. (1, 1) is global
 // average pooling.
-class AdaptiveAvgPool2d {
+template <class = void>  // lazy: compiled only in the units that use it
+class BasicAdaptiveAvgPool2d {
 public:
-    explicit AdaptiveAvgPool2d(int out_h = 1, int out_w = 1) : oh_(out_h), ow_(out_w) {
+    explicit BasicAdaptiveAvgPool2d(int out_h = 1, int out_w = 1) : oh_(out_h), ow_(out_w) {
         require(out_h > 0 && out_w > 0, "AdaptiveAvgPool2d", "output size ", out_h, "x", out_w, " must be positive");
     }
 
@@ -174,5 +177,6 @@ private:
     Tensor4::shape_type in_shape_{};
     Tensor4 out_, dx_;
 };
+using AdaptiveAvgPool2d = BasicAdaptiveAvgPool2d<>;
 
 }  // namespace r4d::cnn

@@ -66,6 +66,7 @@ inline constexpr std::array<float, 3> imagenet_std{0.229f, 0.224f, 0.225f};
 namespace detail {
 
 // out = a + b, element-wise (same shapes).
+template <class = void>  // lazy: compiled only in the units that use it
 inline void add(const Tensor4& a, const Tensor4& b, Tensor4& out) {
     require(a.shape() == b.shape(), "ResNet", "cannot add ", shape_string(a), " and ", shape_string(b));
     out.resize(a.shape());
@@ -77,11 +78,12 @@ inline void add(const Tensor4& a, const Tensor4& b, Tensor4& out) {
 }  // namespace detail
 
 // A convolution and the BatchNorm that follows it.
-struct ConvBn {
+template <class = void>  // lazy: compiled only in the units that use it
+struct BasicConvBn {
     Conv2d conv;
     BatchNorm2d bn;
 
-    ConvBn(int in, int out, int kernel, int stride)
+    BasicConvBn(int in, int out, int kernel, int stride)
         : conv(in, out, kernel, {.stride = stride, .padding = kernel / 2}), bn(out) {}
 
     void train(bool on, bool frozen_bn) {
@@ -108,17 +110,19 @@ struct ConvBn {
     }
 #endif
 };
+using ConvBn = BasicConvBn<>;
 
 // A residual block: a main path of ConvBn units (ReLU between them), an optional downsample
 // ConvBn on the shortcut, then relu(main + shortcut). BasicBlock and Bottleneck choose the path.
-class ResidualBlock {
+template <class = void>  // lazy: compiled only in the units that use it
+class BasicResidualBlock {
 public:
     // Main path units as (out channels, kernel, stride); `out` is the block's output width.
     struct Unit {
         int out, kernel, stride;
     };
 
-    ResidualBlock(int in, const std::vector<Unit>& path, int stride) {
+    BasicResidualBlock(int in, const std::vector<Unit>& path, int stride) {
         int c = in;
         for (const Unit& u : path) {
             path_.emplace_back(c, u.out, u.kernel, u.stride);
@@ -225,6 +229,7 @@ private:
     bool training_ = false;
     Tensor4 out_, grad_sum_, dx_;
 };
+using ResidualBlock = BasicResidualBlock<>;
 
 // torchvision's BasicBlock: 3x3 (stride) - 3x3, expansion 1.
 struct BasicBlock : ResidualBlock {

@@ -84,6 +84,7 @@ inline std::vector<Eigen::Index> torchvision_column_order(int output_height, int
 
 // An FC weight [out, C*PH*PW] trained on torchvision's (c, ph, pw) crops, with its columns
 // reordered to read r4d's (ph, pw, c) crops: result(:, j) = w(:, perm[j]).
+template <class = void>  // lazy: compiled only in the units that use it
 inline Matrix permute_torchvision_columns(const Matrix& w, int output_height, int output_width, Eigen::Index channels) {
     const auto perm = torchvision_column_order(output_height, output_width, channels);
     require(w.cols() == static_cast<Eigen::Index>(perm.size()), "permute_torchvision_columns", "weight ",
@@ -94,9 +95,10 @@ inline Matrix permute_torchvision_columns(const Matrix& w, int output_height, in
     return out;
 }
 
-class RoiAlign {
+template <class = void>  // lazy: compiled only in the units that use it
+class BasicRoiAlign {
 public:
-    explicit RoiAlign(RoiAlignOptions options = {}) : opt_(options) {
+    explicit BasicRoiAlign(RoiAlignOptions options = {}) : opt_(options) {
         require(opt_.output_height > 0 && opt_.output_width > 0, "RoiAlign", "output size must be positive, got ",
                 opt_.output_height, " x ", opt_.output_width);
         require(std::isfinite(opt_.spatial_scale) && opt_.spatial_scale > 0, "RoiAlign",
@@ -282,5 +284,6 @@ private:
     RoiAlignOptions opt_;
     Scratch scratch_;  // forward's plan, read by backward
 };
+using RoiAlign = BasicRoiAlign<>;
 
 }  // namespace r4d::cnn

@@ -11,12 +11,13 @@
 
 namespace r4d::nn {
 
-class LayerNorm {
+template <class = void>  // lazy: compiled only in the units that use it
+class BasicLayerNorm {
 public:
     Parameter weight, bias;  // empty without elementwise affine
 
-    LayerNorm() = default;
-    explicit LayerNorm(Eigen::Index width, float eps = 1e-5f, bool elementwise_affine = true)
+    BasicLayerNorm() = default;
+    explicit BasicLayerNorm(Eigen::Index width, float eps = 1e-5f, bool elementwise_affine = true)
         : eps_(eps), width_(width), affine_(elementwise_affine) {
         require(width > 0, "nn::LayerNorm", "width must be positive, got ", width);
         require(eps >= 0.0f && std::isfinite(eps), "nn::LayerNorm", "eps must be finite and >= 0, got ", eps);
@@ -102,5 +103,6 @@ private:
     Matrix xhat_, y_, dx_;
     Vector rstd_;
 };
+using LayerNorm = BasicLayerNorm<>;
 
 }  // namespace r4d::nn

@@ -29,20 +29,21 @@ enum class Precision { fp32, bf16 };
 // or oneDNN (fp32 or bf16; nn/onednn.hpp).
 enum class Engine { reference, onednn };
 
-class Linear {
+template <class = void>  // lazy: compiled only in the units that use it
+class BasicLinear {
 public:
     Parameter weight;
     Parameter bias;  // empty (0 x 0) when the layer has no bias
 
-    Linear() = default;
+    BasicLinear() = default;
     // Zero-initialised; load or initialise the weights afterwards.
-    Linear(Eigen::Index in, Eigen::Index out, bool with_bias = true)
+    BasicLinear(Eigen::Index in, Eigen::Index out, bool with_bias = true)
         : weight(detail::positive(out, "nn::Linear", "out"), detail::positive(in, "nn::Linear", "in")),
           bias_(with_bias) {
         if (with_bias) bias = Parameter(std::vector<std::int64_t>{out}, 1, out);
     }
     // PyTorch's default initialisation (init::torch_default).
-    Linear(Eigen::Index in, Eigen::Index out, Rng& rng, bool with_bias = true) : Linear(in, out, with_bias) {
+    BasicLinear(Eigen::Index in, Eigen::Index out, Rng& rng, bool with_bias = true) : BasicLinear(in, out, with_bias) {
         init::torch_default(weight, bias_ ? &bias : nullptr, rng);
     }
 
@@ -157,5 +158,6 @@ private:
     std::shared_ptr<const void> matmul_;
 #endif
 };
+using Linear = BasicLinear<>;
 
 }  // namespace r4d::nn

@@ -185,6 +185,7 @@ inline void split_outputs(Eigen::Index out, double macs, F&& f) {
 
 // y = x w^T (y resized to [n x out], overwritten), w row-major [out x in], x row-major [n x in],
 // meant for n <= stream_rows. Reads w once, in its own order (x is re-read from L2).
+template <class = void>  // lazy: compiled only in the units that use it
 inline void small_rows_product(const Matrix& x, const Matrix& w, Matrix& y) {
     set_zero(y, x.rows(), w.rows());
     if (x.rows() == 0) return;
@@ -214,6 +215,7 @@ inline bool bf16_available() {
 
 #if defined(__AVX512BF16__)
 // a rounded to bf16 (nearest even), [rows x cols padded to 32]; out is resized.
+template <class = void>  // lazy: compiled only in the units that use it
 inline void to_bf16(const Matrix& a, Bf16Matrix& out) {
     const Eigen::Index cols = a.cols(), padded = (cols + 31) / 32 * 32;
     set_zero(out, a.rows(), padded);
@@ -235,6 +237,7 @@ inline void to_bf16(const Matrix& a, Bf16Matrix& out) {
 // next to the chunk's products). The loops of small_rows_product (dot_outputs), x blocks of
 // 256 KB of bf16.
 // xb: the caller's buffer for x in bf16 (kept across calls).
+template <class = void>  // lazy: compiled only in the units that use it
 inline void bf16_product(const Matrix& x, const Bf16Matrix& w, Matrix& y, Bf16Matrix& xb) {
     const Eigen::Index n = x.rows(), out = w.rows(), in = w.cols();
     set_zero(y, n, out);

@@ -52,9 +52,10 @@ inline dnnl::engine& cpu_engine() {
 
 // y [m x n] = x [m x k] w^T for w [n x k] (nn::Linear's layout) in bf16 with fp32 sums: w is
 // converted once, to the blocked layout oneDNN's matmul chose, x on every call.
-class Bf16Matmul {
+template <class = void>  // lazy: compiled only in the units that use it
+class BasicBf16Matmul {
 public:
-    explicit Bf16Matmul(const Matrix& w) : n_(w.rows()), k_(w.cols()) {
+    explicit BasicBf16Matmul(const Matrix& w) : n_(w.rows()), k_(w.cols()) {
         nn::ThreadScope threads;
         const auto pd = primitive_desc(kLayoutRows, dnnl::memory::desc({k_, n_}, dt::bf16, tag::any));
         weights_ = dnnl::memory(pd.weights_desc(), cpu_engine());
@@ -116,6 +117,7 @@ private:
     std::int64_t n_, k_;
     dnnl::memory weights_;
 };
+using Bf16Matmul = BasicBf16Matmul<>;
 
 #endif  // R4D_HAVE_ONEDNN
 

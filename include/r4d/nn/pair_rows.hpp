@@ -22,7 +22,8 @@
 
 namespace r4d::nn {
 
-class PairRows {
+template <class = void>  // lazy: compiled only in the units that use it
+class BasicPairRows {
 public:
     using Source = Eigen::Map<const Matrix, 0, Eigen::OuterStride<>>;
     struct Block {
@@ -39,7 +40,7 @@ public:
         }
     };
 
-    explicit PairRows(Eigen::Index pairs = 0) { reset(pairs); }
+    explicit BasicPairRows(Eigen::Index pairs = 0) { reset(pairs); }
     // Drops the blocks (keeping capacity) for a batch of `pairs` pairs.
     void reset(Eigen::Index pairs) {
         require(pairs >= 0, "nn::PairRows", "negative pair count ", pairs);
@@ -96,10 +97,12 @@ private:
     Eigen::Index pairs_ = 0, cols_ = 0;
     std::vector<Block> blocks_;
 };
+using PairRows = BasicPairRows<>;
 
 // The gradient of a PairRows: one matrix per block, shaped like the block's source (a gathered
 // block's rows sum the gradients of every pair that read them).
-class PairGrads {
+template <class = void>  // lazy: compiled only in the units that use it
+class BasicPairGrads {
 public:
     // Zeroed, one matrix per block of x (buffers are reused across batches).
     void reset(const PairRows& x) {
@@ -124,11 +127,13 @@ public:
 private:
     std::vector<Matrix> grads_;
 };
+using PairGrads = BasicPairGrads<>;
 
 // The first Linear of a network that reads pairs: y = x W^T + b with W split by the blocks'
 // columns; a gathered block's product is computed once per source row and added to its pairs.
 // The Linear stays the caller's (its parameter names are unchanged).
-class PairProduct {
+template <class = void>  // lazy: compiled only in the units that use it
+class BasicPairProduct {
 public:
     const Matrix& forward(const Linear& layer, const PairRows& x) {
         x_ = x;
@@ -194,8 +199,10 @@ private:
     PairRows x_;
     Matrix y_, z_, dz_;
 };
+using PairProduct = BasicPairProduct<>;
 
 // fused[s] = sum over the pairs p of set s of w[p] x[p]; an empty set gives a zero row.
+template <class = void>  // lazy: compiled only in the units that use it
 inline void weighted_sum(const PairRows& x, const Matrix& w, const Sets& sets, Matrix& fused) {
     constexpr const char* where = "nn::weighted_sum";
     require(w.rows() == x.rows() && w.cols() == 1, where, "weights ", shape_of(w), " for ", x.rows(), " pairs");
@@ -208,6 +215,7 @@ inline void weighted_sum(const PairRows& x, const Matrix& w, const Sets& sets, M
 }
 
 // Backward of weighted_sum: dx[p] += w[p] d_fused[s] (accumulated), dw[p] = d_fused[s] . x[p].
+template <class = void>  // lazy: compiled only in the units that use it
 inline void weighted_sum_backward(const PairRows& x, const Matrix& w, const Sets& sets, const Matrix& d_fused,
                                   PairGrads& dx, Matrix& dw) {
     require(d_fused.rows() == sets.count() && d_fused.cols() == x.cols() && dx.size() == x.blocks().size(),

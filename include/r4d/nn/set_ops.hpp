@@ -14,7 +14,8 @@ namespace r4d::nn {
 // Softmax over the rows of each set, column by column (one column per attention head):
 // y[i, k] = exp(x[i, k] - max) / sum_{j in set} exp(x[j, k] - max). Subtracting the set's maximum
 // keeps it finite for any finite scores.
-class SetSoftmax {
+template <class = void>  // lazy: compiled only in the units that use it
+class BasicSetSoftmax {
 public:
     template <class F>
     void visit_parameters(F&&, const std::string& = "") {}
@@ -58,9 +59,11 @@ private:
     Sets sets_;
     Matrix y_, dx_;
 };
+using SetSoftmax = BasicSetSoftmax<>;
 
 // Mean of each set's rows: [rows x d] -> [sets x d]. An empty set gives a zero row.
-class MeanPool {
+template <class = void>  // lazy: compiled only in the units that use it
+class BasicMeanPool {
 public:
     template <class F>
     void visit_parameters(F&&, const std::string& = "") {}
@@ -101,11 +104,13 @@ private:
     Eigen::Index width_ = 0;
     Matrix y_, dx_;
 };
+using MeanPool = BasicMeanPool<>;
 
 // Weighted sum of each set's rows: y[s] = sum_{i in s} w[i] * x[i]. x is [rows x d], w is
 // [rows x h] with d divisible by h: head k weights the k-th block of d / h columns (h = 1: one
 // weight per row). An empty set gives a zero row.
-class WeightedSumPool {
+template <class = void>  // lazy: compiled only in the units that use it
+class BasicWeightedSumPool {
 public:
     struct Gradients {
         const Matrix& x;
@@ -156,5 +161,6 @@ private:
     Sets sets_;
     Matrix x_, w_, y_, dx_, dw_;
 };
+using WeightedSumPool = BasicWeightedSumPool<>;
 
 }  // namespace r4d::nn
