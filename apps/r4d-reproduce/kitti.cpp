@@ -74,35 +74,30 @@ int kitti_table(const Args& a) {
                                                result.summary);
     // The uncertainty head's intervals, pooled over the folds (every fold's targets once, each
     // predicted by the model that did not train on it, its spread calibrated on that model's
-    // inner validation fold). KITTI has one camera and daylight only: no night or camera rows.
+    // inner validation fold, where the fixed-percentage baseline is fitted too). KITTI has one
+    // camera and daylight only: no night or camera rows.
     std::vector<IntervalLine> lines, by_distance;
-    // One pool of per-target results (the uncalibrated spread: divided by its fold's factor).
-    struct Pool {
-        std::vector<double> predictions, truths, spreads, raw;
-        void add(const eval::Evaluation& e, double factor) {
-            predictions.insert(predictions.end(), e.predictions.begin(), e.predictions.end());
-            truths.insert(truths.end(), e.ground_truths.begin(), e.ground_truths.end());
-            spreads.insert(spreads.end(), e.spreads.begin(), e.spreads.end());
-            for (double v : e.spreads) raw.push_back(v / factor);
-        }
-    };
+    json calibrations = json::array();
+    std::string calibration_md;
     for (std::size_t m = 0; m < opt.methods.size(); ++m) {
-        Pool with, without;
-        double factor = 0;
-        int folds = 0;
+        IntervalPool with, without;
         for (const auto& fold : result.folds) {
             const auto& r = fold.methods[m];
             if (!r.evaluation.intervals) continue;
-            factor += r.spread_factor, ++folds;
-            with.add(r.evaluation, r.spread_factor);
-            without.add(*r.without_references, r.spread_factor);
+            with.add(r.evaluation, r.raw_spreads, r.baseline);
+            without.add(*r.without_references, r.raw_spreads_without_references, r.baseline);
+            calibrations.push_back({{"model", r.name}, {"eval_split", fold.eval_split},
+                                    {"calibration", json(r.calibration)},
+                                    {"fixed_percentage", {{"half80", r.baseline.half80}, {"half90", r.baseline.half90}}}});
+            calibration_md += "- " + r.name + ", " + fold.eval_split + ": " + eval::describe(r.calibration) +
+                              "; fixed percentage k = " + std::to_string(r.baseline.half80) + " (80 %), " +
+                              std::to_string(r.baseline.half90) + " (90 %)\n";
         }
-        if (folds == 0) continue;
+        if (with.predictions.empty()) continue;
         const std::string& name = opt.methods[m];
-        factor /= folds;  // shown: the folds' mean factor
-        const auto add = [&](std::vector<IntervalLine>& to, const std::string& condition, const Pool& p,
+        const auto add = [&](std::vector<IntervalLine>& to, const std::string& condition, const IntervalPool& p,
                              const std::vector<double>& bins = {}) {
-            const auto l = interval_lines(name, condition, p.predictions, p.truths, p.spreads, p.raw, factor, bins);
+            const auto l = interval_lines(name, condition, p, bins);
             to.insert(to.end(), l.begin(), l.end());
         };
         add(lines, "pseudo long-range targets", with);
@@ -112,8 +107,10 @@ int kitti_table(const Args& a) {
     if (!lines.empty()) {
         rep.fields["intervals"] = interval_lines_json(lines);
         rep.fields["intervals_by_distance"] = interval_lines_json(by_distance);
+        rep.fields["calibrations"] = calibrations;
         table += interval_markdown("Uncertainty head on KITTI: intervals pooled over the folds", lines) +
-                 interval_markdown("Uncertainty head on KITTI: intervals per true distance, pooled over the folds", by_distance);
+                 interval_markdown("Uncertainty head on KITTI: intervals per true distance, pooled over the folds", by_distance) +
+                 "Each fold's calibration (fitted on out-of-fold predictions of its four training folds):\n\n" + calibration_md + "\n";
         std::vector<figures::CoverageSeries> series;
         series.push_back({lines.front().model, lines.front().calibrated.curve});
         figures::calibration_chart(series, out / "calibration.svg");

@@ -89,29 +89,39 @@ std::string bin_label(double lo, double hi) {
     return s;
 }
 
-// The lines of per-target results (`spread` as reported, `raw` before the calibration `factor`):
-// `condition` over all of them, or with `bins` one line per distance bin.
-std::vector<IntervalLine> interval_lines(const std::string& model, const std::string& condition,
-                                         std::span<const double> pred, std::span<const double> truth,
-                                         std::span<const double> spread, std::span<const double> raw, double factor,
+void IntervalPool::add(const eval::Evaluation& e, std::span<const Spread> raw_spreads,
+                       const eval::FixedPercentage& baseline) {
+    require(raw_spreads.size() == e.spreads.size(), "IntervalPool::add", "the raw spreads are not the evaluation's");
+    predictions.insert(predictions.end(), e.predictions.begin(), e.predictions.end());
+    truths.insert(truths.end(), e.ground_truths.begin(), e.ground_truths.end());
+    spreads.insert(spreads.end(), e.spreads.begin(), e.spreads.end());
+    raw.insert(raw.end(), raw_spreads.begin(), raw_spreads.end());
+    baselines.insert(baselines.end(), e.spreads.size(), baseline);
+}
+
+std::vector<IntervalLine> interval_lines(const std::string& model, const std::string& condition, const IntervalPool& pool,
                                          const std::vector<double>& bins) {
     std::vector<IntervalLine> lines;
     const auto add = [&](const std::string& cond, const std::vector<std::size_t>& idx) {
         if (idx.empty()) return;
-        std::vector<double> p, t, sp, unc;
-        for (std::size_t i : idx) p.push_back(pred[i]), t.push_back(truth[i]), sp.push_back(spread[i]), unc.push_back(raw[i]);
+        std::vector<double> p, t;
+        std::vector<Spread> sp, unc;
+        std::vector<eval::FixedPercentage> base;
+        for (std::size_t i : idx)
+            p.push_back(pool.predictions[i]), t.push_back(pool.truths[i]), sp.push_back(pool.spreads[i]),
+                unc.push_back(pool.raw[i]), base.push_back(pool.baselines[i]);
         lines.push_back({model, cond, eval::compute_metrics(p, t).abs_rel, eval::interval_metrics(p, t, sp),
-                         eval::interval_metrics(p, t, unc), factor});
+                         eval::interval_metrics(p, t, unc), eval::interval_metrics(p, t, base)});
     };
     if (bins.empty()) {
-        std::vector<std::size_t> all(pred.size());
+        std::vector<std::size_t> all(pool.predictions.size());
         std::iota(all.begin(), all.end(), 0);
         add(condition, all);
     }
     for (std::size_t b = 0; b + 1 < bins.size(); ++b) {
         std::vector<std::size_t> idx;
-        for (std::size_t i = 0; i < truth.size(); ++i)
-            if (truth[i] >= bins[b] && truth[i] < bins[b + 1]) idx.push_back(i);
+        for (std::size_t i = 0; i < pool.truths.size(); ++i)
+            if (pool.truths[i] >= bins[b] && pool.truths[i] < bins[b + 1]) idx.push_back(i);
         add(bin_label(bins[b], bins[b + 1]), idx);
     }
     return lines;
@@ -120,8 +130,8 @@ std::vector<IntervalLine> interval_lines(const std::string& model, const std::st
 json interval_lines_json(const std::vector<IntervalLine>& lines) {
     json out = json::array();
     for (const IntervalLine& l : lines)
-        out.push_back({{"model", l.model}, {"condition", l.condition}, {"abs_rel", l.abs_rel}, {"factor", l.factor},
-                       {"calibrated", json(l.calibrated)}, {"raw", json(l.raw)}});
+        out.push_back({{"model", l.model}, {"condition", l.condition}, {"abs_rel", l.abs_rel},
+                       {"calibrated", json(l.calibrated)}, {"raw", json(l.raw)}, {"fixed_percentage", json(l.baseline)}});
     return out;
 }
 
@@ -129,18 +139,19 @@ std::string interval_markdown(const std::string& title, const std::vector<Interv
     std::ostringstream os;
     os.setf(std::ios::fixed);
     os.precision(1);
-    os << "### " << title << "\n\n| model | condition | targets | Abs Rel | 80 % covers | 90 % covers | 90 % width | "
-       << "90 % width (m) | 90 % covers, uncalibrated | factor |\n|---|---|---|---|---|---|---|---|---|---|\n";
+    os << "### " << title << "\n\n| model | condition | targets | Abs Rel | 80 % covers | 90 % covers | 90 % width (m) | "
+       << "90 % score (m) | fixed %: 80 % covers | fixed %: 90 % covers | fixed %: 90 % width (m) | fixed %: 90 % score (m) "
+       << "| 90 % covers, uncalibrated |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
     for (const IntervalLine& l : lines) {
-        os << "| " << l.model << " | " << l.condition << " | " << l.calibrated.count << " | " << 100 * l.abs_rel << " | "
-           << 100 * l.calibrated.coverage80 << " | " << 100 * l.calibrated.coverage90 << " | "
-           << 100 * l.calibrated.width90 << " | " << l.calibrated.metres90 << " | " << 100 * l.raw.coverage90 << " | ";
-        os.precision(2);
-        os << l.factor << " |\n";
-        os.precision(1);
+        const eval::IntervalMetrics &c = l.calibrated, &b = l.baseline;
+        os << "| " << l.model << " | " << l.condition << " | " << c.count << " | " << 100 * l.abs_rel << " | "
+           << 100 * c.coverage80 << " | " << 100 * c.coverage90 << " | " << c.metres90 << " | " << c.score90 << " | "
+           << 100 * b.coverage80 << " | " << 100 * b.coverage90 << " | " << b.metres90 << " | " << b.score90 << " | "
+           << 100 * l.raw.coverage90 << " |\n";
     }
-    os << "\n(shares, Abs Rel and widths in %; a width is the interval's length over the true distance; the factor "
-          "multiplies the spread, fitted on held-out frames)\n\n";
+    os << "\n(shares and Abs Rel in %; widths in metres; the score is the mean interval (Winkler) score of the 90 % "
+          "interval, lower is better; fixed % is the baseline d (1 -/+ k), k fitted on the same held-out frames as the "
+          "calibration)\n\n";
     return os.str();
 }
 

@@ -156,21 +156,26 @@ inline const std::vector<double> world_bins{0, 40, 60, 80, 100, 150, std::numeri
 
 // ---- intervals (the uncertainty head) ---------------------------------------------------------
 // One line of an interval table: a model's intervals on one condition (or distance bin), as
-// reported (calibrated) and before the calibration factor.
+// reported (calibrated), before the calibration, and the fixed-percentage baseline's on the
+// same predictions (k fitted where the calibration was).
 struct IntervalLine {
     std::string model, condition;
     double abs_rel = 0;
-    eval::IntervalMetrics calibrated, raw;
-    double factor = 1;  // the calibration: calibrated spread = factor x raw spread
+    eval::IntervalMetrics calibrated, raw, baseline;
 };
 
 std::string bin_label(double lo, double hi);
 
-// The lines of per-target results (`spread` as reported, `raw` before the calibration `factor`):
-// `condition` over all of them, or with `bins` one line per distance bin.
-std::vector<IntervalLine> interval_lines(const std::string& model, const std::string& condition,
-                                         std::span<const double> pred, std::span<const double> truth,
-                                         std::span<const double> spread, std::span<const double> raw, double factor,
+// The per-target results of one model, pooled (over folds, where each has its own calibration).
+struct IntervalPool {
+    std::vector<double> predictions, truths;
+    std::vector<Spread> spreads, raw;              // as reported; raw: before the calibration
+    std::vector<eval::FixedPercentage> baselines;  // per target
+    void add(const eval::Evaluation& e, std::span<const Spread> raw_spreads, const eval::FixedPercentage& baseline);
+};
+
+// `condition` over all of the pool's targets, or with `bins` one line per distance bin.
+std::vector<IntervalLine> interval_lines(const std::string& model, const std::string& condition, const IntervalPool& pool,
                                          const std::vector<double>& bins = {});
 json interval_lines_json(const std::vector<IntervalLine>& lines);
 std::string interval_markdown(const std::string& title, const std::vector<IntervalLine>& lines);

@@ -281,8 +281,8 @@ void table_camera(const fs::path& worlds, const Scale& all, Report& rep) {
 }
 
 // r4d's own: an uncertainty head (LaplaceHead) on image R4D and on geometry-only R4D. Each trains
-// on four fifths of the training frames; its spread is calibrated (one factor, 90 % intervals)
-// on the last fifth, which it never trained on; it is reported on the validation split as it is,
+// on four fifths of the training frames; its spread is calibrated (eval::calibrate_spread) on
+// the last fifth, which it never trained on, where the fixed-percentage baseline is fitted too; it is reported on the validation split as it is,
 // with every reference removed, on a night world and on a camera the world never had (longer
 // lens, higher mount), and per distance. Chart: calibration.svg (expected against observed
 // coverage).
@@ -304,22 +304,32 @@ void table_uncertainty(const Split& d, const Scale& all, Report& rep, const fs::
     std::vector<Row> rows;
     std::vector<IntervalLine> lines, by_distance;
     std::vector<figures::CoverageSeries> series;
+    std::string calibration_md;
     const auto add = [&]<class Est>(const std::string& name) {
         train::TrainReport report;
         auto est = train_model<Est>(name, fit, s, {.sigma = s.sigma}, 1, report);
-        const double factor = eval::calibrate_spread(*est, std::span<const Frame>(calibration));
-        std::fprintf(stderr, "uncertainty: %s: spread calibrated on %zu frames: x %.3f\n", name.c_str(),
-                     calibration.size(), factor);
-        for (const auto& [condition, frames] : conditions) {
+        // The raw spreads first; then calibrated on the held-out fifth, where the fixed-percentage
+        // baseline is fitted too.
+        std::vector<std::vector<Spread>> raw;
+        for (const auto& [condition, frames] : conditions) raw.push_back(eval::evaluate(*est, frames, 8, world_bins).spreads);
+        const eval::Evaluation held = eval::evaluate(*est, std::span<const Frame>(calibration));
+        const eval::FixedPercentage baseline = eval::fit_fixed_percentage(held.predictions, held.ground_truths);
+        const SpreadCalibration c = eval::calibrate_spread(*est, std::span<const Frame>(calibration));
+        std::fprintf(stderr, "uncertainty: %s: spread calibrated on %zu frames: %s\n", name.c_str(), calibration.size(),
+                     eval::describe(c).c_str());
+        calibration_md += "Calibration of " + name + ": " + eval::describe(c) + "; fixed percentage k = " +
+                          std::to_string(baseline.half80) + " (80 %), " + std::to_string(baseline.half90) + " (90 %)\n\n";
+        for (std::size_t k = 0; k < conditions.size(); ++k) {
+            const auto& [condition, frames] = conditions[k];
             Row r{name + ", " + condition, eval::evaluate(*est, frames, 8, world_bins), report.seconds};
-            r.extra["spread_factor"] = factor;
+            r.extra["calibration"] = json(c);
             const auto& e = r.ev;
-            std::vector<double> raw;
-            for (double v : e.spreads) raw.push_back(v / factor);
-            auto l = interval_lines(name, condition, e.predictions, e.ground_truths, e.spreads, raw, factor);
+            IntervalPool pool;
+            pool.add(e, raw[k], baseline);
+            auto l = interval_lines(name, condition, pool);
             lines.insert(lines.end(), l.begin(), l.end());
             if (condition == "validation") {
-                auto b = interval_lines(name, "", e.predictions, e.ground_truths, e.spreads, raw, factor, world_bins);
+                auto b = interval_lines(name, "", pool, world_bins);
                 by_distance.insert(by_distance.end(), b.begin(), b.end());
                 series.push_back({name, e.intervals->curve});
             }
@@ -333,7 +343,8 @@ void table_uncertainty(const Split& d, const Scale& all, Report& rep, const fs::
     rep.fields["intervals"] = interval_lines_json(lines);
     rep.fields["intervals_by_distance"] = interval_lines_json(by_distance);
     const std::string md = interval_markdown("Uncertainty head: intervals per condition (calibration chart: calibration.svg)", lines) +
-                           interval_markdown("Uncertainty head: intervals per true distance (validation split)", by_distance);
+                           interval_markdown("Uncertainty head: intervals per true distance (validation split)", by_distance) +
+                           calibration_md;
     rep.markdown += md;
     std::cout << md << std::flush;
     rep.write();

@@ -193,10 +193,11 @@ int train_command(const Args& a, const models::ModelInfo& info) {
 
     Est est = models::make<Est>({.seed = seed});
     const train::TrainReport report = trainer.fit(est, frames, val);
-    double spread_factor = 1;
+    SpreadCalibration spread_calibration;
     if (!calibration.empty()) {
-        spread_factor = eval::calibrate_spread(est, std::span<const Frame>(calibration));
-        std::fprintf(stderr, "r4d train: spread calibrated on %zu frames: x %.3f\n", calibration.size(), spread_factor);
+        spread_calibration = eval::calibrate_spread(est, std::span<const Frame>(calibration));
+        std::fprintf(stderr, "r4d train: spread calibrated on %zu frames: %s\n", calibration.size(),
+                     eval::describe(spread_calibration).c_str());
     }
     const json provenance = {{"root", root.lexically_normal().string()},
                              {"split", split},
@@ -210,7 +211,7 @@ int train_command(const Args& a, const models::ModelInfo& info) {
                              {"epochs", t.epochs},
                              {"sigma", t.augmentation ? t.augmentation->sigma : 0.0},
                              {"seed", seed},
-                             {"spread_calibration", spread_factor},
+                             {"spread_calibration", json(spread_calibration)},
                              {"train_seconds", report.seconds}};
     models::save(est, out, {.data = d, .trained_on = provenance.dump()});
     fs::remove(t.resume);  // the finished model replaces its training state
@@ -293,9 +294,11 @@ int predict_or_evaluate(const Args& a, bool predict) {
                            {"box", {target.box.x1(), target.box.y1(), target.box.x2(), target.box.y2()}},
                            {"distance", p.distance},
                            {"true_distance", target.distance ? json(*target.distance) : json(nullptr)}};
-                if (p.spread > 0) {
+                if (p.spread.known()) {
                     const Interval i80 = p.interval(0.8), i90 = p.interval(0.9);
-                    tj["spread"] = p.spread;
+                    tj["spread"] = p.spread.mean();
+                    tj["spread_below"] = p.spread.below;
+                    tj["spread_above"] = p.spread.above;
                     tj["interval80"] = {i80.low, i80.high};
                     tj["interval90"] = {i90.low, i90.high};
                 }

@@ -90,12 +90,18 @@ TEST_CASE("the geometry-only KITTI comparison, quick size: one fold, hyper-param
         // One fold: the summary is that fold, with no spread.
         CHECK(report.summary[i].mean.abs_rel == m.abs_rel);
         CHECK(report.summary[i].sd.abs_rel == 0);
-        // Only the uncertainty head gives intervals: calibrated by a factor its inner run fitted.
+        // Only the uncertainty head gives intervals: calibrated by what its inner run fitted.
         const auto& e = r.evaluation;
         CHECK(e.intervals.has_value() == (r.name == "R4D-Laplace"));
         if (e.intervals) {
-            CHECK(r.spread_factor > 0);
-            CHECK(r.spread_factor != 1.0);
+            CHECK(r.calibration != SpreadCalibration{});  // fitted, not the identity
+            CHECK(r.calibration.below.factor > 0);
+            CHECK(r.calibration.above.factor > 0);
+            CHECK(r.raw_spreads.size() == e.spreads.size());
+            CHECK(r.raw_spreads != e.spreads);
+            CHECK(r.baseline.half90 > r.baseline.half80);
+            CHECK(r.baseline.half80 > 0);
+            CHECK(e.intervals_by_distance.size() == e.by_distance.size());
             CHECK(e.intervals->coverage90 > 0.5);
             CHECK(e.intervals->coverage80 <= e.intervals->coverage90);
             REQUIRE(r.without_references);
@@ -164,11 +170,19 @@ TEST_CASE("a single train -> val run (the paper's protocol) validates on a drive
     io::write_text_atomically(dir / "ImageSets" / "train.txt", train_text);
     std::filesystem::copy_file(folds[0], dir / "ImageSets" / "val.txt");
 
-    const auto inner = experiments::detail::inner_validation_ids(dir.path(), "train", {});
+    // Five drive-disjoint folds of the train split: the first validates, all five calibrate.
+    const auto drive_folds = experiments::detail::drive_fold_ids(dir.path(), "train", {});
+    REQUIRE(drive_folds.size() == 5);
+    const auto& inner = drive_folds.front();
     const auto train_ids = kitti::read_image_set(dir / "ImageSets" / "train.txt");
     CHECK(inner.size() > train_ids.size() / 8);
     CHECK(inner.size() < train_ids.size() / 3);
-    for (const auto& id : inner) CHECK(std::find(train_ids.begin(), train_ids.end(), id) != train_ids.end());
+    std::size_t dealt = 0;
+    for (const auto& ids : drive_folds) {
+        dealt += ids.size();
+        for (const auto& id : ids) CHECK(std::find(train_ids.begin(), train_ids.end(), id) != train_ids.end());
+    }
+    CHECK(dealt == train_ids.size());  // every frame in one fold
 
     experiments::KittiGeometryOptions o;
     o.root = dir.path();

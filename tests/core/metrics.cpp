@@ -130,14 +130,16 @@ TEST_CASE("metrics schema: to_json then from_json gives the same values") {
     e.metrics = m;
     e.by_distance = eval::metrics_by_distance(predictions, truths);
     e.seconds_per_target = 0.00125;
-    const std::vector<double> spreads{2, 3, 4, 5, 1};
+    const std::vector<Spread> spreads{{2, 2}, {3, 4}, {4, 4}, {5, 5}, {1, 2}};
     e.intervals = eval::interval_metrics(predictions, truths, spreads);
+    e.intervals_by_distance.assign(e.by_distance.size(), std::nullopt);
+    e.intervals_by_distance.back() = e.intervals;
     const eval::MethodRow row{"R4D", e, 12.5};
     const nlohmann::json j = nlohmann::json::parse(nlohmann::json(row).dump());
     for (const char* key : {"name", "count", "lt5", "lt10", "lt15", "abs_rel", "sq_rel", "rmse", "rmse_log",
-                            "by_distance", "intervals", "seconds_per_target", "train_seconds"})
+                            "by_distance", "intervals", "intervals_by_distance", "seconds_per_target", "train_seconds"})
         CHECK_MESSAGE(j.contains(key), key);
-    CHECK(j.size() == 13);
+    CHECK(j.size() == 14);
     const auto back = j.get<eval::MethodRow>();
     CHECK(back.name == "R4D");
     CHECK(back.train_seconds == 12.5);
@@ -159,11 +161,16 @@ TEST_CASE("metrics schema: to_json then from_json gives the same values") {
     CHECK(a.width80 == b.width80);
     CHECK(a.width90 == b.width90);
     CHECK(a.metres90 == b.metres90);
+    CHECK(a.score90 == b.score90);
+    REQUIRE(back.evaluation.intervals_by_distance.size() == e.by_distance.size());
+    CHECK_FALSE(back.evaluation.intervals_by_distance.front());
+    REQUIRE(back.evaluation.intervals_by_distance.back());
+    CHECK(back.evaluation.intervals_by_distance.back()->score90 == b.score90);
     REQUIRE(a.curve.size() == b.curve.size());
     for (std::size_t k = 0; k < a.curve.size(); ++k)
         CHECK((a.curve[k].expected == b.curve[k].expected && a.curve[k].observed == b.curve[k].observed));
     // Without training time or intervals, the row has neither key.
-    const nlohmann::json bare = eval::MethodRow{"Zhu", eval::Evaluation{m, {}, {}, {}, {}, {}, 0.5}, std::nullopt};
+    const nlohmann::json bare = eval::MethodRow{"Zhu", eval::Evaluation{m, {}, {}, {}, {}, {}, 0.5, {}}, std::nullopt};
     CHECK_FALSE(bare.contains("train_seconds"));
     CHECK_FALSE(bare.contains("intervals"));
     CHECK_FALSE(bare.get<eval::MethodRow>().train_seconds);
@@ -193,7 +200,7 @@ TEST_CASE("metrics schema: a missing key or a bad value is an error that names t
     CHECK_THROWS_WITH_AS(nlohmann::json::array().get<eval::Metrics>(), doctest::Contains("expected a JSON object"),
                          r4d::Error);
 
-    nlohmann::json row = eval::MethodRow{"R4D", eval::Evaluation{eval::compute_metrics(predictions, truths), {}, {}, {}, {}, {}, 0.5}, 3.0};
+    nlohmann::json row = eval::MethodRow{"R4D", eval::Evaluation{eval::compute_metrics(predictions, truths), {}, {}, {}, {}, {}, 0.5, {}}, 3.0};
     CHECK_NOTHROW(row.get<eval::MethodRow>());
     for (const char* key : {"name", "by_distance", "seconds_per_target"}) {
         CAPTURE(key);
@@ -210,6 +217,9 @@ TEST_CASE("metrics schema: a missing key or a bad value is an error that names t
     CHECK(std::isinf(row.get<eval::MethodRow>().evaluation.by_distance.at(0).hi));
     row["intervals"] = {{"count", 3}};
     CHECK_THROWS_WITH_AS(row.get<eval::MethodRow>(), doctest::Contains("no key 'coverage80'"), r4d::Error);
+    row.erase("intervals");
+    row["intervals_by_distance"] = nlohmann::json::array({nullptr, nullptr});  // the row has one bin
+    CHECK_THROWS_WITH_AS(row.get<eval::MethodRow>(), doctest::Contains("one entry per distance bin"), r4d::Error);
 }
 
 TEST_CASE("bad input is an error, never a NaN") {

@@ -11,6 +11,7 @@
 #include <filesystem>
 #include <map>
 #include <numeric>
+#include <random>
 #include <span>
 
 #include "estimator_checks.hpp"
@@ -106,8 +107,8 @@ TEST_CASE("LaplaceHead's spread cannot move the distance: it trains as AbsoluteH
         CHECK((grads.at(n).array() == p.grad.array()).all());
     });
     CHECK(a.predict(frames[0])[0].distance == b.predict(frames[0])[0].distance);
-    CHECK(a.predict(frames[0])[0].spread > 0);
-    CHECK(b.predict(frames[0])[0].spread == 0);
+    CHECK(a.predict(frames[0])[0].spread.known());
+    CHECK_FALSE(b.predict(frames[0])[0].spread.known());
 }
 
 TEST_CASE("LaplaceHead learns wider intervals without references; calibrated 90 % intervals cover ~90 %") {
@@ -118,7 +119,11 @@ TEST_CASE("LaplaceHead learns wider intervals without references; calibrated 90 
     const auto e_with = eval::evaluate(est, with), e_without = eval::evaluate(est, without);
     REQUIRE(e_with.intervals);
     REQUIRE(e_without.intervals);
-    const auto mean = [](const std::vector<double>& v) { return std::accumulate(v.begin(), v.end(), 0.0) / v.size(); };
+    const auto mean = [](const std::vector<Spread>& v) {
+        double sum = 0;
+        for (const Spread& s : v) sum += s.mean();
+        return sum / static_cast<double>(v.size());
+    };
     MESSAGE("mean spread with references " << mean(e_with.spreads) << " m, without " << mean(e_without.spreads)
                                            << " m; raw 90 % coverage " << e_with.intervals->coverage90 << " / "
                                            << e_without.intervals->coverage90);
@@ -128,10 +133,12 @@ TEST_CASE("LaplaceHead learns wider intervals without references; calibrated 90 
     // Post-hoc calibration on held-out frames, checked on others.
     GeoLaplace copy = est;
     const auto calibration = test::toy_frames(150, 64), test_frames = test::toy_frames(300, 65);
-    const double f = eval::calibrate_spread(copy, std::span<const Frame>(calibration));
-    CHECK(f > 0);
+    const SpreadCalibration c = eval::calibrate_spread(copy, std::span<const Frame>(calibration));
+    CHECK(c.below.factor > 0);
+    CHECK(c.above.factor > 0);
+    CHECK(eval::calibrate_spread(copy, std::span<const Frame>(calibration)) == c);  // fitted on the raw spread again
     const auto after = eval::evaluate(copy, test_frames);
-    MESSAGE("calibration factor " << f << ": 90 % coverage " << after.intervals->coverage90 << ", 80 % "
+    MESSAGE("calibration " << eval::describe(c) << ": 90 % coverage " << after.intervals->coverage90 << ", 80 % "
                                   << after.intervals->coverage80 << ", width90 " << after.intervals->width90);
     CHECK(after.intervals->coverage90 >= 0.82);
     CHECK(after.intervals->coverage90 <= 0.97);
@@ -153,31 +160,121 @@ TEST_CASE("LaplaceHead training is deterministic") {
     CHECK(a.spreads == b.spreads);
 }
 
-TEST_CASE("interval metrics and the spread's calibration factor") {
-    // Truth 100 m everywhere; predictions off by 0, 1, ..., 9 m, spread 1 m. The 90 % interval
-    // is +-2.303 m, the 80 % one +-1.609 m.
-    std::vector<double> pred, truth(10, 100.0), spread(10, 1.0);
-    for (int i = 0; i < 10; ++i) pred.push_back(100.0 + i);
+TEST_CASE("intervals in log distance, a scale on each side; their metrics, the interval score and the fixed-percentage baseline") {
+    // Predictions 100 m everywhere; truths above them by 0, 1, ..., 9 % in log distance, spread
+    // 1 m on both sides (0.01 in log distance). The 90 % interval is 100 exp(-/+0.02303), the
+    // 80 % one 100 exp(-/+0.01609).
+    std::vector<double> pred(10, 100.0), truth;
+    std::vector<Spread> spread(10, Spread{1, 1, 1});
+    for (int i = 0; i < 10; ++i) truth.push_back(100.0 * std::exp(0.01 * i));
+    const Interval iv = spread_interval(100, {1, 1, 1}, 0.9);
+    CHECK(iv.low == doctest::Approx(100 * std::exp(-0.01 * std::log(10.0))));
+    CHECK(iv.high == doctest::Approx(100 * std::exp(0.01 * std::log(10.0))));
+    CHECK(iv.high - 100 > 100 - iv.low);  // reaches further above
+    const Interval lopsided = spread_interval(100, {1, 3, 1}, 0.9);
+    CHECK(lopsided.low == doctest::Approx(iv.low));
+    CHECK(lopsided.high == doctest::Approx(100 * std::exp(0.03 * std::log(10.0))));
+    // Every tail gives ln 10 at 90 %; a lighter one puts the 80 % interval nearer the 90 % one.
+    CHECK(half_width(0.9, 0.5) == doctest::Approx(std::log(10.0)));
+    CHECK(half_width(0.8, 1.0) == doctest::Approx(std::log(5.0)));
+    CHECK(half_width(0.8, 0.5) > half_width(0.8, 1.0));
     const auto m = eval::interval_metrics(pred, truth, spread);
     CHECK(m.count == 10);
-    CHECK(m.coverage90 == doctest::Approx(0.3));  // errors 0, 1, 2
-    CHECK(m.coverage80 == doctest::Approx(0.2));  // errors 0, 1
-    CHECK(m.width90 == doctest::Approx(2 * std::log(10.0) / 100));
+    CHECK(m.coverage90 == doctest::Approx(0.3));  // errors 0, 1, 2 %
+    CHECK(m.coverage80 == doctest::Approx(0.2));  // errors 0, 1 %
+    CHECK(m.metres90 == doctest::Approx(iv.high - iv.low));
+    double score = 0;  // each miss costs 20 x its distance from the interval, beyond the width
+    for (double y : truth) score += iv.high - iv.low + 20 * std::max(0.0, y - iv.high);
+    CHECK(m.score90 == doctest::Approx(score / 10));
+    CHECK(eval::interval_score({90, 110}, 120, 0.9) == doctest::Approx(20 + 20 * 10));
+    CHECK(eval::interval_score({90, 110}, 85, 0.8) == doctest::Approx(20 + 10 * 5));
     REQUIRE(m.curve.size() == 19);
     CHECK(m.curve[17].expected == doctest::Approx(0.9));
     CHECK(m.curve[17].observed == doctest::Approx(m.coverage90));
     for (std::size_t k = 1; k < m.curve.size(); ++k) CHECK(m.curve[k].observed >= m.curve[k - 1].observed);
-    // The factor that makes 9 of 10 fall inside the 90 % interval: error 8 at the edge.
-    const double f = eval::fit_spread_scale(pred, truth, spread, 0.9);
-    CHECK(f == doctest::Approx(8.0 / std::log(10.0)));
-    for (double& s : spread) s *= f;
-    CHECK(eval::interval_metrics(pred, truth, spread).coverage90 == doctest::Approx(0.9));
+
+    // Split-conformal, side by side: with 10 held-out targets the side's 95 % quantile is the
+    // min(10, ceil(11 x 0.95))-th score, the largest: 9 % above. With one prediction for all,
+    // every power and exponent gives the same intervals; the first (power 1, exponent 0) is kept.
+    // No truth lies below: that side shrinks to nothing. The tail puts the 80 % interval at the
+    // ceil(11 x 0.8) = 9th error, 8 %: (ln 5 / ln 10)^tail = 8 / 9.
+    const SpreadCalibration c = eval::fit_spread_calibration(pred, truth, spread);
+    CHECK(c.above.factor == doctest::Approx(9 / std::log(10.0)));
+    CHECK(c.above.power == 1);
+    CHECK(c.above.exponent == 0);
+    CHECK(c.below.factor == doctest::Approx(1e-6));
+    CHECK(c.tail == doctest::Approx(std::log(8.0 / 9) / std::log(std::log(5.0) / std::log(10.0))));
+    std::vector<Spread> calibrated;
+    for (const Spread& s : spread) calibrated.push_back(c.apply(100, s.mean()));
+    const auto after = eval::interval_metrics(pred, truth, calibrated);
+    CHECK(after.coverage90 == 1.0);
+    CHECK(after.coverage80 == doctest::Approx(0.9));
+    const eval::FixedPercentage base = eval::fit_fixed_percentage(pred, truth);
+    CHECK(base.half90 == doctest::Approx(std::exp(0.09) - 1));
+    CHECK(base.half80 == doctest::Approx(std::exp(0.08) - 1));  // the ceil(11 x 0.8) = 9th
+    const auto b = eval::interval_metrics(pred, truth, base);
+    CHECK(b.coverage90 == 1.0);
+    CHECK(b.coverage80 == doctest::Approx(0.9));
+    CHECK(b.curve.empty());
+    CHECK(b.metres90 == doctest::Approx(200 * base.half90));
+
     // Bad input is an error, never a NaN.
-    spread[3] = 0;
+    spread[3] = {1, 0, 1};
     CHECK_THROWS_WITH_AS(eval::interval_metrics(pred, truth, spread), doctest::Contains("target 3"), r4d::Error);
-    CHECK_THROWS_WITH_AS(laplace_interval(100, 1, 1.0), doctest::Contains("coverage must be in (0, 1)"), r4d::Error);
+    CHECK_THROWS_WITH_AS(eval::fit_spread_calibration(pred, truth, spread), doctest::Contains("target 3"), r4d::Error);
+    pred[2] = 0;
+    CHECK_THROWS_WITH_AS(eval::fit_fixed_percentage(pred, truth), doctest::Contains("target 2"), r4d::Error);
+    CHECK_THROWS_WITH_AS(spread_interval(100, {1, 1, 1}, 1.0), doctest::Contains("coverage must be in (0, 1)"), r4d::Error);
+    CHECK_THROWS_WITH_AS(spread_interval(0, {1, 1, 1}, 0.9), doctest::Contains("distance must be positive"), r4d::Error);
+    CHECK_THROWS_WITH_AS(spread_interval(100, {1, NAN, 1}, 0.9), doctest::Contains("positive on both sides"), r4d::Error);
+    CHECK_THROWS_WITH_AS(base.interval(100, 0.5), doctest::Contains("80 % and 90 % only"), r4d::Error);
     TargetPrediction no_spread;
     CHECK_THROWS_WITH_AS(no_spread.interval(0.9), doctest::Contains("no uncertainty head"), r4d::Error);
+    GeoLaplace est;
+    SpreadCalibration bad;
+    bad.above.factor = 0;
+    CHECK_THROWS_WITH_AS(est.calibrate_spread(bad), doctest::Contains("must be positive"), r4d::Error);
+    bad.above.factor = 1, bad.tail = INFINITY;
+    CHECK_THROWS_WITH_AS(est.calibrate_spread(bad), doctest::Contains("not finite"), r4d::Error);
+}
+
+TEST_CASE("the calibration finds each side's growth with distance, the tail, and beats the fixed percentage") {
+    // Held-out targets at 40-120 m whose log error is Laplace-like with scale 0.02 (d / 50 m)
+    // below and 0.03 (d / 50 m)^1.5 above (far targets underestimated more), from a model whose
+    // spread says 3 % everywhere: right near 50 m, too sure beyond, and symmetric.
+    Rng rng(5);
+    std::uniform_real_distribution<double> where(40, 120), u(0, 1);
+    const auto draw = [&](std::size_t n, std::vector<double>& pred, std::vector<double>& truth, std::vector<Spread>& spread) {
+        for (std::size_t i = 0; i < n; ++i) {
+            const double d = where(rng), r = d / 50, e = -std::log(1 - u(rng));
+            const double log_error = u(rng) < 0.5 ? -0.02 * r * e : 0.03 * std::pow(r, 1.5) * e;
+            pred.push_back(d), truth.push_back(d * std::exp(log_error)), spread.push_back({0.03 * d, 0.03 * d, 1});
+        }
+    };
+    std::vector<double> pred, truth, test_pred, test_truth;
+    std::vector<Spread> spread, test_spread;
+    draw(3000, pred, truth, spread);
+    draw(6000, test_pred, test_truth, test_spread);
+    const SpreadCalibration c = eval::fit_spread_calibration(pred, truth, spread);
+    MESSAGE("calibration " << eval::describe(c));
+    CHECK(c.below.exponent == doctest::Approx(1).epsilon(0.25));
+    CHECK(c.above.exponent == doctest::Approx(1.5).epsilon(0.2));
+    CHECK(c.tail == doctest::Approx(1).epsilon(0.15));  // Laplace tails
+    const eval::FixedPercentage base = eval::fit_fixed_percentage(pred, truth);
+    for (std::size_t i = 0; i < test_spread.size(); ++i) test_spread[i] = c.apply(test_pred[i], test_spread[i].mean());
+    // Near and far: the calibrated intervals hold in both; the fixed percentage only on average.
+    for (const auto& [lo, hi] : {std::pair{40.0, 60.0}, std::pair{100.0, 120.0}}) {
+        std::vector<double> p, t;
+        std::vector<Spread> s;
+        for (std::size_t i = 0; i < test_pred.size(); ++i)
+            if (test_pred[i] >= lo && test_pred[i] < hi)
+                p.push_back(test_pred[i]), t.push_back(test_truth[i]), s.push_back(test_spread[i]);
+        const auto ours = eval::interval_metrics(p, t, s), fixed = eval::interval_metrics(p, t, base);
+        CAPTURE(lo);
+        CHECK(ours.coverage90 == doctest::Approx(0.9).epsilon(0.04));
+        CHECK(ours.coverage80 == doctest::Approx(0.8).epsilon(0.06));
+        CHECK(ours.score90 < fixed.score90);
+    }
 }
 
 TEST_CASE("weight files carry a parity sample: load re-runs it and refuses altered weights") {

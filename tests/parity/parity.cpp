@@ -100,8 +100,14 @@ void check_against(Est& est, const json& want, double& worst_distance, double& w
             CHECK(dd <= 1e-4);
             worst_distance = std::max(worst_distance, dd);
             const double spread = w["spread"].get<double>();
-            CHECK((spread > 0) == (got[t].spread > 0));
-            if (spread > 0) CHECK(relative_difference(got[t].spread, spread) <= 1e-4);
+            CHECK((spread > 0) == got[t].spread.known());
+            if (spread > 0) {  // the mirror's spread below and above the distance, and the tail
+                const auto sides = w["spread_sides"].get<std::vector<double>>();
+                REQUIRE(sides.size() == 3);
+                CHECK(relative_difference(got[t].spread.below, sides[0]) <= 1e-4);
+                CHECK(relative_difference(got[t].spread.above, sides[1]) <= 1e-4);
+                CHECK(got[t].spread.tail == doctest::Approx(sides[2]));
+            }
             const auto weights = w["weights"].get<std::vector<double>>();
             const auto relative = w["relative"].get<std::vector<double>>();
             REQUIRE(got[t].weights.size() == weights.size());
@@ -123,7 +129,7 @@ json predictions_json(const std::vector<std::vector<TargetPrediction>>& all) {
         json f = json::array();
         for (const auto& p : frame)
             f.push_back({{"distance", p.distance}, {"references", p.references}, {"weights", p.weights},
-                         {"relative", p.relative}, {"spread", p.spread}});
+                         {"relative", p.relative}, {"spread", p.spread.mean()}});
         out.push_back(f);
     }
     return out;
@@ -174,7 +180,7 @@ TEST_CASE("a model trained by the mirror under torchrun loads in C++ and passes 
     MESSAGE("the mirror-trained model's parity sample differs by " << report.sample_difference << " of its tolerance");
     const auto p = est.predict(fixture().frames[2]);
     REQUIRE(!p.empty());
-    CHECK(p[0].spread > 0);
+    CHECK(p[0].spread.known());
 }
 
 TEST_CASE("the fixtures cover zero, one and many references, and selection beyond max_refs") {

@@ -80,7 +80,8 @@ def make_model(preset, seed):
         first.mlp.layers[-1].linear.bias.fill_(0.5)
         if "laplace" in model.heads:
             first.spread.layers[-1].linear.bias.fill_(-3.0)
-            first.calibration.fill_(1.25)
+            # A calibration unlike the identity on both sides: factors, powers, exponents, tail.
+            first.calibration.copy_(torch.tensor([[1.25, 1.0, 0.3, 1.6, 0.5, 0.6, 0.8]]))
     return model.eval()
 
 

@@ -91,8 +91,8 @@ class Config:
                 edges.append(f"GeoDistance<{e[1]}>")
         fusion = {"mean": "Mean", "nearest": "Nearest"}.get(self.fusion[0]) or \
             f"Attention<{self.fusion[1]},{self.fusion[2]}>"
-        first = "LaplaceHead" if self.laplace else "AbsoluteHead"
-        heads = ([f"{first}<{self.absolute_hidden}>"] if self.absolute_hidden else []) + \
+        first = f"LaplaceHead<{self.absolute_hidden},log>" if self.laplace else f"AbsoluteHead<{self.absolute_hidden}>"
+        heads = ([first] if self.absolute_hidden else []) + \
                 ([f"RelativeHead<{self.relative_hidden}>"] if self.relative_hidden else [])
         if self.relative_inference:  # the first head of heads<...> predicts the distance
             heads.reverse()
@@ -334,22 +334,32 @@ class HeadMlp(nn.Module):
 
 
 class LaplaceHead(nn.Module):
-    """LaplaceHead: the distance (as HeadMlp) and s, the Laplace scale b = exp(clamp(s, -15, 15)) + 1e-3
-    (network units), times the calibration buffer."""
+    """LaplaceHead: the distance mu (as HeadMlp) and s, the Laplace scale
+    b = max(mu, 0.1) exp(clamp(s, -15, 15)) + 1e-3 (network units: a share of the distance), and the
+    calibration buffer: [below factor, power, exponent, above factor, power, exponent, tail], each side's
+    scale d factor (b / d)^power (d / 50 m)^exponent (SpreadCalibration)."""
     MIN_SCALE = 1e-3
+    MIN_DISTANCE = 0.1
 
     def __init__(self, width, hidden):
         super().__init__()
         self.mlp = MLP([width, hidden, hidden, 1], last_bare=True)
         self.spread = MLP([width, hidden, hidden, 1], last_bare=True)
-        self.register_buffer("calibration", torch.ones(1, 1))
+        self.register_buffer("calibration", torch.tensor([[1.0, 1.0, 0.0, 1.0, 1.0, 0.0, 1.0]]))
 
     def forward(self, x):
         return self.mlp(x).squeeze(-1)
 
-    def scale(self, x):
-        """b of every row (network units, before the calibration)."""
-        return torch.exp(self.spread(x).squeeze(-1).clamp(-15, 15)) + self.MIN_SCALE
+    def scale(self, x, mu):
+        """b of every row (network units, before the calibration); mu the distance, held fixed."""
+        return mu.detach().clamp(min=self.MIN_DISTANCE) * torch.exp(self.spread(x).squeeze(-1).clamp(-15, 15)) \
+            + self.MIN_SCALE
+
+    def calibrated(self, d, b):
+        """(below, above, tail) of a distance d and a raw spread b, both metres."""
+        c = [float(v) for v in self.calibration.reshape(-1)]
+        side = lambda f, p, e: d * f * (b / d) ** p * (d / 50.0) ** e
+        return side(*c[0:3]), side(*c[3:6]), c[6]
 
 
 # ---- the estimator ------------------------------------------------------------------------------
@@ -438,7 +448,7 @@ class Estimator(nn.Module):
             out["absolute"] = self.heads["absolute"](head_in)
         if "laplace" in self.heads:
             out["absolute"] = self.heads["laplace"](head_in)
-            out["scale"] = self.heads["laplace"].scale(head_in.detach())  # the spread moves no embedding
+            out["scale"] = self.heads["laplace"].scale(head_in.detach(), out["absolute"])  # moves no embedding
         if "relative" in self.heads:
             out["relative"] = self.heads["relative"](pairs)
         return out
@@ -464,11 +474,12 @@ class Estimator(nn.Module):
                 if not rel:
                     raise ValueError(f"target {t}: a relative-distance estimator needs at least one reference")
                 d = sum(wi * (g["ref_distance"][g["pair_ref"][i]] + ri) for wi, i, ri in zip(w, q, rel))
-            spread = float(out["scale"][t]) * scale * float(self.heads["laplace"].calibration) \
-                if "scale" in out else 0.0
-            result[fi].append({"distance": max(self.cfg.min_distance, d),
+            d = max(self.cfg.min_distance, d)
+            sides = self.heads["laplace"].calibrated(d, float(out["scale"][t]) * scale) if "scale" in out else None
+            result[fi].append({"distance": d,
                                "references": [g["pair_ref"][i] - int(ref_base[fi]) for i in q],
-                               "weights": w, "relative": rel, "spread": spread})
+                               "weights": w, "relative": rel, "spread": (sides[0] + sides[1]) / 2 if sides else 0.0,
+                               **({"spread_sides": list(sides)} if sides else {})})
         return result
 
 

@@ -207,13 +207,14 @@ public:
     }
     nn::Precision weight_precision() const { return precision_in_effect_; }
 
-    // Multiplies the spread of every head that predicts one (LaplaceHead) by `factor`: the
-    // post-hoc calibration (eval::fit_spread_scale). Returns false when no head has a spread.
-    bool scale_spread(double factor) {
+    // Sets the calibration of every head that predicts a spread (LaplaceHead): the post-hoc
+    // calibration (eval::fit_spread_calibration; {} is the identity). Returns false when no head
+    // has a spread.
+    bool calibrate_spread(const SpreadCalibration& c) {
         bool any = false;
         std::apply([&](auto&... h) {
             ([&] {
-                if constexpr (requires { h.scale_spread(factor); }) h.scale_spread(factor), any = true;
+                if constexpr (requires { h.calibrate_spread(c); }) h.calibrate_spread(c), any = true;
             }(), ...);
         }, heads_);
         return any;

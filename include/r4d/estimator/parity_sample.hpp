@@ -108,9 +108,12 @@ inline void store(io::SafeTensors& file, const Frame& f, const std::vector<Targe
         frame["references"].push_back({{"box", detail::box_json(r.box)}, {"distance", r.distance},
                                        {"kind", to_string(r.kind)}, {"confidence", r.confidence}, {"type", r.type}});
     nlohmann::json out = nlohmann::json::array();
-    for (const TargetPrediction& p : predictions)
-        out.push_back({{"distance", p.distance}, {"spread", p.spread}, {"references", p.references},
-                       {"weights", p.weights}, {"relative", p.relative}});
+    for (const TargetPrediction& p : predictions) {
+        nlohmann::json q{{"distance", p.distance}, {"spread", p.spread.mean()}, {"references", p.references},
+                         {"weights", p.weights}, {"relative", p.relative}};
+        if (p.spread.known()) q["spread_sides"] = {p.spread.below, p.spread.above, p.spread.tail};
+        out.push_back(std::move(q));
+    }
     file.metadata[metadata_key] = nlohmann::json{{"version", 1}, {"frame", frame}, {"predictions", out}}.dump();
     if (f.image) file.tensors[image_key] = detail::image_tensor(*f.image);
     if (f.depth) file.tensors[depth_key] = detail::image_tensor(*f.depth);
@@ -156,7 +159,14 @@ inline std::optional<Stored> read(const io::SafeTensors& file) {
         for (const auto& p : doc.at("predictions")) {
             TargetPrediction q;
             q.distance = p.at("distance").get<double>();
-            q.spread = p.at("spread").get<double>();
+            // "spread" alone: a file of a model without an uncertainty head (0).
+            if (const auto sides = p.find("spread_sides"); sides != p.end()) {
+                const auto v = sides->get<std::vector<double>>();
+                require(v.size() == 3, metadata_key, "'spread_sides' holds ", v.size(), " values, not 3");
+                q.spread = {v[0], v[1], v[2]};
+            } else if (const double v = p.at("spread").get<double>(); v > 0) {
+                q.spread = {v, v, 1};
+            }
             q.references = p.at("references").get<std::vector<int>>();
             q.weights = p.at("weights").get<std::vector<double>>();
             q.relative = p.at("relative").get<std::vector<double>>();
@@ -202,8 +212,12 @@ inline Difference compare(const std::vector<TargetPrediction>& got, const std::v
         }
         note(std::abs(a.distance - b.distance) / std::max(std::abs(b.distance), 1e-3), tolerance, true,
              "the distance of target ", t, " (", a.distance, " m against ", b.distance, " m when saved)");
-        note(std::abs(a.spread - b.spread) / std::max(std::abs(b.spread), 1e-3), tolerance, true, "the spread of target ", t,
-             " (", a.spread, " m against ", b.spread, " m)");
+        note(std::abs(a.spread.below - b.spread.below) / std::max(std::abs(b.spread.below), 1e-3), tolerance, true,
+             "the spread below target ", t, " (", a.spread.below, " m against ", b.spread.below, " m)");
+        note(std::abs(a.spread.above - b.spread.above) / std::max(std::abs(b.spread.above), 1e-3), tolerance, true,
+             "the spread above target ", t, " (", a.spread.above, " m against ", b.spread.above, " m)");
+        note(std::abs(a.spread.tail - b.spread.tail), tolerance, false, "the tail of target ", t, " (", a.spread.tail,
+             " against ", b.spread.tail, ")");
         for (std::size_t q = 0; q < a.weights.size(); ++q) {
             note(std::abs(a.weights[q] - b.weights[q]), tolerance, false, "fusion weight ", q, " of target ", t, " (",
                  a.weights[q], " against ", b.weights[q], ")");

@@ -12,6 +12,7 @@
 #include <cmath>
 #include <cstddef>
 #include <cstdio>
+#include <iomanip>
 #include <optional>
 #include <sstream>
 #include <string>
@@ -160,12 +161,24 @@ inline std::string markdown_evaluation(const std::string& title, const Evaluatio
     os << "| " << m.count << " | " << percent(m.lt5) << " | " << percent(m.lt10) << " | " << percent(m.lt15) << " | "
        << percent(m.abs_rel) << " | " << m.sq_rel << " | " << m.rmse << " | ";
     os.precision(3);
-    os << m.rmse_log << " |\n\nBy true distance:\n\n| metres | targets | <10% | Abs Rel |\n|---|---|---|---|\n";
-    for (const DistanceBin& b : e.by_distance) {
+    // With intervals, each bin's coverage too: an interval must hold at every range, not on average.
+    const bool per_bin = e.intervals && e.intervals_by_distance.size() == e.by_distance.size();
+    os << m.rmse_log << " |\n\nBy true distance:\n\n| metres | targets | <10% | Abs Rel |"
+       << (per_bin ? " 80 % covers | 90 % covers | 90 % width (m) |\n|---|---|---|---|---|---|---|\n" : "\n|---|---|---|---|\n");
+    for (std::size_t i = 0; i < e.by_distance.size(); ++i) {
+        const DistanceBin& b = e.by_distance[i];
         os << "| " << nlohmann::json(b.lo).dump()
            << (std::isinf(b.hi) ? std::string("+") : "-" + nlohmann::json(b.hi).dump()) << " | ";
-        if (b.metrics) os << b.metrics->count << " | " << percent(b.metrics->lt10) << " | " << percent(b.metrics->abs_rel) << " |\n";
-        else os << "0 | | |\n";
+        if (b.metrics) os << b.metrics->count << " | " << percent(b.metrics->lt10) << " | " << percent(b.metrics->abs_rel) << " |";
+        else os << "0 | | |";
+        if (per_bin) {
+            if (const auto& iv = e.intervals_by_distance[i])
+                os << " " << percent(iv->coverage80) << " | " << percent(iv->coverage90) << " | " << std::setprecision(1)
+                   << iv->metres90 << " |" << std::setprecision(2);
+            else
+                os << " | | |";
+        }
+        os << "\n";
     }
     if (e.intervals) {
         const IntervalMetrics& iv = *e.intervals;

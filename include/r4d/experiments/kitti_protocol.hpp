@@ -119,7 +119,7 @@ struct MethodResult {
     std::string name{};
     // Metrics, per-range bins, targets (evaluation.metrics.count), mean inference latency
     // (batches of 8 frames) and, with an uncertainty head (R4D-Laplace), the spreads and
-    // intervals, calibrated by spread_factor (fitted on the inner validation fold by the model
+    // intervals, calibrated by `calibration` (fitted on the inner validation fold by the model
     // trained without it: never on the fold reported).
     eval::Evaluation evaluation{};
     double train_seconds = 0;
@@ -127,8 +127,9 @@ struct MethodResult {
     std::vector<std::pair<std::string, double>> selection{};  // each candidate's inner-validation Abs Rel
     // With an uncertainty head: the same frames with every reference removed.
     std::optional<eval::Evaluation> without_references{};
-    double spread_factor = 1;
-    double fitted_factor = 1;  // the factor that would calibrate this run on its own eval frames
+    SpreadCalibration calibration{};
+    std::vector<Spread> raw_spreads{}, raw_spreads_without_references{};  // before the calibration, per target
+    eval::FixedPercentage baseline{};  // the fixed-percentage intervals, k fitted where `calibration` was
 };
 
 // One train -> eval run: a fold of the cross-validation, or the single split.
@@ -207,25 +208,37 @@ inline std::size_t count_targets(std::span<const Frame> frames) {
 
 namespace detail {
 
-// `spread_factor`: the calibration of an uncertainty head's spread, applied after fitting.
+// An uncertainty head's calibration, applied after fitting, and the baseline it is compared with.
+struct Calibration {
+    SpreadCalibration spread{};
+    eval::FixedPercentage baseline{};
+};
+
 template <class Fit, class Predictor>
 MethodResult run_method(std::string name, Predictor& predictor, Fit&& fit, std::span<const Frame> eval_frames,
-                        const KittiGeometryOptions& o, double spread_factor = 1) {
+                        const KittiGeometryOptions& o, const Calibration& calibration = {}) {
     const auto t0 = std::chrono::steady_clock::now();
     fit();
     MethodResult r;
     r.name = std::move(name);
     r.train_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    if constexpr (requires { predictor.scale_spread(spread_factor); }) predictor.scale_spread(spread_factor);
     r.evaluation = eval::evaluate(predictor, eval_frames);
-    const eval::Evaluation& e = r.evaluation;
-    if (e.intervals) {
-        r.spread_factor = spread_factor;
-        r.fitted_factor = eval::fit_spread_scale(e.predictions, e.ground_truths, e.spreads);
-        std::vector<Frame> bare(eval_frames.begin(), eval_frames.end());
-        for (Frame& f : bare) f.references.clear();
-        r.without_references = eval::evaluate(predictor, bare);
+    if constexpr (requires { predictor.calibrate_spread(calibration.spread); }) {
+        if (r.evaluation.intervals) {
+            // The raw spreads (an inner run's calibrate the outer run), then the spreads with the
+            // calibration given; the same without references.
+            r.raw_spreads = r.evaluation.spreads;
+            std::vector<Frame> bare(eval_frames.begin(), eval_frames.end());
+            for (Frame& f : bare) f.references.clear();
+            r.raw_spreads_without_references = eval::evaluate(predictor, bare).spreads;
+            predictor.calibrate_spread(calibration.spread);
+            r.calibration = calibration.spread;
+            r.baseline = calibration.baseline;
+            r.evaluation = eval::evaluate(predictor, eval_frames);
+            r.without_references = eval::evaluate(predictor, bare);
+        }
     }
+    const eval::Evaluation& e = r.evaluation;
     if (o.log)
         o.log(r4d::detail::concat(r.name, ": <10% ", e.metrics.lt10, "  abs_rel ", e.metrics.abs_rel, "  (", e.metrics.count,
                              " targets, trained in ", r.train_seconds, " s)"));
@@ -234,10 +247,11 @@ MethodResult run_method(std::string name, Predictor& predictor, Fit&& fit, std::
 
 template <class Est>
 MethodResult run_estimator(std::string name, const train::TrainerOptions& t, std::span<const Frame> train,
-                           std::span<const Frame> eval_frames, const KittiGeometryOptions& o, double spread_factor = 1) {
+                           std::span<const Frame> eval_frames, const KittiGeometryOptions& o,
+                           const Calibration& calibration = {}) {
     Est est({.seed = o.seed});
     train::Trainer<Est> trainer(t);
-    return run_method(std::move(name), est, [&] { trainer.fit(est, train); }, eval_frames, o, spread_factor);
+    return run_method(std::move(name), est, [&] { trainer.fit(est, train); }, eval_frames, o, calibration);
 }
 
 // Frames for one method: what R4D trains on, what the target-only baselines train on (the same
@@ -247,7 +261,7 @@ struct Sides {
 };
 
 inline MethodResult run_candidate(const std::string& method, const Candidate& c, const Sides& s,
-                                  const KittiGeometryOptions& o, double spread_factor = 1) {
+                                  const KittiGeometryOptions& o, const Calibration& calibration = {}) {
     if (method == "SVR") {
         baselines::SVR svr(c.svr);
         return run_method(method, svr, [&] { svr.fit(s.baseline_train); }, s.eval, o);
@@ -257,30 +271,46 @@ inline MethodResult run_candidate(const std::string& method, const Candidate& c,
         return run_method(method, disnet, [&] { disnet.fit(s.baseline_train); }, s.eval, o);
     }
     if (method == "R4D-NA") return run_estimator<KittiR4DNA>(method, c.r4d, s.train, s.eval, o);
-    if (method == "R4D-Laplace") return run_estimator<KittiR4DLaplace>(method, c.r4d, s.train, s.eval, o, spread_factor);
+    if (method == "R4D-Laplace") return run_estimator<KittiR4DLaplace>(method, c.r4d, s.train, s.eval, o, calibration);
     return run_estimator<KittiR4D>(method, c.r4d, s.train, s.eval, o);
 }
 
 // Chooses the candidate with the lowest Abs Rel on `inner` (trained on its train sides), then
-// trains it on `outer`'s and reports it there. An uncertainty head's spread is calibrated by the
-// factor that calibrates the chosen candidate's inner run on the inner validation fold.
+// trains it on `outer`'s and reports it there. An uncertainty head's spread is calibrated on the
+// chosen candidate's out-of-fold predictions: its inner run on the inner validation fold and one
+// run on each of `calibration` (the other folds of the training side, each held out in turn), so
+// that every training drive is predicted once by a model that did not train on it; the
+// fixed-percentage baseline is fitted on the same predictions. Never on the fold reported.
 inline MethodResult select_and_run(const std::string& method, const Sides& inner, const Sides& outer,
-                                   const KittiGeometryOptions& o) {
+                                   std::span<const Sides> calibration, const KittiGeometryOptions& o) {
     const auto candidates = kitti_candidates(method, o);
     std::size_t best = 0;
     std::vector<std::pair<std::string, double>> scores;
-    std::vector<double> factors;
+    std::vector<MethodResult> inner_runs;
+    KittiGeometryOptions quiet = o;
+    quiet.log = nullptr;
     if (candidates.size() > 1) {
-        KittiGeometryOptions quiet = o;
-        quiet.log = nullptr;
         for (std::size_t i = 0; i < candidates.size(); ++i) {
-            const MethodResult inner_run = run_candidate(method, candidates[i], inner, quiet);
-            scores.emplace_back(candidates[i].label, inner_run.evaluation.metrics.abs_rel);
-            factors.push_back(inner_run.fitted_factor);
+            inner_runs.push_back(run_candidate(method, candidates[i], inner, quiet));
+            scores.emplace_back(candidates[i].label, inner_runs.back().evaluation.metrics.abs_rel);
             if (scores[i].second < scores[best].second) best = i;
         }
     }
-    MethodResult r = run_candidate(method, candidates[best], outer, o, factors.empty() ? 1.0 : factors[best]);
+    Calibration fitted;
+    if (!inner_runs.empty() && inner_runs[best].evaluation.intervals) {
+        std::vector<double> predictions, truths;
+        std::vector<Spread> raw;
+        const auto pool = [&](const MethodResult& r) {  // its calibration is the identity: the spreads are raw
+            const eval::Evaluation& e = r.evaluation;
+            predictions.insert(predictions.end(), e.predictions.begin(), e.predictions.end());
+            truths.insert(truths.end(), e.ground_truths.begin(), e.ground_truths.end());
+            raw.insert(raw.end(), r.raw_spreads.begin(), r.raw_spreads.end());
+        };
+        pool(inner_runs[best]);
+        for (const Sides& side : calibration) pool(run_candidate(method, candidates[best], side, quiet));
+        fitted = {eval::fit_spread_calibration(predictions, truths, raw), eval::fit_fixed_percentage(predictions, truths)};
+    }
+    MethodResult r = run_candidate(method, candidates[best], outer, o, fitted);
     r.setting = candidates[best].label;
     r.selection = std::move(scores);
     return r;
@@ -317,9 +347,12 @@ inline std::vector<Frame> frames_with_ids(std::span<const Frame> frames, const s
     return out;
 }
 
-// One outer fold: `inner_ids` are the training frames that validate the hyper-parameters.
+// One outer fold: `inner_ids` are the training frames that validate the hyper-parameters;
+// `other_ids` the rest of the training side's drive folds, each held out in turn to calibrate an
+// uncertainty head on out-of-fold predictions.
 inline FoldResult run_fold(std::vector<Frame> train, std::vector<Frame> eval_frames, std::vector<Frame> baseline_train,
-                           const std::vector<std::string>& inner_ids, std::string eval_split,
+                           const std::vector<std::string>& inner_ids,
+                           const std::vector<std::vector<std::string>>& other_ids, std::string eval_split,
                            const KittiGeometryOptions& o) {
     const auto cap = [&](std::vector<Frame>& frames, std::size_t n) {
         if (o.quick && frames.size() > n) frames.resize(n);
@@ -344,6 +377,16 @@ inline FoldResult run_fold(std::vector<Frame> train, std::vector<Frame> eval_fra
             "the inner validation split of '", eval_split, "' is empty on one side (", inner_val.size(), " / ",
             inner_fit.size(), " frames)");
     const Sides inner{inner_fit, inner_baseline_fit, inner_val}, outer{train, baseline_train, eval_frames};
+    std::vector<std::vector<Frame>> held_out;  // per fold of other_ids: its fitting side, its baseline's, its frames
+    std::vector<Sides> calibration;
+    for (const auto& ids : other_ids) {
+        held_out.push_back(frames_with_ids(train, ids, false));
+        held_out.push_back(frames_with_ids(baseline_train, ids, false));
+        held_out.push_back(frames_with_ids(train, ids, true));
+    }
+    for (std::size_t i = 0; i < other_ids.size(); ++i)
+        if (!held_out[3 * i + 2].empty() && !held_out[3 * i].empty())
+            calibration.push_back({held_out[3 * i], held_out[3 * i + 1], held_out[3 * i + 2]});
     FoldResult fold{std::move(eval_split),
                     train.size(),
                     count_targets(train),
@@ -352,18 +395,17 @@ inline FoldResult run_fold(std::vector<Frame> train, std::vector<Frame> eval_fra
                     baselines::target_box_overlap(eval_labels, eval_frames),
                     eval::memoriser_metrics(train, eval_frames).lt10,
                     {}};
-    for (const std::string& m : o.methods) fold.methods.push_back(select_and_run(m, inner, outer, o));
+    for (const std::string& m : o.methods) fold.methods.push_back(select_and_run(m, inner, outer, calibration, o));
     return fold;
 }
 
-// A drive-disjoint fifth of a split's frames (data/drive_groups.hpp): the inner validation of a
-// single train -> eval run.
-inline std::vector<std::string> inner_validation_ids(const std::filesystem::path& root, const std::string& split,
-                                                     const data::PseudoLongRangeRule& rule) {
+// A split's frames dealt into five drive-disjoint folds (data/drive_groups.hpp): the first
+// validates a single train -> eval run's hyper-parameters, all five calibrate its uncertainty head.
+inline std::vector<std::vector<std::string>> drive_fold_ids(const std::filesystem::path& root, const std::string& split,
+                                                            const data::PseudoLongRangeRule& rule) {
     const auto d = data::drive_folds(kitti::Dataset(root, split), rule, 5);
-    std::vector<std::string> ids;
-    for (std::size_t i = 0; i < d.records.size(); ++i)
-        if (d.fold[i] == 0) ids.push_back(d.records[i].id);
+    std::vector<std::vector<std::string>> ids(5);
+    for (std::size_t i = 0; i < d.records.size(); ++i) ids[static_cast<std::size_t>(d.fold[i])].push_back(d.records[i].id);
     return ids;
 }
 
@@ -380,10 +422,10 @@ inline KittiGeometryReport compare_kitti_geometry(const KittiGeometryOptions& o)
     };
     KittiGeometryReport report{o.box_noise, {}, {}};
     if (o.folds.empty()) {
+        const auto ids = detail::drive_fold_ids(o.root, o.train_split, o.rule);
         report.folds.push_back(detail::run_fold(load(o.train_split, false), load(o.eval_split, false),
                                                 all_distances ? load(o.train_split, true) : std::vector<Frame>{},
-                                                detail::inner_validation_ids(o.root, o.train_split, o.rule),
-                                                o.eval_split, o));
+                                                ids.front(), {ids.begin() + 1, ids.end()}, o.eval_split, o));
     } else {
         std::vector<std::vector<Frame>> folds, baseline_folds;
         std::vector<std::vector<std::string>> fold_ids;
@@ -402,9 +444,14 @@ inline KittiGeometryReport compare_kitti_geometry(const KittiGeometryOptions& o)
                 baseline_train.insert(baseline_train.end(), baseline_folds[j].begin(), baseline_folds[j].end());
             }
             if (o.log) o.log(r4d::detail::concat("fold ", k + 1, "/", folds.size(), ": evaluating on ", o.folds[k]));
-            // The next fold validates the hyper-parameters of this one (inside its training side).
+            // The next fold validates the hyper-parameters of this one (inside its training side);
+            // with the others it calibrates an uncertainty head.
+            const std::size_t next = (k + 1) % folds.size();
+            std::vector<std::vector<std::string>> others;
+            for (std::size_t j = 0; j < folds.size(); ++j)
+                if (j != k && j != next) others.push_back(fold_ids[j]);
             report.folds.push_back(detail::run_fold(std::move(train), folds[k], std::move(baseline_train),
-                                                    fold_ids[(k + 1) % folds.size()], o.folds[k], o));
+                                                    fold_ids[next], others, o.folds[k], o));
             if (o.quick) break;  // CI size: one fold
         }
     }

@@ -12,6 +12,7 @@
 // Both take SmoothL1 losses; the absolute head weighs its loss by LossWeights::absolute, the
 // relative head by LossWeights::relative.
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <string>
 #include <string_view>
@@ -121,14 +122,17 @@ private:
 
 // AbsoluteHead with an uncertainty. The distance mu is the absolute head's, predicted and trained
 // as it is (SmoothL1, weight LossWeights::absolute). A second MLP on the same input predicts s,
-// and b = exp(s) + b_min is the scale of a Laplace distribution of the distance's error; b trains
-// by the Laplace negative log-likelihood of the residual, |y - mu| / b + ln b (weight
-// LossWeights::spread), with mu and the head input held fixed: the spread learns how far off
-// the distance is and cannot move it. In linear, not log, distance: distance augmentation
-// shifts labels by N(0, sigma^2) and leaves some at or below 0.
-// Predictions carry spread = b x calibration (metres). `calibration` is a buffer (saved, never
-// trained), 1 until scale_spread multiplies it by a factor fitted on held-out frames
-// (eval::fit_spread_scale).
+// and b = m exp(s) + b_min, m = max(mu, min_distance), is the scale of a Laplace distribution of
+// the distance's error: a share of the distance, so that the spread grows with the distance by
+// itself and s says only how hard the target is. b trains by the Laplace negative
+// log-likelihood of the residual, |y - mu| / b + ln b (weight LossWeights::spread), with mu and
+// the head input held fixed: the spread learns how far off the distance is and cannot move it.
+// The residual is in metres, not in log distance: distance augmentation shifts labels by
+// N(0, sigma^2) and leaves some at or below 0. Intervals are in log distance (spread_interval).
+// Predictions carry the spread b as the calibration shapes it (SpreadCalibration: each side's
+// scale and the tails' shape, fitted on held-out drives by eval::fit_spread_calibration);
+// `calibration` is a buffer of its seven numbers (saved, never trained), the identity until
+// calibrate_spread sets it.
 template <int Hidden = 256>
 class BasicLaplaceHead : public detail::HeadMlp<Hidden> {
     using Base = detail::HeadMlp<Hidden>;
@@ -139,16 +143,18 @@ public:
         const Matrix* spread = nullptr;
     };
     static constexpr std::string_view name = "laplace";
-    static std::string signature() { return "LaplaceHead<" + std::to_string(Hidden) + ">"; }
-    static constexpr float min_scale = 1e-3f;  // network units (0.1 m at the default scale)
+    // ",log": the spread is a share of the distance (files of the older, metre-scaled head are refused).
+    static std::string signature() { return "LaplaceHead<" + std::to_string(Hidden) + ",log>"; }
+    static constexpr float min_scale = 1e-3f;     // network units (0.1 m at the default scale)
+    static constexpr float min_distance = 0.1f;  // network units: m's floor, for labels shifted near 0
 
     void setup(const SetupInfo& info, Rng& rng) {
         Base::setup(info, rng);
         spread_ = nn::MLP<>({info.pair_width, Hidden, Hidden, 1}, rng, {.last_activation = false});
-        // Start near 5 m, not exp(0) = 100 m: the likelihood then starts in its working range.
+        // Start near 5 % of the distance, not exp(0) = 100 %: the likelihood then starts in its working range.
         spread_.blocks().back().linear.bias.value.setConstant(std::log(0.05f));
-        calibration_ = nn::Parameter(1, 1, true);
-        calibration_.value(0, 0) = 1.0f;
+        calibration_ = nn::Parameter(1, 7, true);
+        calibrate_spread({});
     }
     template <class F>
     void visit_parameters(F&& f, const std::string& prefix = "") {
@@ -167,7 +173,8 @@ public:
     }
     double distance(const HeadInput& in, int t, const Scratch& s) const { return (*s.out)(t, 0) * in.distance_scale; }
     void describe(const HeadInput& in, int t, TargetPrediction& p, const Scratch& s) const {
-        p.spread = static_cast<double>(scale((*s.spread)(t, 0))) * in.distance_scale * calibration_.value(0, 0);
+        const double b = scale((*s.spread)(t, 0), (*s.out)(t, 0)) * in.distance_scale;
+        p.spread = spread_calibration().apply(p.distance, b);
     }
     HeadLoss loss(const HeadInput&, const Matrix& labels, const LossWeights& w, HeadGrads& d) {
         nn::SmoothL1Loss smooth(static_cast<float>(w.beta));
@@ -177,8 +184,9 @@ public:
         resize(ds_, T, 1);
         double nll = 0;
         for (Eigen::Index t = 0; t < T; ++t) {
-            const float b = scale((*s_)(t, 0)), db = scale_derivative((*s_)(t, 0));
-            const float r = std::abs(labels(t, 0) - (*out_)(t, 0));
+            const float mu = (*out_)(t, 0);
+            const float b = scale((*s_)(t, 0), mu), db = scale_derivative((*s_)(t, 0), mu);
+            const float r = std::abs(labels(t, 0) - mu);
             nll += static_cast<double>(r / b + std::log(b));
             ds_(t, 0) = (1.0f / b - r / (b * b)) * db * static_cast<float>(w.spread / static_cast<double>(T));
         }
@@ -187,18 +195,28 @@ public:
         return {w.absolute * distance_loss + w.spread * nll, 1.0};  // weighted inside: two losses
     }
 
-    // Multiplies the predicted spread by `factor` (post-hoc calibration).
-    void scale_spread(double factor) {
-        require(std::isfinite(factor) && factor > 0, "LaplaceHead::scale_spread", "the factor must be positive, got ",
-                factor);
-        calibration_.value(0, 0) = static_cast<float>(calibration_.value(0, 0) * factor);
+    // Sets the calibration of the predicted spread (post-hoc, on held-out drives); {} is the identity.
+    void calibrate_spread(const SpreadCalibration& c) {
+        const std::array<double, 7> v{c.below.factor, c.below.power, c.below.exponent, c.above.factor,
+                                      c.above.power, c.above.exponent, c.tail};
+        for (double x : v) require(std::isfinite(x), "LaplaceHead::calibrate_spread", "a value is not finite: ", x);
+        require(c.below.factor > 0 && c.above.factor > 0 && c.tail > 0, "LaplaceHead::calibrate_spread",
+                "the factors and the tail must be positive, got ", c.below.factor, ", ", c.above.factor, " and ", c.tail);
+        for (std::size_t i = 0; i < v.size(); ++i) calibration_.value(0, static_cast<Eigen::Index>(i)) = static_cast<float>(v[i]);
     }
-    double spread_calibration() const { return calibration_.value(0, 0); }
+    SpreadCalibration spread_calibration() const {
+        const auto v = [&](int i) { return static_cast<double>(calibration_.value(0, i)); };
+        return {{v(0), v(1), v(2)}, {v(3), v(4), v(5)}, v(6)};
+    }
 
 private:
-    // b = exp(s) + min_scale, s clamped to [-15, 15] (where the derivative is 0).
-    static float scale(float s) { return std::exp(std::clamp(s, -15.0f, 15.0f)) + min_scale; }
-    static float scale_derivative(float s) { return std::abs(s) < 15.0f ? std::exp(s) : 0.0f; }
+    // b = max(mu, min_distance) exp(s) + min_scale, s clamped to [-15, 15] (where the derivative is 0).
+    static float scale(float s, float mu) {
+        return std::max(mu, min_distance) * std::exp(std::clamp(s, -15.0f, 15.0f)) + min_scale;
+    }
+    static float scale_derivative(float s, float mu) {
+        return std::abs(s) < 15.0f ? std::max(mu, min_distance) * std::exp(s) : 0.0f;
+    }
 
     nn::MLP<> spread_;
     nn::Parameter calibration_;

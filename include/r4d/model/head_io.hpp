@@ -25,13 +25,64 @@ inline double laplace_half_width(double coverage) {
     return -std::log1p(-coverage);
 }
 
-// The central `coverage` interval of a Laplace(distance, spread): distance -/+ spread
-// ln(1 / (1 - coverage)), its low end at least 0.
-inline Interval laplace_interval(double distance, double spread, double coverage) {
-    require(spread > 0 && std::isfinite(spread), "r4d::laplace_interval", "the spread must be positive, got ", spread);
-    const double half = spread * laplace_half_width(coverage);
-    return {std::max(0.0, distance - half), distance + half};
+// The half-width, in units of a side's scale, of the central `coverage` interval for tails of
+// shape `tail`: ln 10 (ln(1 / (1 - coverage)) / ln 10)^tail. Tail 1 is the Laplace
+// (laplace_half_width); below 1 the tails are lighter (the 80 % interval nearer the 90 % one);
+// every shape gives ln 10 at 90 %.
+inline double half_width(double coverage, double tail) {
+    const double k = laplace_half_width(coverage), k90 = std::log(10.0);
+    return k90 * std::pow(k / k90, tail);
 }
+
+// The scale of a distance's error, metres, on each side of it: the central `coverage` interval is
+// [d exp(-k below / d), d exp(k above / d)], k = half_width(coverage, tail), a Laplace-like
+// distribution in log distance, with a side for over- and one for underestimates. (A distance
+// read from a box's size errs by a share of itself; far targets are more often under- than
+// overestimated.) 0 without an uncertainty head.
+struct Spread {
+    double below = 0, above = 0;
+    double tail = 1;
+
+    bool known() const { return below > 0 && above > 0; }
+    double mean() const { return (below + above) / 2; }  // metres: one number for reports
+    bool operator==(const Spread&) const = default;
+};
+
+// The central `coverage` interval around `distance` of spread `s`.
+inline Interval spread_interval(double distance, const Spread& s, double coverage) {
+    require(distance > 0 && std::isfinite(distance), "r4d::spread_interval", "the distance must be positive, got ",
+            distance);
+    require(s.known() && std::isfinite(s.below) && std::isfinite(s.above) && s.tail > 0 && std::isfinite(s.tail),
+            "r4d::spread_interval", "the spread must be positive on both sides, got ", s.below, " and ", s.above,
+            " (tail ", s.tail, ")");
+    const double k = half_width(coverage, s.tail);
+    return {distance * std::exp(-k * s.below / distance), distance * std::exp(k * s.above / distance)};
+}
+
+// The post-hoc calibration of a spread b (metres, as a head predicts it, the same on both sides):
+// each side's scale is d factor (b / d)^power (d / 50 m)^exponent, and `tail` the shape. The
+// factor fixes the scale a model learned on its training drives (too sure on new ones), the power
+// how much of the head's own spread to trust, the exponent the growth with distance the spread
+// lacks. The identity (the defaults) leaves b as it is.
+struct SpreadCalibration {
+    static constexpr double reference_distance = 50;  // metres: the exponent's pivot
+    struct Side {
+        double factor = 1, power = 1, exponent = 0;
+        double scale(double distance, double b) const {
+            return distance * factor * std::pow(b / distance, power) *
+                   std::pow(distance / reference_distance, exponent);
+        }
+        bool operator==(const Side&) const = default;
+    };
+    Side below, above;
+    double tail = 1;
+
+    bool operator==(const SpreadCalibration&) const = default;
+
+    Spread apply(double distance, double b) const {
+        return {below.scale(distance, b), above.scale(distance, b), tail};
+    }
+};
 
 // One target's result: the distance and what the heads and the fusion add to it.
 struct TargetPrediction {
@@ -39,14 +90,14 @@ struct TargetPrediction {
     std::vector<int> references;       // indices into the frame's references, in pair order
     std::vector<double> weights;       // fusion weight of each of those references
     std::vector<double> relative;      // d_target - d_ref per reference (with a relative head)
-    double spread = 0;                 // metres: the Laplace scale b of the distance's error
-                                       // (with an uncertainty head, calibrated; 0 without one)
+    Spread spread;                     // the scale of the distance's error on each side (with an
+                                       // uncertainty head, calibrated; 0 without one)
 
     // The central interval expected to hold the true distance with probability `coverage`
-    // (laplace_interval). Needs an uncertainty head.
+    // (spread_interval). Needs an uncertainty head.
     Interval interval(double coverage) const {
-        require(spread > 0, "TargetPrediction::interval", "no spread: the estimator has no uncertainty head");
-        return laplace_interval(distance, spread, coverage);
+        require(spread.known(), "TargetPrediction::interval", "no spread: the estimator has no uncertainty head");
+        return spread_interval(distance, spread, coverage);
     }
 };
 
