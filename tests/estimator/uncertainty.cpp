@@ -263,7 +263,8 @@ TEST_CASE("the calibration finds each side's growth with distance, the tail, and
     const eval::FixedPercentage base = eval::fit_fixed_percentage(pred, truth);
     for (std::size_t i = 0; i < test_spread.size(); ++i) test_spread[i] = c.apply(test_pred[i], test_spread[i].mean());
     // Near and far: the calibrated intervals hold in both; the fixed percentage only on average.
-    for (const auto& [lo, hi] : {std::pair{40.0, 60.0}, std::pair{100.0, 120.0}}) {
+    for (const auto& range : {std::pair{40.0, 60.0}, std::pair{100.0, 120.0}}) {
+        const double lo = range.first, hi = range.second;  // not a structured binding: CAPTURE's lambda takes it
         std::vector<double> p, t;
         std::vector<Spread> s;
         for (std::size_t i = 0; i < test_pred.size(); ++i)
