@@ -1,6 +1,7 @@
 r4d_add_test(r4d_test_core
     core_types.cpp
     kitti_io.cpp
+    tracking_io.cpp
     png.cpp
     data_builder.cpp
     metrics.cpp)

@@ -1,7 +1,8 @@
 r4d_add_test(r4d_test_sim
     geometry.cpp
     rendering.cpp
-    dataset.cpp)
+    dataset.cpp
+    sequence.cpp)
 target_link_libraries(r4d_test_sim PRIVATE r4d::sim)
 
 # The tool's usage errors exit with status 2.

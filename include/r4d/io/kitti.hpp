@@ -157,30 +157,38 @@ inline constexpr double max_label_coordinate = 1000.0, max_label_size = 100.0;
 // its objects take memory.
 inline constexpr std::size_t max_objects_per_file = 10000;
 
-// Parses one label line. DontCare lines carry placeholders (-1, -10, -1000) in every field but
-// the box, so only the box and number syntax are checked for them.
-// A detector's output in the label format (`detection` true) may leave its 3D fields unknown,
-// as KITTI's 2D results do: sizes -1, location -1000, rotation and alpha -10, truncation and
-// occlusion -1 pass unchecked (and stay as written).
-inline Object3D parse_label_line(std::string_view line, std::string_view where,
-                                 std::span<const std::string_view> classes = object_classes, bool detection = false) {
-    const auto tokens = detail::split_tokens(line);
-    require(!tokens.empty(), where, "empty line");
-    require(tokens.size() == 15 || tokens.size() == 16, where, "expected 15 fields (16 with score), got ",
-            tokens.size(), ": '", line, "'");
-    const auto field = [](std::size_t i) { return detail::LabelField{label_fields[i], i + 1}; };  // i 0-based
-    const auto number = [&](std::size_t i) { return detail::parse_double(tokens[i], where, field(i)); };
+// How the object fields of a line are read: the classes a type may name; a detector's line
+// (`detection`: unknown 3D fields allowed, see parse_label_line); how many fields come before
+// the type (KITTI tracking's frame and track id), so that messages number fields as the devkit
+// does; and whether truncation is KITTI tracking's level (0, 1, 2) instead of a share in [0, 1].
+struct LabelSyntax {
+    std::span<const std::string_view> classes = object_classes;
+    bool detection = false;
+    std::size_t leading_fields = 0;
+    bool truncation_levels = false;
+};
+
+namespace detail {
+
+// The object fields of one line (`tokens`: type .. rotation_y, optional score).
+inline Object3D parse_object_fields(std::span<const std::string_view> tokens, std::string_view where,
+                                    const LabelSyntax& syntax) {
+    const auto field = [&](std::size_t i) { return LabelField{label_fields[i], i + 1 + syntax.leading_fields}; };
+    const auto number = [&](std::size_t i) { return parse_double(tokens[i], where, field(i)); };
+    const bool detection = syntax.detection;
 
     Object3D o;
     o.type = std::string(tokens[0]);
+    const auto& classes = syntax.classes;
     if (!classes.empty() && std::find(classes.begin(), classes.end(), tokens[0]) == classes.end()) {
         std::string known;
         for (std::string_view c : classes) known += (known.empty() ? "" : ", ") + std::string(c);
-        throw Error(std::string(where), "field 1 'type': unknown class '" + o.type + "' (expected one of " + known + ")");
+        throw Error(std::string(where), r4d::detail::concat(field(0), ": unknown class '", o.type, "' (expected one of ",
+                                                            known, ")"));
     }
     const bool dont_care = o.is_dont_care();
     o.truncated = number(1);
-    o.occluded = detail::parse_int(tokens[2], where, field(2));
+    o.occluded = parse_int(tokens[2], where, field(2));
     o.alpha = number(3);
     const double x1 = number(4), y1 = number(5), x2 = number(6), y2 = number(7);
     require(x1 <= x2, where, field(6), ": inverted box, bbox_right ", tokens[6], " < bbox_left ", tokens[4]);
@@ -194,8 +202,12 @@ inline Object3D parse_label_line(std::string_view line, std::string_view where,
     if (tokens.size() == 16) o.score = number(15);
 
     if (!dont_care) {
-        require((detection && o.truncated == -1) || (o.truncated >= 0 && o.truncated <= 1), where, field(1),
-                ": truncation must lie in [0, 1], got ", tokens[1]);
+        if (syntax.truncation_levels)
+            require((detection && o.truncated == -1) || o.truncated == 0 || o.truncated == 1 || o.truncated == 2, where,
+                    field(1), ": truncation must be the level 0, 1 or 2, got ", tokens[1]);
+        else
+            require((detection && o.truncated == -1) || (o.truncated >= 0 && o.truncated <= 1), where, field(1),
+                    ": truncation must lie in [0, 1], got ", tokens[1]);
         require((detection && o.occluded == -1) || (o.occluded >= 0 && o.occluded <= 3), where, field(2),
                 ": occlusion must be 0, 1, 2 or 3, got ", tokens[2]);
         const double sizes[] = {o.height, o.width, o.length};
@@ -211,6 +223,44 @@ inline Object3D parse_label_line(std::string_view line, std::string_view where,
                     where, field(i), ": ", tokens[i], " m is beyond ", max_label_coordinate, " m");
     }
     return o;
+}
+
+// The object fields of a line as KITTI writes them, values in its printf format where that keeps
+// them exactly, else in the shortest exact digits: label_2 with two decimals and DontCare's
+// placeholders without decimals; label_02 (`tracking`) with six decimals throughout and the
+// truncation a whole level.
+inline std::string format_object_fields(const Object3D& o, bool tracking = false) {
+    require(!o.type.empty() && split_tokens(o.type).size() == 1 && o.type.find('\n') == std::string::npos,
+            "kitti::format_labels", "object type must be one word, got '", o.type, "'");
+    const char* decimals = tracking ? "%.6f" : "%.2f";
+    const auto fixed = [&](double v) { return format_number(v, decimals, std::chars_format::general); };
+    const auto placeholder = [&](double v) { return o.is_dont_care() && !tracking ? format_shortest(v) : fixed(v); };
+    std::string line = o.type;
+    const auto add = [&](const std::string& s) { line += ' ', line += s; };
+    add(tracking ? format_number(o.truncated, "%.0f", std::chars_format::general) : placeholder(o.truncated));
+    add(std::to_string(o.occluded));
+    add(placeholder(o.alpha));
+    for (double v : {o.box.x1(), o.box.y1(), o.box.x2(), o.box.y2()}) add(fixed(v));
+    for (double v : {o.height, o.width, o.length, o.location.x(), o.location.y(), o.location.z(), o.rotation_y})
+        add(placeholder(v));
+    if (o.score) add(fixed(*o.score));
+    return line;
+}
+
+}  // namespace detail
+
+// Parses one label line. DontCare lines carry placeholders (-1, -10, -1000) in every field but
+// the box, so only the box and number syntax are checked for them.
+// A detector's output in the label format (`detection` true) may leave its 3D fields unknown,
+// as KITTI's 2D results do: sizes -1, location -1000, rotation and alpha -10, truncation and
+// occlusion -1 pass unchecked (and stay as written).
+inline Object3D parse_label_line(std::string_view line, std::string_view where,
+                                 std::span<const std::string_view> classes = object_classes, bool detection = false) {
+    const auto tokens = detail::split_tokens(line);
+    require(!tokens.empty(), where, "empty line");
+    require(tokens.size() == 15 || tokens.size() == 16, where, "expected 15 fields (16 with score), got ",
+            tokens.size(), ": '", line, "'");
+    return detail::parse_object_fields(tokens, where, LabelSyntax{classes, detection});
 }
 
 // Parses a whole label file's text; `source` names it in errors. An empty text has no objects;
@@ -239,23 +289,7 @@ inline std::vector<Object3D> read_detections(const fs::path& path) {
     return parse_labels(io::read_file(path, "detection file"), path.string(), object_classes, true);
 }
 
-inline std::string format_label_line(const Object3D& o) {
-    require(!o.type.empty() && detail::split_tokens(o.type).size() == 1 && o.type.find('\n') == std::string::npos,
-            "kitti::format_labels", "object type must be one word, got '", o.type, "'");
-    const auto two = [](double v) { return detail::format_number(v, "%.2f", std::chars_format::general); };
-    // DontCare's placeholders are written as KITTI writes them, without decimals.
-    const auto placeholder = [&](double v) { return o.is_dont_care() ? detail::format_shortest(v) : two(v); };
-    std::string line = o.type;
-    const auto add = [&](const std::string& s) { line += ' ', line += s; };
-    add(placeholder(o.truncated));
-    add(std::to_string(o.occluded));
-    add(placeholder(o.alpha));
-    for (double v : {o.box.x1(), o.box.y1(), o.box.x2(), o.box.y2()}) add(two(v));
-    for (double v : {o.height, o.width, o.length, o.location.x(), o.location.y(), o.location.z(), o.rotation_y})
-        add(placeholder(v));
-    if (o.score) add(two(*o.score));
-    return line;
-}
+inline std::string format_label_line(const Object3D& o) { return detail::format_object_fields(o); }
 
 inline std::string format_labels(std::span<const Object3D> objects) {
     std::string text;
@@ -270,6 +304,8 @@ inline void write_labels(const fs::path& path, std::span<const Object3D> objects
 // ---------------------------------------------------------------------------------------------
 // calib files: "KEY: v1 ... vn" lines. P2 is always there (r4d's camera); KITTI's full files
 // also hold P0, P1, P3, R0_rect, Tr_velo_to_cam and Tr_imu_to_velo, and end with an empty line.
+// KITTI tracking's files (calib/<seq>.txt) spell the last three "R_rect", "Tr_velo_cam" and
+// "Tr_imu_velo", without a colon; they read into the same fields (and are written object-style).
 
 using Matrix34 = Eigen::Matrix<double, 3, 4, Eigen::RowMajor>;
 using Matrix33 = Eigen::Matrix<double, 3, 3, Eigen::RowMajor>;
@@ -297,8 +333,11 @@ inline Calibration parse_calib(std::string_view text, std::string_view source) {
         const auto tokens = detail::split_tokens(lines[i]);
         require(!tokens.empty(), where, "empty line");
         std::string_view key = tokens[0];
-        require(key.size() > 1 && key.back() == ':', where, "expected 'KEY:' as the first field, got '", key, "'");
-        key.remove_suffix(1);
+        // KITTI tracking's calib files name three keys without the colon and differently.
+        const bool tracking_key = key == "R_rect" || key == "Tr_velo_cam" || key == "Tr_imu_velo";
+        require(tracking_key || (key.size() > 1 && key.back() == ':'), where,
+                "expected 'KEY:' as the first field, got '", key, "'");
+        if (!tracking_key) key.remove_suffix(1);
         double* values = nullptr;
         std::size_t count = 12;
         bool already = false;
@@ -309,9 +348,9 @@ inline Calibration parse_calib(std::string_view text, std::string_view source) {
             count = static_cast<std::size_t>(slot->size());
         };
         if (key.size() == 2 && key[0] == 'P' && key[1] >= '0' && key[1] <= '3') take(p[key[1] - '0']);
-        else if (key == "R0_rect") take(r0);
-        else if (key == "Tr_velo_to_cam") take(velo);
-        else if (key == "Tr_imu_to_velo") take(imu);
+        else if (key == "R0_rect" || key == "R_rect") take(r0);
+        else if (key == "Tr_velo_to_cam" || key == "Tr_velo_cam") take(velo);
+        else if (key == "Tr_imu_to_velo" || key == "Tr_imu_velo") take(imu);
         else throw Error(where, r4d::detail::concat("unknown calibration key '", key,
                                                "' (expected P0..P3, R0_rect, Tr_velo_to_cam, Tr_imu_to_velo)"));
         require(!already, where, "duplicate calibration key '", key, "'");

@@ -96,8 +96,10 @@ inline LidarScan scan_lidar(const Scene& sc, const Rendering& r, double max_rang
 // LiDAR detections of labelled objects within `range`: detected when at least 3 beams returned
 // from the object (so occlusion drops them), with 97 % probability; the location is scaled along
 // its line of sight by a range error of 0.05 m + 0.2 % of the range; the score grows with the hits.
+// `detected`, where given, receives the index in `labels` of each detection (a tracker's association).
 inline std::vector<Object3D> detect_lidar(const std::vector<Object3D>& labels, const std::vector<int>& label_actor,
-                                          const LidarScan& scan, double range, Rng& rng) {
+                                          const LidarScan& scan, double range, Rng& rng,
+                                          std::vector<std::size_t>* detected = nullptr) {
     std::vector<Object3D> out;
     for (std::size_t i = 0; i < labels.size(); ++i) {
         const Object3D& o = labels[i];
@@ -110,6 +112,7 @@ inline std::vector<Object3D> detect_lidar(const std::vector<Object3D>& labels, c
         d.location *= 1.0 + err * (0.05 + 0.002 * dist) / dist;
         d.score = 1.0 - std::exp(-hits / 8.0);
         out.push_back(std::move(d));
+        if (detected) detected->push_back(i);
     }
     return out;
 }
