@@ -3,6 +3,8 @@
 // interval lines), the training runs and the model compositions. The jobs: demo.cpp, sim_tables.cpp
 // (the synthetic world's tables), kitti.cpp (real KITTI labels); main.cpp reads the arguments.
 #include <r4d/baselines/disnet.hpp>
+#include <r4d/baselines/temporal.hpp>
+#include <r4d/data/sequence_frames.hpp>
 #include <r4d/experiments/kitti_protocol.hpp>
 #include <r4d/baselines/svr.hpp>
 #include <r4d/data/frames.hpp>
@@ -28,6 +30,7 @@
 #include <memory>
 #include <numeric>
 #include <optional>
+#include <set>
 #include <sstream>
 #include <string>
 #include <type_traits>

@@ -350,24 +350,144 @@ void table_uncertainty(const Split& d, const Scale& all, Report& rep, const fs::
     rep.write();
 }
 
+// ---- temporal references (issue 32) -----------------------------------------------------------
+// Geometry R4D with the track's own past as references (models.hpp).
+using TemporalR4D = models::GeometryTemporalR4D;
+
+// What a target's track holds of its past: a LiDAR measurement (within TrackHistory's reach), an
+// earlier frame as a target without one, or nothing (its first frame as a target).
+enum class Past { measured, seen, fresh };
+constexpr const char* past_names[] = {"track measured by LiDAR", "track seen, never measured", "new track"};
+
+std::vector<Past> target_pasts(const std::vector<Frame>& frames) {
+    std::map<std::string, std::set<int>> seen;  // per sequence: tracks already seen as targets
+    std::vector<Past> out;
+    for (const Frame& f : frames) {
+        auto& tracks = seen[f.id.substr(0, f.id.rfind('/'))];
+        for (const Target& t : f.targets) {
+            const bool measured = std::any_of(f.references.begin(), f.references.end(), [&](const Reference& r) {
+                return r.past && r.past->measured && r.past->track == t.track;
+            });
+            out.push_back(measured ? Past::measured : tracks.count(t.track) ? Past::seen : Past::fresh);
+            tracks.insert(t.track);
+        }
+    }
+    return out;
+}
+
+// A row of the targets of one condition (all of them without one).
+Row past_row(const std::string& name, const eval::Evaluation& all, const std::vector<Past>& pasts, std::optional<Past> which,
+             double seconds) {
+    eval::Evaluation e;
+    for (std::size_t i = 0; i < all.predictions.size(); ++i)
+        if (!which || pasts[i] == *which) e.predictions.push_back(all.predictions[i]), e.ground_truths.push_back(all.ground_truths[i]);
+    if (e.predictions.empty()) return {};
+    e.metrics = eval::compute_metrics(e.predictions, e.ground_truths);
+    e.by_distance = eval::metrics_by_distance(e.predictions, e.ground_truths, world_bins);
+    Row r{name + ", " + (which ? past_names[int(*which)] : "all targets"), e, seconds};
+    r.extra["targets"] = e.predictions.size();
+    return r;
+}
+
+void ensure_sequence_world(const fs::path& root, const sim::WorldSettings& settings, const sim::SequenceSettings& timing,
+                           std::uint64_t seed, int sequences) {
+    if (fs::is_regular_file(root / "world.json")) {
+        const json w = json::parse(io::read_file(root / "world.json", "world description"));
+        if (w.value("seed", std::uint64_t(0)) == seed && w.contains("sequences") &&
+            w["sequences"].value("count", 0) == sequences && w["sequences"].value("length_s", 0.0) == timing.length &&
+            w["settings"] == sim::to_json(settings))
+            return;
+    }
+    std::fprintf(stderr, "writing synthetic drives %s (%d sequences of %g s)\n", root.string().c_str(), sequences,
+                 timing.length);
+    sim::write_sequences(root, settings, timing, seed, sequences, 0.25);
+}
+
+// Per box condition: single-frame DisNet and R4D, DisNet smoothed along each track, the size-ratio
+// rule from the track's last LiDAR measurement, temporal R4D; then the temporal models on val
+// tracks with id switches. Every model trains on the train drives with the same boxes.
+void table_temporal(const fs::path& worlds, const Scale& all, Report& rep, std::uint64_t seed) {
+    const Scale s = all.in("temporal");
+    const sim::WorldSettings w = world_settings(s, sim::Lighting::mixed);
+    const sim::SequenceSettings timing{s.quick() ? 10.0 : 20.0, 10};
+    const int sequences = s.quick() ? 8 : s.name == "full" ? 100 : 40;
+    const fs::path root = worlds / ("drives_" + std::to_string(seed));
+    ensure_sequence_world(root, w, timing, seed, sequences);
+    rep.fields["temporal_world"] = json::parse(io::read_file(root / "world.json", "world description"))["statistics"];
+    rep.fields["temporal_world"]["root"] = root.string();
+    const auto train_drives = data::read_sequences(root, "train"), val_drives = data::read_sequences(root, "val");
+    const auto frames_of = [](const std::vector<data::Sequence>& drives, const data::SequenceFrameOptions& o) {
+        std::vector<Frame> out;
+        for (const auto& q : drives)
+            for (Frame& f : data::sequence_frames(q, o)) out.push_back(std::move(f));
+        return out;
+    };
+    std::vector<Row> rows;
+    for (const double noise : {0.0, 0.05}) {
+        const std::string boxes = noise > 0 ? "boxes +-5 %" : "exact boxes";
+        data::SequenceFrameOptions with_past, single;
+        with_past.box_noise = single.box_noise = noise;
+        single.history.reset();
+        const Split temporal{frames_of(train_drives, with_past), frames_of(val_drives, with_past)};
+        const Split one_frame{frames_of(train_drives, single), frames_of(val_drives, single)};
+        const auto pasts = target_pasts(temporal.val);
+        const auto add = [&](const std::string& name, const eval::Evaluation& e, double seconds) {
+            rows.push_back(past_row(name + " (" + boxes + ")", e, pasts, std::nullopt, seconds));
+            for (Past p : {Past::measured, Past::seen, Past::fresh})
+                if (Row r = past_row(name + " (" + boxes + ")", e, pasts, p, seconds); !r.name.empty()) rows.push_back(r);
+        };
+        const auto timed_baseline = [&](auto model, const Split& d) {
+            const auto t0 = std::chrono::steady_clock::now();
+            model.fit(d.train);
+            const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+            return std::pair{eval::evaluate(model, d.val, 8, world_bins), seconds};
+        };
+        const auto [disnet, disnet_s] = timed_baseline(baselines::DisNet{}, one_frame);
+        add("DisNet, single frame", disnet, disnet_s);
+        const auto [kalman, kalman_s] = timed_baseline(baselines::KalmanSmoothed<baselines::DisNet>(baselines::DisNet(), {.rate = timing.rate}), temporal);
+        add("DisNet + Kalman filter along the track", kalman, kalman_s);
+        const auto [rule, rule_s] = timed_baseline(baselines::SizeRatioRule<baselines::DisNet>{}, temporal);
+        add("size-ratio rule from the last LiDAR measurement (else DisNet)", rule, rule_s);
+        train::TrainReport single_report, temporal_report;
+        auto single_r4d = train_model<R4D_Geometry>("R4D single frame, " + boxes, one_frame.train, s, {.sigma = s.sigma}, 1, single_report);
+        add("R4D, single frame", eval::evaluate(*single_r4d, one_frame.val, 8, world_bins), single_report.seconds);
+        // No distance augmentation: a shifted past distance breaks the size-ratio relation it carries.
+        auto temporal_r4d = train_model<TemporalR4D>("temporal R4D, " + boxes, temporal.train, s, {}, 1, temporal_report);
+        add("R4D, temporal", eval::evaluate(*temporal_r4d, temporal.val, 8, world_bins), temporal_report.seconds);
+        // A tracker's id switches on the val drives (the models trained on the perfect tracks).
+        for (const double switches : {0.05, 0.2}) {
+            data::SequenceFrameOptions o = with_past;
+            o.tracker = {.id_switch = switches, .fragment = 0, .missed = 0, .seed = 17};
+            const std::vector<Frame> val = frames_of(val_drives, o);
+            char tag[64];
+            std::snprintf(tag, sizeof tag, " (%s, %g %% id switches)", boxes.c_str(), 100 * switches);
+            const std::vector<Past> p = target_pasts(val);
+            rows.push_back(past_row(std::string("R4D, temporal") + tag, eval::evaluate(*temporal_r4d, val, 8, world_bins), p,
+                                    std::nullopt, temporal_report.seconds));
+            baselines::KalmanSmoothed<baselines::DisNet> k(baselines::DisNet(), {.rate = timing.rate});
+            k.fit(temporal.train);
+            rows.push_back(past_row(std::string("DisNet + Kalman filter") + tag, eval::evaluate(k, val, 8, world_bins), p,
+                                    std::nullopt, 0));
+        }
+    }
+    rep.add("temporal", "Temporal references: the track's own past (issue 32)", rows);
+}
+
 }  // namespace
 
 int sim_tables(const Args& a) {
     const fs::path out = a.get("--out");
     const Scale s = scale(a, out);
-    // The full scale writes its own world unless --root names one.
+    // The full scale writes its own world unless --root names one. The temporal, ood and camera
+    // tables write worlds of their own: alone they need no --root.
     fs::path root;
-    if (s.name == "full" && !a.has("--root")) {
-        root = out / "world";
-        ensure_world(root, world_settings(s, sim::Lighting::mixed), 6, s.frames);
-    } else {
-        root = a.get("--root");
-    }
+    if (s.name == "full" && !a.has("--root")) root = out / "world";
+    else if (a.has("--root")) root = a.get("--root");
     // One table, a comma-separated list of tables, or all.
     const std::string table = a.get("--table");
     static const std::vector<std::string> names{"main", "sources", "learning", "embeddings", "relative", "refs",
                                                 "ood", "sigma", "camera", "per-range", "attention", "dropout",
-                                                "uncertainty"};
+                                                "uncertainty", "temporal"};
     std::vector<std::string> chosen;
     for (std::size_t b = 0; b <= table.size();) {
         const std::size_t e = std::min(table.find(',', b), table.size());
@@ -391,6 +511,8 @@ int sim_tables(const Args& a) {
     std::optional<Split> d;
     const auto data = [&]() -> const Split& {
         if (!d) {
+            if (root.empty()) throw UsageError{"sim needs --root DIR (the world) for these tables"};
+            if (s.name == "full" && !a.has("--root")) ensure_world(root, world_settings(s, sim::Lighting::mixed), 6, s.frames);
             d = load_world(root);
             apply_box_noise(d->train, box_noise, 0xb0c5ULL);
             apply_box_noise(d->val, box_noise, 0xe7a1ULL);
@@ -411,6 +533,7 @@ int sim_tables(const Args& a) {
     if (wants("ood")) table_ood(out / "worlds", s, rep);
     if (wants("camera")) table_camera(out / "worlds", s, rep);
     if (wants("uncertainty")) table_uncertainty(data(), s, rep, out);
+    if (wants("temporal")) table_temporal(out / "worlds", s, rep, a.integer<std::uint64_t>("--drive-seed", 2040));
     finish(rep, t0);
     return 0;
 }

@@ -37,6 +37,10 @@ using GeometryPairs = edges<SharedReference, GeoRatio<width>>;
 using GeometryR4D = Estimator<backbone::None, GeometryNode, GeometryPairs, Attention, Heads>;
 using GeometryR4DNA = Estimator<backbone::None, GeometryNode, GeometryPairs, fusion::Mean, Heads>;
 using GeometryR4DLaplace = Estimator<backbone::None, GeometryNode, GeometryPairs, Attention, LaplaceHeads>;
+// Geometry R4D with a track's own past as references (references::TrackHistory): the pairs add
+// the temporal features. Not yet a model-file composition (`r4d train` does not make it).
+using GeometryTemporalPairs = edges<SharedReference, GeoRatio<width>, TemporalFeatures<32>>;
+using GeometryTemporalR4D = Estimator<backbone::None, GeometryNode, GeometryTemporalPairs, Attention, Heads>;
 
 using SmallTrunk = backbone::ResNet<18>;
 // A template only so that a unit which never calls it does not compile the trunk's code.

@@ -4,6 +4,7 @@ r4d_add_test(r4d_test_estimator
     uncertainty.cpp
     model_file.cpp
     allocation_counter.cpp)
+target_link_libraries(r4d_test_estimator PRIVATE r4d::sim)  # the Stream test writes a drive
 
 # Compile-fail checks: a wrong component must fail with one line that names the concept.
 foreach(case IN ITEMS "not_a_fusion_policy;r4d::FusionPolicy" "not_an_edge_extractor;r4d::EdgeExtractor"

@@ -1,6 +1,10 @@
 #include <doctest/doctest.h>
 
 #include <r4d/estimator.hpp>
+#include <r4d/data/sequence_frames.hpp>
+#include <r4d/references/track_history.hpp>
+#include <r4d/sim/dataset.hpp>
+#include <r4d/stream/stream.hpp>
 #include <r4d/train/trainer.hpp>
 
 #include <algorithm>
@@ -13,6 +17,7 @@
 #include "toy.hpp"
 
 using namespace r4d;
+namespace fs = std::filesystem;
 
 namespace {
 
@@ -31,6 +36,32 @@ using RatioR4D = Estimator<backbone::None, nodes<BoxEmbedding<16>>, edges<Shared
 using TrustR4D = Estimator<backbone::None, nodes<BoxEmbedding<16>>,
                            edges<SharedReference, GeoRatio<16>, ReferenceConfidence<8>>, fusion::Attention<2, 16>,
                            heads<BasicAbsoluteHead<32>, BasicRelativeHead<32>>>;
+
+using TemporalR4D = Estimator<backbone::None, nodes<BoxEmbedding<16>>,
+                              edges<SharedReference, GeoRatio<16>, TemporalFeatures<8>>, fusion::Attention<2, 16>,
+                              heads<BasicAbsoluteHead<32>, BasicRelativeHead<32>>>;
+
+// Toy frames whose targets have tracks and whose references include each target's own past
+// (measured, and an estimate with a spread) beside the present ones.
+std::vector<Frame> toy_frames_with_history(int n, std::uint64_t seed) {
+    auto frames = test::toy_frames(n, seed);
+    Rng rng(seed + 1);
+    for (Frame& f : frames) {
+        for (std::size_t t = 0; t < f.targets.size(); ++t) {
+            Target& target = f.targets[t];
+            target.track = int(t) + 7;
+            const double then = *target.distance * rng.uniform(0.5, 0.9), grow = *target.distance / then;
+            const Box2D& b = target.box;
+            const double cx = b.center_x(), cy = b.center_y(), h = b.height() * grow, w = b.width() * grow;
+            const Box2D past_box(cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2);
+            const bool measured = t % 2 == 0;
+            f.references.push_back({past_box, then, measured ? past_kind() : estimate_kind(), 0.9, "Car",
+                                    PastObservation{target.track, rng.uniform(0.1, 5.0), rng.uniform(0.0, 40.0), measured,
+                                                    measured ? 0.0 : 0.05 * then}});
+        }
+    }
+    return frames;
+}
 
 // A head kind the library does not have, written against the DistanceHead contract alone: it
 // predicts log(distance / scale) from the head input and takes an L2 loss in log space. Composing
@@ -105,6 +136,43 @@ TEST_CASE("every geometry-only composition passes the gradient check end to end"
         TrustR4D est;
         check_estimator_gradients(est, frames, offsets);
     }
+    SUBCASE("with the tracks' own past as references (TemporalFeatures)") {
+        TemporalR4D est;
+        auto with_history = toy_frames_with_history(3, 11);
+        with_history[0].references.clear();
+        check_estimator_gradients(est, with_history, offsets);
+    }
+}
+
+TEST_CASE("temporal pair features: zero for present references, the size-ratio rule for a track's own past") {
+    const auto frames = toy_frames_with_history(4, 5);
+    const Frame& f = frames[1];
+    const graph::Graph g = graph::build(f, {});
+    const Matrix x = graph::temporal_features(g);
+    int own = 0, others = 0;
+    for (int p = 0; p < g.pairs(); ++p) {
+        const int ti = g.pair_target[p], ri = g.pair_ref[p];
+        const PastObservation& o = g.ref_past[ri];
+        if (o.track < 0) {
+            CHECK(x.row(p).isZero());
+            continue;
+        }
+        CHECK(x(p, 0) == 1.0f);
+        CHECK(x(p, 2) == (o.measured ? 1.0f : 0.0f));
+        if (g.target_track[ti] == o.track) {
+            ++own;
+            CHECK(x(p, 1) == 1.0f);
+            // The toy's boxes scale as 1 / distance: the ratio rule gives the target's distance.
+            CHECK(x(p, 5) * graph::default_distance_scale == doctest::Approx(*f.targets[std::size_t(ti)].distance).epsilon(1e-4));
+            CHECK(x(p, 6) * graph::default_distance_scale == doctest::Approx(g.ref_distance[ri] - o.ego_advance).epsilon(1e-4));
+            CHECK(x(p, 8) == doctest::Approx(o.spread / g.ref_distance[ri]));
+        } else {
+            ++others;
+            CHECK(x(p, 1) == 0.0f);
+        }
+    }
+    CHECK(own == 2);
+    CHECK(others == 2);
 }
 
 TEST_CASE("a head kind of the user's own (log-distance) composes, passes the gradient check and learns") {
@@ -436,4 +504,77 @@ TEST_CASE("distance augmentation leaves the targets of a frame without reference
                 if (f != 1) CHECK(offsets[i] != 0.0);
             }
     }
+}
+
+TEST_CASE("r4d::Stream fed frame by frame equals the batch path on the same history; keeps its own estimates") {
+    const fs::path root = fs::temp_directory_path() / "r4d_test_estimator_stream";
+    fs::remove_all(root);
+    sim::WorldSettings cfg;
+    cfg.width = 320, cfg.height = 96, cfg.supersample = 1;
+    sim::write_sequences(root, cfg, sim::SequenceSettings{8.0, 10}, 21, 1, 0);
+    const data::Sequence seq = data::read_sequence(root, "0000");
+    data::SequenceFrameOptions batch_options;
+    batch_options.history = TrackHistoryOptions{.measured = 2, .estimates = 0};
+    const std::vector<Frame> batch = data::sequence_frames(seq, batch_options);
+    REQUIRE(batch.size() > 20);
+
+    TemporalR4D est;
+    Stream<TemporalR4D> stream(est, {.history = *batch_options.history, .own_estimates = false});
+    std::size_t b = 0;
+    int compared = 0, with_past = 0;
+    for (const data::TrackingFrame& f : seq.frames) {
+        StreamFrame in;
+        in.id = seq.id + "/" + std::to_string(f.index);
+        in.time = f.index / seq.rate;
+        in.pose = f.pose;
+        in.camera = seq.calibration.p2;
+        in.width = seq.width, in.height = seq.height;
+        const bool in_batch = b < batch.size() && batch[b].id == in.id;
+        if (in_batch) {
+            in.targets = batch[b].targets;
+            for (const Reference& r : batch[b].references)
+                if (!r.past) in.references.push_back(r);
+        }
+        for (const auto& d : f.lidar) {
+            const auto label = std::find_if(f.labels.begin(), f.labels.end(), [&](const auto& t) { return t.track_id == d.track_id; });
+            REQUIRE(label != f.labels.end());
+            in.measurements.push_back({d.track_id, label->object.box, d.object.location, d.object.type, d.object.score.value_or(1)});
+        }
+        const auto streamed = stream.push(in);
+        if (!in_batch) continue;
+        const Frame& seen = stream.last_frame();
+        REQUIRE(seen.references.size() == batch[b].references.size());
+        for (std::size_t r = 0; r < seen.references.size(); ++r) {
+            CHECK(seen.references[r].distance == batch[b].references[r].distance);
+            CHECK(seen.references[r].box == batch[b].references[r].box);
+            CHECK(seen.references[r].past.has_value() == batch[b].references[r].past.has_value());
+            if (seen.references[r].past) {
+                ++with_past;
+                CHECK(seen.references[r].past->age == doctest::Approx(batch[b].references[r].past->age).epsilon(1e-12));
+                CHECK(seen.references[r].past->ego_advance == batch[b].references[r].past->ego_advance);
+            }
+        }
+        const auto direct = est.predict(batch[b]);
+        REQUIRE(direct.size() == streamed.size());
+        for (std::size_t t = 0; t < direct.size(); ++t) CHECK(streamed[t].distance == direct[t].distance);
+        ++compared, ++b;
+    }
+    CHECK(b == batch.size());
+    CHECK(compared > 20);
+    CHECK(with_past > 0);
+
+    // With its own estimates the stream adds "estimate" references of the targets' tracks.
+    Stream<TemporalR4D> own(est, {.history = TrackHistoryOptions{.measured = 2, .estimates = 1}});
+    int estimates = 0;
+    for (const Frame& f : batch) {
+        StreamFrame in{f.id, std::stod(f.id.substr(f.id.find('/') + 1)) / seq.rate, Eigen::Isometry3d::Identity(),
+                       f.camera, f.width, f.height, std::nullopt, f.targets, {}, {}};
+        own.push(in);
+        for (const Reference& r : own.last_frame().references) estimates += r.kind == estimate_kind();
+    }
+    CHECK(estimates > 0);
+    StreamFrame back{"0000/0", 0.0, Eigen::Isometry3d::Identity(), batch[0].camera, batch[0].width, batch[0].height,
+                     std::nullopt, {}, {}, {}};
+    CHECK_THROWS_WITH_AS(own.push(back), doctest::Contains("does not follow the previous frame"), r4d::Error);
+    fs::remove_all(root);
 }

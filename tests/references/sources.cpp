@@ -417,3 +417,58 @@ TEST_CASE("collect_references checks a source's output and names the source") {
     CHECK_THROWS_WITH_AS(Combined(MapSource(), V2VSource{not_a_number}).references(scene(), rng),
                          doctest::Contains("V2VSource (scene 'hand') reference 0"), Error);
 }
+
+namespace {
+
+TrackObservation seen(int track, double distance, double age, bool measured, Box2D box = Box2D(100, 80, 140, 110)) {
+    return TrackObservation{box, distance, "Car", 0.8, PastObservation{track, age, 3.0, measured, measured ? 0.0 : 2.0}};
+}
+
+}  // namespace
+
+TEST_CASE("TrackHistory keeps per track the farthest LiDAR measurements and the latest estimates") {
+    SceneRecord s = scene();
+    s.history = {seen(4, 30, 2.0, true), seen(4, 38, 1.0, true), seen(4, 35, 0.5, true), seen(4, 60, 0.1, false),
+                 seen(4, 58, 0.2, false), seen(9, 20, 0.3, true), seen(9, 39, 40.0, true),
+                 seen(9, 25, 1.0, true, Box2D(700, 10, 720, 30))};  // outside the 640 x 192 image
+    Rng rng(1);
+    const TrackHistory history(TrackHistoryOptions{.measured = 2, .estimates = 1, .max_age = 30});
+    const auto refs = collect_references(history, s, rng);
+    REQUIRE(refs.size() == 4);
+    // Track 4: the two farthest measured (38, 35), then the latest estimate (0.1 s old).
+    CHECK(refs[0].distance == 38);
+    CHECK(refs[1].distance == 35);
+    CHECK(refs[2].distance == 60);
+    for (int i = 0; i < 2; ++i) CHECK(refs[std::size_t(i)].kind == reference_kind("past"));
+    CHECK(refs[2].kind == reference_kind("estimate"));
+    CHECK(refs[2].past->spread == 2.0);
+    CHECK(!refs[2].past->measured);
+    // Track 9: the 40 s old one is past max_age, the one outside the image has no box.
+    CHECK(refs[3].distance == 20);
+    CHECK(refs[3].past->track == 9);
+    CHECK(refs[3].past->age == 0.3);
+    CHECK(refs[3].past->ego_advance == 3.0);
+    CHECK(refs[3].confidence == 0.8);
+
+    // The references pass graph::validate and reach the graph with their past.
+    Frame frame;
+    frame.id = "hand";
+    frame.camera = s.camera;
+    frame.width = s.width, frame.height = s.height;
+    frame.targets.push_back(Target{Box2D(110, 85, 130, 100), "Car", 50.0, 4});
+    frame.references = refs;
+    const graph::Graph g = graph::build(frame, {});
+    REQUIRE(g.ref_past.size() == 4);
+    CHECK(g.target_track[0] == 4);
+    CHECK(g.ref_past[3].track == 9);
+
+    // Bad history: no track, a non-positive distance; bad options.
+    SceneRecord bad = scene();
+    bad.history = {seen(-1, 30, 1, true)};
+    CHECK_THROWS_WITH_AS(collect_references(history, bad, rng), doctest::Contains("history 0 has no track id"), r4d::Error);
+    bad.history = {seen(2, not_a_number, 1, true)};
+    CHECK_THROWS_WITH_AS(collect_references(history, bad, rng), doctest::Contains("finite positive distance"), r4d::Error);
+    CHECK_THROWS_WITH_AS(TrackHistory(TrackHistoryOptions{.measured = -1}), doctest::Contains("measured must be"), r4d::Error);
+    frame.references[0].past->age = not_a_number;
+    CHECK_THROWS_WITH_AS(graph::validate(frame), doctest::Contains("past observation's age"), r4d::Error);
+}

@@ -17,6 +17,11 @@ if(TARGET r4d-reproduce)
     add_test(NAME reproduce_sim_uncertainty_quick
              COMMAND r4d-reproduce sim --root ${out}/world --table uncertainty --out ${out}/uncertainty --quick)
     set_tests_properties(reproduce_sim_uncertainty_quick PROPERTIES FIXTURES_REQUIRED quick_world TIMEOUT 900)
+    # The temporal table: drives of its own (8 of 10 s), single-frame and temporal models, the
+    # track baselines, exact and noisy boxes, id switches.
+    add_test(NAME reproduce_sim_temporal_quick
+             COMMAND r4d-reproduce sim --table temporal --out ${out}/temporal --quick)
+    set_tests_properties(reproduce_sim_temporal_quick PROPERTIES TIMEOUT 900)
     # Real KITTI labels live outside the repository (R4D_KITTI_DIR); without them the test skips.
     add_test(NAME reproduce_kitti_quick
              COMMAND ${CMAKE_COMMAND} -E env R4D_KITTI_DIR=${R4D_KITTI_DIR}

@@ -4,6 +4,7 @@
 // same seed gives the same files.
 #include <doctest/doctest.h>
 
+#include <r4d/data/sequence_frames.hpp>
 #include <r4d/data/sequences.hpp>
 #include <r4d/sim/dataset.hpp>
 
@@ -15,6 +16,7 @@
 #include <fstream>
 #include <iterator>
 #include <map>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -161,4 +163,78 @@ TEST_CASE("traffic: road speeds, vehicles overtaking and falling back, the box-h
     REQUIRE(pairs > 50);
     std::nth_element(rule_errors.begin(), rule_errors.begin() + long(rule_errors.size() / 2), rule_errors.end());
     CHECK(rule_errors[rule_errors.size() / 2] < 0.02);
+}
+
+TEST_CASE("a drive's frames: targets with tracks, each with its own LiDAR past; the size-ratio rule holds on it") {
+    const fs::path root = temp_dir("frames");
+    write_sequences(root, small(), SequenceSettings{20.0, 10}, 21, 3, 0);
+    int with_past = 0, targets = 0;
+    std::vector<double> rule_errors;
+    for (const auto& s : data::read_sequences(root, "trainval")) {
+        CHECK(s.rate == 10);
+        CHECK(s.width == 320);
+        const auto frames = data::sequence_frames(s, {});
+        for (const Frame& f : frames) {
+            for (const Target& t : f.targets) {
+                ++targets;
+                CHECK(t.track >= 0);
+                CHECK(*t.distance >= 40);
+                bool own = false;
+                for (const Reference& r : f.references) {
+                    if (!r.past || r.past->track != t.track) continue;
+                    own = true;
+                    CHECK(r.kind == reference_kind("past"));
+                    CHECK(r.distance < small().lidar_range * 1.05);
+                    CHECK(r.past->age > 0);
+                    CHECK(r.past->ego_advance > 0);  // the ego drives forward
+                    rule_errors.push_back(std::abs(r.distance * r.box.height() / t.box.height() / *t.distance - 1));
+                }
+                with_past += own;
+            }
+        }
+        // Single-frame references only: no past.
+        data::SequenceFrameOptions single;
+        single.history.reset();
+        for (const Frame& f : data::sequence_frames(s, single))
+            for (const Reference& r : f.references) CHECK(!r.past);
+    }
+    MESSAGE(targets, " targets, ", with_past, " with their own LiDAR past");
+    REQUIRE(with_past > 20);
+    std::sort(rule_errors.begin(), rule_errors.end());
+    MESSAGE("size-ratio rule from the past: median error ", rule_errors[rule_errors.size() / 2], ", 90th percentile ",
+            rule_errors[rule_errors.size() * 9 / 10]);
+    CHECK(rule_errors[rule_errors.size() / 2] < 0.03);
+    fs::remove_all(root);
+}
+
+TEST_CASE("tracker imperfections: id switches, fragments and missed frames, seeded") {
+    const fs::path root = temp_dir("tracker");
+    write_sequences(root, small(), SequenceSettings{6.0, 10}, 3, 1, 0);
+    const data::Sequence s = data::read_sequence(root, "0000");
+    const auto ids = [](const data::Sequence& q) {
+        std::set<int> out;
+        long lines = 0;
+        for (const auto& f : q.frames)
+            for (const auto& t : f.labels) out.insert(t.track_id), ++lines;
+        return std::pair(out, lines);
+    };
+    const auto [perfect, lines] = ids(s);
+    CHECK(data::with_imperfections(s, {}).frames.size() == s.frames.size());
+    const auto [fragmented, fragmented_lines] = ids(data::with_imperfections(s, {.fragment = 1.0, .seed = 4}));
+    CHECK(fragmented.size() > perfect.size());  // a new id for every track lived two frames or more
+    CHECK(fragmented_lines == lines);
+    const auto [missed, missed_lines] = ids(data::with_imperfections(s, {.missed = 0.3, .seed = 4}));
+    CHECK(double(missed_lines) == doctest::Approx(0.7 * double(lines)).epsilon(0.1));
+    // A switch keeps the set of ids but changes which object carries one.
+    const data::Sequence switched = data::with_imperfections(s, {.id_switch = 1.0, .seed = 4});
+    CHECK(ids(switched).first == perfect);
+    int changed = 0;
+    for (std::size_t i = 0; i < s.frames.size(); ++i)
+        for (std::size_t k = 0; k < s.frames[i].labels.size(); ++k)
+            changed += s.frames[i].labels[k].track_id != switched.frames[i].labels[k].track_id;
+    CHECK(changed > 0);
+    CHECK(ids(data::with_imperfections(s, {.id_switch = 0.5, .seed = 4})) ==
+          ids(data::with_imperfections(s, {.id_switch = 0.5, .seed = 4})));
+    CHECK_THROWS_WITH_AS(data::with_imperfections(s, {.missed = 1.5}), doctest::Contains("shares must lie in [0, 1]"), r4d::Error);
+    fs::remove_all(root);
 }

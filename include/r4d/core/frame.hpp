@@ -87,6 +87,18 @@ struct Target {
     Box2D box;
     std::string type{};               // class name when known ("Car"), else empty
     std::optional<double> distance;   // ground truth, metres (training and evaluation only)
+    int track = -1;                   // the tracker's id where frames come as a sequence, else -1
+};
+
+// What a reference that is an earlier observation of a track carries besides its box (the box
+// then) and distance (the distance then): references::TrackHistory makes them.
+struct PastObservation {
+    int track = -1;           // the track observed
+    double age = 0;           // seconds since the observation
+    double ego_advance = 0;   // metres by which the ego's motion since has brought it nearer (a
+                              // standing object's depth fell by this much)
+    bool measured = true;     // measured (LiDAR) or the model's own earlier estimate
+    double spread = 0;        // the estimate's spread, metres (0 when measured)
 };
 
 struct Reference {
@@ -95,6 +107,7 @@ struct Reference {
     ReferenceKind kind = ReferenceKind::lidar;
     double confidence = 1.0;          // 0..1
     std::string type{};               // class name when known
+    std::optional<PastObservation> past{};  // set for an earlier observation of a track
 };
 
 // The largest frame r4d takes (graph::validate refuses larger ones before any buffer grows;

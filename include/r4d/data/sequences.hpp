@@ -9,8 +9,13 @@
 #include "r4d/core/eigen.hpp"
 
 #include <Eigen/Geometry>
+#include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <functional>
+#include <map>
 #include <filesystem>
 #include <optional>
 #include <string>
@@ -18,8 +23,10 @@
 #include <vector>
 
 #include "r4d/core/error.hpp"
+#include "r4d/core/random.hpp"
 #include "r4d/io/kitti.hpp"
 #include "r4d/io/kitti_tracking.hpp"
+#include "r4d/io/png.hpp"
 
 namespace r4d::data {
 
@@ -38,6 +45,8 @@ struct TrackingFrame {
 struct Sequence {
     std::string id;
     kitti::Calibration calibration;
+    int width = 0, height = 0;                 // image size: the first image's, else world.json's, else 0
+    double rate = 10;                          // frames per second: world.json's, else KITTI's 10 Hz
     bool has_poses = false;                    // oxts/<seq>.txt was there
     std::vector<TrackingFrame> frames;         // frames[i].index == i
 };
@@ -92,6 +101,19 @@ inline Sequence read_sequence(const fs::path& root, std::string_view id) {
         const fs::path image = root / "image_02" / s.id / name;
         if (fs::exists(image)) f.image = image;
     }
+    for (const auto& f : s.frames)
+        if (f.image) {
+            const io::ImageSize size = io::png_size(*f.image);
+            s.width = int(size.width), s.height = int(size.height);
+            break;
+        }
+    if (fs::is_regular_file(root / "world.json")) {
+        const nlohmann::json world = nlohmann::json::parse(io::read_file(root / "world.json", "world description"), nullptr, false);
+        if (world.is_object() && world.contains("settings") && s.width == 0)
+            s.width = world["settings"].value("width", 0), s.height = world["settings"].value("height", 0);
+        if (world.is_object() && world.contains("sequences")) s.rate = world["sequences"].value("rate_hz", 10.0);
+        require(std::isfinite(s.rate) && s.rate > 0, (root / "world.json").string(), "bad frame rate ", s.rate);
+    }
     return s;
 }
 
@@ -112,6 +134,83 @@ inline std::vector<Sequence> read_sequences(const fs::path& root, std::string_vi
     std::vector<Sequence> out;
     for (const std::string& id : sequence_ids(root, split)) out.push_back(read_sequence(root, id));
     return out;
+}
+
+// What a real tracker does to perfect tracks, for benches that are not run on perfect ones only.
+//   id_switch  share of tracks that, at one frame of their life, swap identities with the track
+//              nearest in the image (both keep the other's id from then on)
+//   fragment   share of tracks that are lost once and come back under a new id
+//   missed     share of label lines dropped (frames the detector missed the object)
+// The LiDAR detections follow the ids their tracks end up with. Seeded: one seed, one result.
+struct TrackerImperfections {
+    double id_switch = 0, fragment = 0, missed = 0;
+    std::uint64_t seed = 0;
+
+    void validate() const {
+        for (double p : {id_switch, fragment, missed})
+            require(std::isfinite(p) && p >= 0 && p <= 1, "data::TrackerImperfections",
+                    "shares must lie in [0, 1], got ", p);
+    }
+    bool none() const { return id_switch == 0 && fragment == 0 && missed == 0; }
+};
+
+inline Sequence with_imperfections(Sequence s, const TrackerImperfections& options) {
+    options.validate();
+    if (options.none()) return s;
+    Rng rng(options.seed ^ std::hash<std::string>{}(s.id));
+    // Each track's frames, in order.
+    std::map<int, std::vector<int>> life;
+    for (const auto& f : s.frames)
+        for (const auto& t : f.labels)
+            if (t.track_id >= 0) life[t.track_id].push_back(f.index);
+    int next_id = life.empty() ? 0 : life.rbegin()->first + 1;
+    // rename[frame][old id] = new id, built as events: from frame `at` on, `from` reads `to`.
+    struct Event { int at, a, b; bool swap; };
+    std::vector<Event> events;
+    for (const auto& [id, frames] : life) {
+        if (frames.size() < 2) continue;
+        const int at = frames[1 + rng.below(frames.size() - 1)];
+        if (rng.bernoulli(options.fragment)) events.push_back({at, id, next_id++, false});
+        if (rng.bernoulli(options.id_switch)) {
+            // The other track: the one whose box centre is nearest at that frame.
+            const auto& labels = s.frames[std::size_t(at)].labels;
+            const auto me = std::find_if(labels.begin(), labels.end(), [&](const auto& t) { return t.track_id == id; });
+            double best = 1e300;
+            int other = -1;
+            for (const auto& t : labels) {
+                if (t.track_id < 0 || t.track_id == id) continue;
+                const double dx = t.object.box.center_x() - me->object.box.center_x();
+                const double dy = t.object.box.center_y() - me->object.box.center_y();
+                if (dx * dx + dy * dy < best) best = dx * dx + dy * dy, other = t.track_id;
+            }
+            if (other >= 0) events.push_back({at, id, other, true});
+        }
+    }
+    std::sort(events.begin(), events.end(), [](const Event& x, const Event& y) { return x.at < y.at; });
+    // Replay the events in time: `current` maps a true track to the id it carries now.
+    std::map<int, int> current;
+    const auto id_of = [&](int track) {
+        const auto it = current.find(track);
+        return it == current.end() ? track : it->second;
+    };
+    std::size_t e = 0;
+    for (auto& f : s.frames) {
+        for (; e < events.size() && events[e].at <= f.index; ++e) {
+            const Event& ev = events[e];
+            if (ev.swap) {
+                const int ia = id_of(ev.a), ib = id_of(ev.b);
+                current[ev.a] = ib, current[ev.b] = ia;
+            } else {
+                current[ev.a] = ev.b;
+            }
+        }
+        for (auto* objects : {&f.labels, &f.lidar})
+            for (auto& t : *objects)
+                if (t.track_id >= 0) t.track_id = id_of(t.track_id);
+        if (options.missed > 0)
+            std::erase_if(f.labels, [&](const kitti::TrackedObject& t) { return !t.object.is_dont_care() && rng.bernoulli(options.missed); });
+    }
+    return s;
 }
 
 }  // namespace r4d::data

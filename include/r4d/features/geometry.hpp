@@ -4,7 +4,8 @@
 // KITTI's drives, docs/results.md) and BoxEmbedding<D> (a box's size and class, the node feature
 // of the geometry-only estimator used on KITTI labels, which come without images);
 // ReferenceConfidence<D> (a reference's confidence and kind, for sources that grade their
-// references or kinds of a user's own). BoxEmbedding
+// references or kinds of a user's own); TemporalFeatures<D> (a track's own past as a
+// reference). BoxEmbedding
 // reads the frame's focal length, GeoRatio also its principal point.
 #include <span>
 #include <string>
@@ -92,6 +93,16 @@ class ReferenceConfidence
                                     false> {
 public:
     static std::string signature() { return "ReferenceConfidence<" + std::to_string(D) + ">"; }
+};
+
+// EdgeExtractor: three Linear + ReLU layers on graph::temporal_features (a past observation of a
+// track as a reference: size ratios then/now, the ego's advance, age, same-track flag). Add it
+// beside the geometric pair features: edges<SharedReference, GeoRatio<64>, TemporalFeatures<32>>.
+template <int D>
+class TemporalFeatures
+    : public detail::PairFeatureMlp<D, graph::temporal_feature_count, graph::temporal_features, false> {
+public:
+    static std::string signature() { return "TemporalFeatures<" + std::to_string(D) + ">"; }
 };
 
 // NodeExtractor: two Linear + ReLU layers on graph::box_features (no LayerNorm, as GeoRatio).

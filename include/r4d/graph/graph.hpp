@@ -55,6 +55,8 @@ struct Graph {
     std::vector<double> ref_distance;
     std::vector<ReferenceKind> ref_kind;
     std::vector<double> ref_confidence;
+    std::vector<PastObservation> ref_past;  // per reference; track -1 where it is no past observation
+    std::vector<int> target_track;          // per target; -1 where it has no track
 
     std::vector<int> pair_target, pair_ref;  // one entry per pair, grouped by target
     std::vector<int> pair_offsets;           // size targets() + 1
@@ -91,6 +93,16 @@ inline void check_reference(const Frame& f, std::size_t i) {
     check_frame(static_cast<int>(r.kind) >= 0 && static_cast<int>(r.kind) < max_reference_kinds, f, "reference", i,
                 "reference kind ", static_cast<int>(r.kind), " is not a kind (0 to ", max_reference_kinds - 1,
                 ": r4d::reference_kind names one)");
+    if (r.past) {
+        const PastObservation& p = *r.past;
+        check_frame(std::isfinite(p.age) && p.age >= 0 && p.age <= 1e5, f, "reference", i,
+                    "a past observation's age must be finite and in [0, 1e5] s, got ", p.age);
+        check_frame(std::isfinite(p.ego_advance) && std::abs(p.ego_advance) <= 1e5, f, "reference", i,
+                    "a past observation's ego advance must be finite and within 100 km, got ", p.ego_advance);
+        check_frame(std::isfinite(p.spread) && p.spread >= 0 && p.spread <= 1e5, f, "reference", i,
+                    "a past observation's spread must be finite and in [0, 1e5] m, got ", p.spread);
+        check_frame(p.track >= 0, f, "reference", i, "a past observation needs its track id, got ", p.track);
+    }
 }
 }  // namespace detail
 
@@ -160,6 +172,8 @@ inline void build(std::span<const Frame* const> frames, const GraphOptions& opti
     g.target_box.clear();
     g.ref_box.clear();
     g.ref_kind.clear();
+    g.ref_past.clear();
+    g.target_track.clear();
     g.frames = static_cast<int>(frames.size());
     g.pair_offsets.push_back(0);
     auto& candidates = g.candidates;
@@ -178,12 +192,14 @@ inline void build(std::span<const Frame* const> frames, const GraphOptions& opti
             g.ref_distance.push_back(r.distance);
             g.ref_kind.push_back(r.kind);
             g.ref_confidence.push_back(r.confidence);
+            g.ref_past.push_back(r.past.value_or(PastObservation{}));
         }
         for (const Target& t : f.targets) {
             const int ti = g.targets();
             g.target_box.push_back(t.box);
             g.target_frame.push_back(fi);
             g.target_class.push_back(object_class(t.type));
+            g.target_track.push_back(t.track);
             candidates.resize(f.references.size());
             std::iota(candidates.begin(), candidates.end(), 0);
             const auto keep = std::min<std::size_t>(candidates.size(), static_cast<std::size_t>(options.max_refs));

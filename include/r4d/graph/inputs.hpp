@@ -125,6 +125,41 @@ inline Matrix reference_confidence_features(const Graph& g, double /*distance_sc
     return x;
 }
 
+// Per pair, what a reference that is an earlier observation of a track (Reference::past) adds
+// (TemporalFeatures): for a rigid object the box-size ratio carries the distance across time,
+// d_now ~ d_then h_then / h_now, whoever moved; the ego's own motion since tells how much of the
+// change is the ego's.
+//   is a past observation, of the target's own track, measured (not the model's estimate)
+//   log(h_then / h_now), log(w_then / w_now)     the size ratios (0 for other references)
+//   d_then h_then / (h_now s)                    the size-ratio estimate of the distance now
+//   (d_then - ego advance) / s                   where the object would be had it stood still
+//   log(1 + age / 1 s), spread / d_then          how old, how uncertain
+inline constexpr int temporal_feature_count = 9;
+
+inline Matrix temporal_features(const Graph& g, double distance_scale = default_distance_scale) {
+    Matrix x = Matrix::Zero(g.pairs(), temporal_feature_count);
+    for (int p = 0; p < g.pairs(); ++p) {
+        const int ti = g.pair_target[p], ri = g.pair_ref[p];
+        const PastObservation& o = g.ref_past[ri];
+        if (o.track < 0) continue;  // not a past observation: all zero
+        const Box2D& t = g.target_box[ti];
+        const Box2D& r = g.ref_box[ri];
+        const double d = g.pair_ref_distance[p];
+        const double height_ratio = r.height() / t.height();
+        const double v[temporal_feature_count] = {1.0,
+                                                  g.target_track[ti] == o.track ? 1.0 : 0.0,
+                                                  o.measured ? 1.0 : 0.0,
+                                                  std::log(height_ratio),
+                                                  std::log(r.width() / t.width()),
+                                                  d * height_ratio / distance_scale,
+                                                  (d - o.ego_advance) / distance_scale,
+                                                  std::log1p(o.age),
+                                                  o.spread / g.ref_distance[ri]};
+        for (int k = 0; k < temporal_feature_count; ++k) x(p, k) = static_cast<float>(v[k]);
+    }
+    return x;
+}
+
 // The union box of every pair (the paper's union-box ROI), into u (its buffer reused).
 inline void union_boxes(const Graph& g, std::vector<Box2D>& u) {
     u.clear();

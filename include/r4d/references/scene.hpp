@@ -40,6 +40,17 @@ struct RadarMeasurement {
     std::optional<Box2D> box;  // image box from radar-camera association, when one was made
 };
 
+// One earlier observation of a track (references::TrackHistory reads them): its image box and
+// distance then, its class and confidence, and what a past reference carries (track, age, the
+// ego's advance since, measured or estimated, spread).
+struct TrackObservation {
+    Box2D box;
+    double distance = 0;
+    std::string type{};
+    double confidence = 1.0;
+    PastObservation past{};
+};
+
 struct SceneRecord {
     std::string id;
     Camera camera;                         // P2: pixels from camera coordinates
@@ -47,6 +58,7 @@ struct SceneRecord {
     std::vector<Object3D> detections;      // LiDAR 3D detections (or labels), camera frame
     std::vector<RadarMeasurement> radar;
     std::vector<Object3D> landmarks;       // map landmarks, known 3D boxes (all sizes 0: a point)
+    std::vector<TrackObservation> history; // earlier observations of the tracks seen now
     std::map<std::string, std::any, std::less<>> extra;  // a custom source's per-frame data, by name
 
     // The extra data named `name`, as a T; a clear error when it is missing or of another type.
