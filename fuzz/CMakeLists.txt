@@ -5,7 +5,7 @@ if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
 endif()
 
 set(R4D_FUZZ_FLAGS -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer -g)
-foreach(name kitti_labels kitti_calib image_sets safetensors npy predict)
+foreach(name kitti_labels kitti_calib kitti_tracking image_sets safetensors npy predict)
     add_executable(fuzz_${name} ${name}.cpp)
     target_link_libraries(fuzz_${name} PRIVATE r4d::r4d r4d_build_flags)
     target_compile_options(fuzz_${name} PRIVATE ${R4D_FUZZ_FLAGS} -O1 -Wno-unknown-warning-option)

@@ -14,7 +14,7 @@ set -euo pipefail
 seconds=${1:-30}
 shift || true
 names=("$@")
-[ ${#names[@]} -gt 0 ] || names=(kitti_labels kitti_calib image_sets safetensors npy predict tool_args)
+[ ${#names[@]} -gt 0 ] || names=(kitti_labels kitti_calib kitti_tracking image_sets safetensors npy predict tool_args)
 
 root=$(cd "$(dirname "$0")/.." && pwd)
 build=${R4D_FUZZ_BUILD:-$root/build/fuzz}

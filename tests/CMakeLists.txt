@@ -28,7 +28,7 @@ if(R4D_HEADER_CHECK)
     file(GLOB_RECURSE r4d_public_headers RELATIVE ${PROJECT_SOURCE_DIR}/include CONFIGURE_DEPENDS
          ${PROJECT_SOURCE_DIR}/include/r4d/*.hpp)
     set(r4d_cairo_headers r4d/sim/render.hpp r4d/sim/frame.hpp r4d/sim/sensors.hpp r4d/sim/dataset.hpp
-        r4d/sim/ground.hpp)
+        r4d/sim/ground.hpp r4d/sim/sequence.hpp)
     set(r4d_libsvm_headers r4d/baselines/svr.hpp r4d/experiments/kitti_protocol.hpp)
     foreach(part core sim baselines)
         set(r4d_header_check_${part})

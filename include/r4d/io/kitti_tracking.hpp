@@ -167,6 +167,7 @@ inline Oxts parse_oxts_line(std::string_view line, std::string_view where) {
     require(std::abs(o.lat) < 85, where, "field 1 'lat': ", tokens[0], " degrees is not a latitude the devkit's "
             "Mercator projection takes (|lat| < 85)");
     require(std::abs(o.lon) <= 180, where, "field 2 'lon': ", tokens[1], " degrees outside [-180, 180]");
+    require(std::abs(o.alt) <= 1e5, where, "field 3 'alt': ", tokens[2], " m is not an altitude (|alt| <= 100 km)");
     return o;
 }
 
