@@ -190,7 +190,10 @@ TEST_CASE("a tracking root reads into sequences: frames by index, poses, LiDAR b
     spit(root / "calib" / "0000.txt", "P2: 700 0 600 0 0 700 180 0 0 0 1 0\n");
     spit(root / "oxts" / "0000.txt", kitti::format_oxts(std::vector{oxts_at(0, 0, 0), oxts_at(1.4, 0, 0), oxts_at(2.8, 0, 0)}));
     spit(root / "lidar" / "0000.txt", "1 0 Van 0 0 -1.8 294.9 156.0 452.2 284.6 2.0 1.82 4.43 -4.65 1.77 13.6 -2.12 0.95\n");
-    spit(root / "image_02" / "0000" / "000001.png", "not read here");
+    fs::create_directories(root / "image_02" / "0000");
+    Image grey = Image::from_shape({std::size_t(3), std::size_t(4), std::size_t(3)});
+    grey.fill(0.5f);
+    io::write_png(root / "image_02" / "0000" / "000001.png", grey);
     spit(root / "ImageSets" / "train.txt", "0000\n");
 
     const auto sequences = data::read_sequences(root, "train");
@@ -208,6 +211,9 @@ TEST_CASE("a tracking root reads into sequences: frames by index, poses, LiDAR b
     CHECK(s.frames[2].pose.translation().z() == doctest::Approx(2.8).epsilon(1e-6));
     CHECK(!s.frames[0].image);
     CHECK(s.frames[1].image == root / "image_02" / "0000" / "000001.png");
+    CHECK(s.width == 4);  // the first image's size
+    CHECK(s.height == 3);
+    CHECK(s.rate == 10);  // no world.json: KITTI's 10 Hz
     CHECK(data::sequence_ids(root, "all") == std::vector<std::string>{"0000"});
 
     // A label beyond the oxts' frames is an error, not a frame made up.
