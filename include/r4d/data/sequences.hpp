@@ -167,7 +167,9 @@ inline Sequence with_imperfections(Sequence s, const TrackerImperfections& optio
     // rename[frame][old id] = new id, built as events: from frame `at` on, `from` reads `to`.
     struct Event { int at, a, b; bool swap; };
     std::vector<Event> events;
-    for (const auto& [id, frames] : life) {
+    for (const auto& entry : life) {
+        const int id = entry.first;  // not a structured binding: the lambda below captures it
+        const std::vector<int>& frames = entry.second;
         if (frames.size() < 2) continue;
         const int at = frames[1 + rng.below(frames.size() - 1)];
         if (rng.bernoulli(options.fragment)) events.push_back({at, id, next_id++, false});
