@@ -1,9 +1,12 @@
 #pragma once
-// Shared helpers of r4d's tests: where the repository and the shared KITTI data are.
+// Shared helpers of r4d's tests: where the repository and the shared KITTI data are; the message
+// of an r4d::Error.
 #include <cstdlib>
 #include <filesystem>
 #include <string>
 #include <vector>
+
+#include "r4d/core/error.hpp"
 
 namespace r4d::test {
 
@@ -21,6 +24,17 @@ inline std::vector<std::string> kitti_folds() {
     for (int k = 0; k < 5; ++k)
         files.push_back((source_dir() / "tools" / "kitti_splits" / ("fold_" + std::to_string(k) + ".txt")).string());
     return files;
+}
+
+// The message of the r4d::Error that f throws ("" when it throws none).
+template <class F>
+std::string error_of(F&& f) {
+    try {
+        f();
+    } catch (const r4d::Error& e) {
+        return e.what();
+    }
+    return "";
 }
 
 }  // namespace r4d::test

@@ -37,16 +37,7 @@ void spit(const fs::path& path, const std::string& text) {
     std::ofstream(path, std::ios::binary) << text;
 }
 
-// The message of the r4d::Error that f throws ("" when it throws none).
-template <class F>
-std::string error_of(F&& f) {
-    try {
-        f();
-    } catch (const r4d::Error& e) {
-        return e.what();
-    }
-    return "";
-}
+using test::error_of;
 
 std::string parse_error(const std::string& text) {
     return error_of([&] { kitti::parse_labels(text, "labels/000042.txt"); });

@@ -13,6 +13,7 @@
 #include <string>
 
 #include "core/temp_dir.hpp"
+#include "test_util.hpp"
 
 namespace fs = std::filesystem;
 using namespace r4d;
@@ -39,15 +40,7 @@ const std::string oxts_line =
     "0.14511808479348 -0.017498934149631 0.021393359392165 0.14563031426063 0.49229361157748 0.068883960397178 "
     "4 10 4 4 0";
 
-template <class F>
-std::string error_of(F&& f) {
-    try {
-        f();
-    } catch (const r4d::Error& e) {
-        return e.what();
-    }
-    return "";
-}
+using test::error_of;
 
 std::string tracking_error(const std::string& text) {
     return error_of([&] { kitti::parse_tracking_labels(text, "label_02/0003.txt"); });

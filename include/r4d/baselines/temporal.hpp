@@ -97,23 +97,25 @@ public:
                 sum += e * e, ++n;
             }
         relative_sigma_ = n > 0 ? std::sqrt(sum / double(n)) : 0.1;
-        double best = std::numeric_limits<double>::infinity();
+        double best = std::numeric_limits<double>::infinity(), chosen = opt_.accelerations.front();
         for (double a : opt_.accelerations) {
             acceleration_ = a;
-            tracks_.clear();
+            reset();
             const auto smoothed = filter(held, single);
             double abs_rel = 0;
             for (std::size_t f = 0; f < held.size(); ++f)
                 for (std::size_t t = 0; t < held[f]->targets.size(); ++t)
                     abs_rel += std::abs(smoothed[f][t].distance / *held[f]->targets[t].distance - 1);
-            if (abs_rel < best) best = abs_rel, chosen_ = a;
+            if (abs_rel < best) best = abs_rel, chosen = a;
         }
-        acceleration_ = chosen_;
-        tracks_.clear();
+        acceleration_ = chosen;
+        reset();
         return fallback_.fit(train);
     }
     double relative_sigma() const { return relative_sigma_; }
     double acceleration() const { return acceleration_; }
+    // Forgets every track: the next predict starts the sequences afresh (the fit is kept).
+    void reset() { tracks_.clear(); }
 
     std::vector<std::vector<Prediction>> predict(std::span<const Frame* const> frames) {
         return filter(frames, fallback_.predict(frames));
@@ -177,7 +179,7 @@ private:
     Fallback fallback_;
     KalmanOptions opt_;
     double relative_sigma_ = 0.1;
-    double acceleration_ = 2, chosen_ = 2;
+    double acceleration_ = 2;
     std::map<std::pair<std::string, int>, State> tracks_;
 };
 
