@@ -1,6 +1,6 @@
 #pragma once
 // The pictures of r4d-reproduce and r4d predict --draw: the attention picture (the paper's Figure 8, PNG through Cairo),
-// the per-range chart (Figure 5, SVG) and the intervals' calibration chart (SVG). Kept apart from the tool's tables
+// the per-range chart (Figure 5, SVG), the intervals' calibration chart (SVG) and tracks over time (SVG). Kept apart from the tool's tables
 // and command line.
 #include <cairo.h>
 
@@ -11,6 +11,7 @@
 #include <filesystem>
 #include <sstream>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <r4d/core/frame.hpp>
@@ -210,6 +211,87 @@ inline void calibration_chart(const std::vector<CoverageSeries>& rows, const fs:
         svg << "'/>\n<text x='" << X(0) << "' y='" << Y(0) + 48 + 14 * double(m) << "' fill='" << c << "'>"
             << rows[m].name << "</text>\n";
     }
+    svg << "</svg>\n";
+    io::write_text_atomically(path, svg.str());
+}
+
+// One track of the tracks-over-time chart: per frame where it was a target, its time, true
+// distance and each method's estimate; and every LiDAR measurement of it (also those nearer).
+struct TrackPanel {
+    std::string title;
+    std::vector<double> time, truth;
+    std::vector<std::pair<std::string, std::vector<double>>> estimates;  // name, one per time
+    std::vector<std::pair<double, double>> lidar;                        // time, measured distance
+    double lidar_range = 0;                                              // a dashed line where > 0
+};
+
+// Distance against time, one panel per track side by side: the truth in black, LiDAR's
+// measurements as green dots, each method's estimates as a line; as SVG.
+inline void track_chart(const std::vector<TrackPanel>& panels, const fs::path& path) {
+    require(!panels.empty(), "figures::track_chart", "no track to draw");
+    const double PW = 360, PH = 280, left = 55, bottom = 40, top = 28, gap = 20, legend = 22;
+    const double W = left + panels.size() * (PW + gap), H = top + PH + bottom + legend * 2;
+    const char* colours[] = {"#1f77b4", "#ff7f0e", "#d62728", "#9467bd"};
+    std::ostringstream svg;
+    svg << "<svg xmlns='http://www.w3.org/2000/svg' width='" << W << "' height='" << H
+        << "' font-family='sans-serif' font-size='11'>\n<rect width='100%' height='100%' fill='white'/>\n";
+    for (std::size_t k = 0; k < panels.size(); ++k) {
+        const TrackPanel& p = panels[k];
+        double t0 = 1e300, t1 = -1e300, d0 = 1e300, d1 = -1e300;
+        const auto extend = [&](double t, double d) {
+            t0 = std::min(t0, t), t1 = std::max(t1, t), d0 = std::min(d0, d), d1 = std::max(d1, d);
+        };
+        for (std::size_t i = 0; i < p.time.size(); ++i) {
+            extend(p.time[i], p.truth[i]);
+            for (const auto& e : p.estimates) extend(p.time[i], e.second[i]);
+        }
+        for (const auto& [t, d] : p.lidar) extend(t, d);
+        require(t1 >= t0, "figures::track_chart", "track '", p.title, "' has nothing to draw");
+        d0 = 10 * std::floor(d0 / 10), d1 = 10 * std::ceil(d1 / 10 + 1e-9), t1 = std::max(t1, t0 + 1);
+        const double x0 = left + k * (PW + gap);
+        const auto X = [&](double t) { return x0 + PW * (t - t0) / (t1 - t0); };
+        const auto Y = [&](double d) { return top + PH * (1 - (d - d0) / (d1 - d0)); };
+        svg << "<rect x='" << x0 << "' y='" << top << "' width='" << PW << "' height='" << PH
+            << "' fill='none' stroke='black'/>\n<text x='" << x0 + PW / 2 << "' y='" << top - 10
+            << "' text-anchor='middle'>" << p.title << "</text>\n";
+        const double dstep = (d1 - d0) > 100 ? 20 : 10;
+        for (double d = d0; d <= d1 + 1e-9; d += dstep)
+            svg << "<text x='" << x0 - 5 << "' y='" << Y(d) + 4 << "' text-anchor='end'>" << d << "</text>\n";
+        const double tstep = t1 - t0 > 20 ? 10 : t1 - t0 > 8 ? 5 : t1 - t0 > 4 ? 2 : 1;
+        for (double t = tstep * std::ceil(t0 / tstep); t <= t1 + 1e-9; t += tstep)
+            svg << "<text x='" << X(t) << "' y='" << top + PH + 15 << "' text-anchor='middle'>" << t << "</text>\n";
+        svg << "<text x='" << x0 + PW / 2 << "' y='" << top + PH + 30 << "' text-anchor='middle'>time (s)</text>\n";
+        if (p.lidar_range > d0 && p.lidar_range < d1)
+            svg << "<line x1='" << x0 << "' y1='" << Y(p.lidar_range) << "' x2='" << x0 + PW << "' y2='"
+                << Y(p.lidar_range) << "' stroke='#2ca02c' stroke-dasharray='4 3'/>\n";
+        const auto line = [&](const std::vector<double>& v, const char* colour, double width) {
+            svg << "<polyline fill='none' stroke='" << colour << "' stroke-width='" << width << "' points='";
+            for (std::size_t i = 0; i < p.time.size(); ++i) svg << X(p.time[i]) << "," << Y(v[i]) << " ";
+            svg << "'/>\n";
+        };
+        for (std::size_t m = 0; m < p.estimates.size(); ++m) line(p.estimates[m].second, colours[m % 4], 1.2);
+        line(p.truth, "black", 2);
+        for (const auto& [t, d] : p.lidar)
+            svg << "<circle cx='" << X(t) << "' cy='" << Y(d) << "' r='2' fill='#2ca02c'/>\n";
+    }
+    svg << "<text x='14' y='" << top + PH / 2 << "' transform='rotate(-90 14 " << top + PH / 2
+        << ")' text-anchor='middle'>distance (m)</text>\n";
+    // The legend, one row under the panels: truth, LiDAR, the range, then the methods.
+    double x = left, y = top + PH + bottom + legend;
+    const auto entry = [&](const std::string& name, const std::string& mark) {
+        svg << mark << "<text x='" << x + 22 << "' y='" << y + 4 << "'>" << name << "</text>\n";
+        x += 30 + 6.2 * double(name.size());
+    };
+    entry("truth", "<line x1='" + std::to_string(x) + "' y1='" + std::to_string(y) + "' x2='" + std::to_string(x + 16) +
+                       "' y2='" + std::to_string(y) + "' stroke='black' stroke-width='2'/>");
+    entry("LiDAR measurement", "<circle cx='" + std::to_string(x + 8) + "' cy='" + std::to_string(y) + "' r='2.5' fill='#2ca02c'/>");
+    if (panels.front().lidar_range > 0)
+        entry("LiDAR range", "<line x1='" + std::to_string(x) + "' y1='" + std::to_string(y) + "' x2='" + std::to_string(x + 16) +
+                                 "' y2='" + std::to_string(y) + "' stroke='#2ca02c' stroke-dasharray='4 3'/>");
+    for (std::size_t m = 0; m < panels.front().estimates.size(); ++m)
+        entry(panels.front().estimates[m].first, "<line x1='" + std::to_string(x) + "' y1='" + std::to_string(y) + "' x2='" +
+                                                     std::to_string(x + 16) + "' y2='" + std::to_string(y) + "' stroke='" +
+                                                     colours[m % 4] + "' stroke-width='2'/>");
     svg << "</svg>\n";
     io::write_text_atomically(path, svg.str());
 }

@@ -12,6 +12,7 @@
 #include <r4d/eval/table.hpp>
 #include <r4d/models/recipes.hpp>
 #include <r4d/sim/dataset.hpp>
+#include <r4d/stream/sequence.hpp>
 #include <r4d/train/trainer.hpp>
 
 #include "common/args.hpp"

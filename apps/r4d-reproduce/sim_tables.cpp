@@ -389,6 +389,67 @@ Row past_row(const std::string& name, const eval::Evaluation& all, const std::ve
     return r;
 }
 
+// Tracks over time (tracks.svg): the two val tracks that went farthest with a LiDAR measurement in
+// their past (of those measured for 2 s or more) and the never-measured track with most frames,
+// each with the methods' estimates.
+void track_picture(const std::vector<data::Sequence>& drives, const std::vector<Frame>& frames,
+                   const std::vector<Past>& pasts, const std::vector<std::pair<std::string, const eval::Evaluation*>>& methods,
+                   double rate, double lidar_range, const fs::path& path) {
+    struct Track {
+        std::string sequence;
+        int id = 0, measured = 0;
+        double farthest_measured = 0;  // the largest true distance of a frame with a measured past
+        std::vector<std::size_t> targets;  // indices into the evaluations, in time order
+        std::vector<double> time;
+    };
+    std::map<std::pair<std::string, int>, Track> tracks;
+    std::size_t i = 0;
+    for (const Frame& f : frames) {
+        const std::string sequence = f.id.substr(0, f.id.rfind('/'));
+        const double time = std::stoi(f.id.substr(f.id.rfind('/') + 1)) / rate;
+        for (const Target& t : f.targets) {
+            Track& k = tracks[{sequence, t.track}];
+            k.sequence = sequence, k.id = t.track;
+            k.targets.push_back(i), k.time.push_back(time);
+            if (pasts[i] == Past::measured) ++k.measured, k.farthest_measured = std::max(k.farthest_measured, *t.distance);
+            ++i;
+        }
+    }
+    std::vector<const Track*> measured, never;
+    for (const auto& [key, k] : tracks)
+        if (k.measured == 0) never.push_back(&k);
+        else if (k.measured >= 2 * rate) measured.push_back(&k);
+    const auto by = [](auto count) {
+        return [count](const Track* a, const Track* b) { return count(a) > count(b); };
+    };
+    std::stable_sort(measured.begin(), measured.end(), by([](const Track* k) { return k->farthest_measured; }));
+    std::stable_sort(never.begin(), never.end(), by([](const Track* k) { return k->targets.size(); }));
+    std::vector<const Track*> chosen(measured.begin(), measured.begin() + std::min<std::size_t>(2, measured.size()));
+    if (!never.empty()) chosen.push_back(never.front());
+    if (chosen.empty()) return;
+    std::vector<figures::TrackPanel> panels;
+    for (const Track* k : chosen) {
+        figures::TrackPanel p;
+        p.title = "drive " + k->sequence + ", track " + std::to_string(k->id) +
+                  (k->measured > 0 ? " (measured earlier)" : " (never measured)");
+        p.time = k->time;
+        p.lidar_range = lidar_range;
+        for (std::size_t t : k->targets) p.truth.push_back(methods.front().second->ground_truths[t]);
+        for (const auto& [name, e] : methods) {
+            std::vector<double> v;
+            for (std::size_t t : k->targets) v.push_back(e->predictions[t]);
+            p.estimates.emplace_back(name, std::move(v));
+        }
+        for (const data::Sequence& q : drives)
+            if (q.id == k->sequence)
+                for (const data::TrackingFrame& f : q.frames)
+                    for (const auto& d : f.lidar)
+                        if (d.track_id == k->id) p.lidar.emplace_back(f.index / rate, d.object.distance());
+        panels.push_back(std::move(p));
+    }
+    figures::track_chart(panels, path);
+}
+
 void ensure_sequence_world(const fs::path& root, const sim::WorldSettings& settings, const sim::SequenceSettings& timing,
                            std::uint64_t seed, int sequences) {
     if (fs::is_regular_file(root / "world.json")) {
@@ -403,11 +464,28 @@ void ensure_sequence_world(const fs::path& root, const sim::WorldSettings& setti
     sim::write_sequences(root, settings, timing, seed, sequences, 0.25);
 }
 
+// A model that ignores the "estimate" references: the model that streams the frames another
+// model trains on, which never saw estimates itself.
+template <class Model>
+struct WithoutEstimates {
+    const Model* model;
+    std::vector<TargetPrediction> predict(const Frame& f) const {
+        Frame g = f;
+        std::erase_if(g.references, [](const Reference& r) { return r.past && !r.past->measured; });
+        return model->predict(g);
+    }
+};
+
 // Per box condition: single-frame DisNet and R4D, DisNet smoothed along each track, the size-ratio
 // rule from the track's last LiDAR measurement, temporal R4D; then the temporal models on val
 // tracks with id switches. Every model trains on the train drives with the same boxes.
-void table_temporal(const fs::path& worlds, const Scale& all, Report& rep, std::uint64_t seed) {
+void table_temporal(const fs::path& out, const Scale& all, Report& rep, std::uint64_t seed) {
     const Scale s = all.in("temporal");
+    const fs::path worlds = out / "worlds";
+    // No distance augmentation for the R4D models, chosen on the development drives (seed 1): there
+    // sigma 200 m took temporal R4D's measured tracks from 1.4 to 2.0 % Abs Rel, and single-frame
+    // R4D was level on exact boxes and 0.1 points worse on noisy ones.
+    const double sigma = 0;
     const sim::WorldSettings w = world_settings(s, sim::Lighting::mixed);
     const sim::SequenceSettings timing{s.quick() ? 10.0 : 20.0, 10};
     const int sequences = s.quick() ? 8 : s.name == "full" ? 100 : 40;
@@ -444,16 +522,62 @@ void table_temporal(const fs::path& worlds, const Scale& all, Report& rep, std::
         };
         const auto [disnet, disnet_s] = timed_baseline(baselines::DisNet{}, one_frame);
         add("DisNet, single frame", disnet, disnet_s);
-        const auto [kalman, kalman_s] = timed_baseline(baselines::KalmanSmoothed<baselines::DisNet>(baselines::DisNet(), {.rate = timing.rate}), temporal);
-        add("DisNet + Kalman filter along the track", kalman, kalman_s);
+        // The Kalman filter is fitted once; each evaluation below starts its tracks afresh.
+        baselines::KalmanSmoothed<baselines::DisNet> kalman(baselines::DisNet(), {.rate = timing.rate});
+        const auto k0 = std::chrono::steady_clock::now();
+        kalman.fit(temporal.train);
+        const double kalman_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - k0).count();
+        add("DisNet + Kalman filter along the track", eval::evaluate(kalman, temporal.val, 8, world_bins), kalman_s);
         const auto [rule, rule_s] = timed_baseline(baselines::SizeRatioRule<baselines::DisNet>{}, temporal);
         add("size-ratio rule from the last LiDAR measurement (else DisNet)", rule, rule_s);
         train::TrainReport single_report, temporal_report;
-        auto single_r4d = train_model<R4D_Geometry>("R4D single frame, " + boxes, one_frame.train, s, {.sigma = s.sigma}, 1, single_report);
-        add("R4D, single frame", eval::evaluate(*single_r4d, one_frame.val, 8, world_bins), single_report.seconds);
-        // No distance augmentation: a shifted past distance breaks the size-ratio relation it carries.
-        auto temporal_r4d = train_model<TemporalR4D>("temporal R4D, " + boxes, temporal.train, s, {}, 1, temporal_report);
-        add("R4D, temporal", eval::evaluate(*temporal_r4d, temporal.val, 8, world_bins), temporal_report.seconds);
+        auto single_r4d = train_model<R4D_Geometry>("R4D single frame, " + boxes, one_frame.train, s, {.sigma = sigma}, 1, single_report);
+        const eval::Evaluation single_eval = eval::evaluate(*single_r4d, one_frame.val, 8, world_bins);
+        add("R4D, single frame", single_eval, single_report.seconds);
+        auto temporal_r4d = train_model<TemporalR4D>("temporal R4D, " + boxes, temporal.train, s, {.sigma = sigma}, 1, temporal_report);
+        const eval::Evaluation temporal_eval = eval::evaluate(*temporal_r4d, temporal.val, 8, world_bins);
+        add("R4D, temporal", temporal_eval, temporal_report.seconds);
+        // With its own latest estimate as a reference too, streamed. It trains on the train drives
+        // as streamed by temporal R4D models that did not train on them (each half of the drives
+        // streamed by the model of the other half), and streams the val drives itself.
+        const StreamOptions own{.history = TrackHistoryOptions{}, .own_estimates = true};
+        const auto streamed = [&](const auto& model, const std::vector<data::Sequence>& drives, const data::SequenceFrameOptions& o) {
+            std::vector<Frame> out;
+            for (const data::Sequence& q : drives)
+                for (Frame& f : run_stream(model, stream_frames(q, o), own)) out.push_back(std::move(f));
+            return out;
+        };
+        std::vector<Frame> with_estimates;
+        double estimates_s = 0;
+        for (int half : {0, 1}) {
+            std::vector<data::Sequence> fit, streamed_drives;
+            for (std::size_t q = 0; q < train_drives.size(); ++q) (int(q % 2) == half ? fit : streamed_drives).push_back(train_drives[q]);
+            train::TrainReport r;
+            auto m = train_model<TemporalR4D>("temporal R4D on half " + std::to_string(half) + ", " + boxes, frames_of(fit, with_past), s,
+                                              {.sigma = sigma}, 1, r);
+            estimates_s += r.seconds;
+            for (Frame& f : streamed(WithoutEstimates<TemporalR4D>{m.get()}, streamed_drives, with_past))
+                with_estimates.push_back(std::move(f));
+        }
+        train::TrainReport estimates_report;
+        auto estimates_r4d = train_model<TemporalR4D>("temporal R4D with estimates, " + boxes, with_estimates, s,
+                                                      {.sigma = sigma}, 1, estimates_report);
+        estimates_s += estimates_report.seconds;
+        const std::vector<Frame> val_streamed = streamed(*estimates_r4d, val_drives, with_past);
+        for (std::size_t f = 0; f < temporal.val.size(); ++f)  // the same targets in the same order
+            require(val_streamed.at(f).id == temporal.val[f].id, "sim --table temporal", "streamed frames differ");
+        const eval::Evaluation estimates_eval = eval::evaluate(*estimates_r4d, val_streamed, 8, world_bins);
+        add("R4D, temporal with its own estimates (streamed)", estimates_eval, estimates_s);
+        if (noise == 0) {
+            for (std::size_t f = 0; f < temporal.val.size(); ++f)  // the same targets in the same order
+                require(one_frame.val[f].id == temporal.val[f].id, "sim --table temporal", "frame orders differ");
+            track_picture(val_drives, temporal.val, pasts,
+                          {{"single-frame R4D", &single_eval},
+                           {"size-ratio rule", &rule},
+                           {"temporal R4D", &temporal_eval},
+                           {"temporal R4D, own estimates", &estimates_eval}},
+                          timing.rate, w.lidar_range, out / "tracks.svg");
+        }
         // A tracker's id switches on the val drives (the models trained on the perfect tracks).
         for (const double switches : {0.05, 0.2}) {
             data::SequenceFrameOptions o = with_past;
@@ -464,10 +588,12 @@ void table_temporal(const fs::path& worlds, const Scale& all, Report& rep, std::
             const std::vector<Past> p = target_pasts(val);
             rows.push_back(past_row(std::string("R4D, temporal") + tag, eval::evaluate(*temporal_r4d, val, 8, world_bins), p,
                                     std::nullopt, temporal_report.seconds));
-            baselines::KalmanSmoothed<baselines::DisNet> k(baselines::DisNet(), {.rate = timing.rate});
-            k.fit(temporal.train);
-            rows.push_back(past_row(std::string("DisNet + Kalman filter") + tag, eval::evaluate(k, val, 8, world_bins), p,
-                                    std::nullopt, 0));
+            rows.push_back(past_row(std::string("R4D, temporal with its own estimates (streamed)") + tag,
+                                    eval::evaluate(*estimates_r4d, streamed(*estimates_r4d, val_drives, o), 8, world_bins), p,
+                                    std::nullopt, estimates_s));
+            kalman.reset();
+            rows.push_back(past_row(std::string("DisNet + Kalman filter") + tag, eval::evaluate(kalman, val, 8, world_bins), p,
+                                    std::nullopt, kalman_s));
         }
     }
     rep.add("temporal", "Temporal references: the track's own past (issue 32)", rows);
@@ -533,7 +659,7 @@ int sim_tables(const Args& a) {
     if (wants("ood")) table_ood(out / "worlds", s, rep);
     if (wants("camera")) table_camera(out / "worlds", s, rep);
     if (wants("uncertainty")) table_uncertainty(data(), s, rep, out);
-    if (wants("temporal")) table_temporal(out / "worlds", s, rep, a.integer<std::uint64_t>("--drive-seed", 2040));
+    if (wants("temporal")) table_temporal(out, s, rep, a.integer<std::uint64_t>("--drive-seed", 2040));
     finish(rep, t0);
     return 0;
 }

@@ -4,7 +4,7 @@
 #include <r4d/data/sequence_frames.hpp>
 #include <r4d/references/track_history.hpp>
 #include <r4d/sim/dataset.hpp>
-#include <r4d/stream/stream.hpp>
+#include <r4d/stream/sequence.hpp>
 #include <r4d/train/trainer.hpp>
 
 #include <algorithm>
@@ -144,7 +144,8 @@ TEST_CASE("every geometry-only composition passes the gradient check end to end"
     }
 }
 
-TEST_CASE("temporal pair features: zero for present references, the size-ratio rule for a track's own past") {
+TEST_CASE("temporal pair features: zero for present references, the size-ratio rule for a track's own past; "
+          "a past observation pairs with its own track only") {
     const auto frames = toy_frames_with_history(4, 5);
     const Frame& f = frames[1];
     const graph::Graph g = graph::build(f, {});
@@ -158,21 +159,25 @@ TEST_CASE("temporal pair features: zero for present references, the size-ratio r
             continue;
         }
         CHECK(x(p, 0) == 1.0f);
-        CHECK(x(p, 2) == (o.measured ? 1.0f : 0.0f));
+        CHECK(x(p, 1) == (o.measured ? 1.0f : 0.0f));
         if (g.target_track[ti] == o.track) {
             ++own;
-            CHECK(x(p, 1) == 1.0f);
-            // The toy's boxes scale as 1 / distance: the ratio rule gives the target's distance.
-            CHECK(x(p, 5) * graph::default_distance_scale == doctest::Approx(*f.targets[std::size_t(ti)].distance).epsilon(1e-4));
-            CHECK(x(p, 6) * graph::default_distance_scale == doctest::Approx(g.ref_distance[ri] - o.ego_advance).epsilon(1e-4));
+            // The toy's boxes scale as 1 / distance: both ratio rules give the target's distance.
+            for (int k : {4, 5})
+                CHECK(g.ref_distance[ri] + x(p, k) * graph::default_distance_scale ==
+                      doctest::Approx(*f.targets[std::size_t(ti)].distance).epsilon(1e-4));
+            CHECK(x(p, 6) * graph::default_distance_scale == doctest::Approx(-o.ego_advance).epsilon(1e-4));
             CHECK(x(p, 8) == doctest::Approx(o.spread / g.ref_distance[ri]));
         } else {
             ++others;
-            CHECK(x(p, 1) == 0.0f);
         }
     }
     CHECK(own == 2);
-    CHECK(others == 2);
+    CHECK(others == 0);
+    // Distance augmentation shifts the pairs' distances, not the changes these features carry.
+    const std::vector<double> offsets(f.targets.size(), 37.5);
+    CHECK(graph::temporal_features(graph::build(f, {}, offsets)) == x);
+    CHECK(graph::geo_ratio_features(graph::build(f, {}, offsets)) != graph::geo_ratio_features(g));
 }
 
 TEST_CASE("a head kind of the user's own (log-distance) composes, passes the gradient check and learns") {
@@ -515,31 +520,22 @@ TEST_CASE("r4d::Stream fed frame by frame equals the batch path on the same hist
     const data::Sequence seq = data::read_sequence(root, "0000");
     data::SequenceFrameOptions batch_options;
     batch_options.history = TrackHistoryOptions{.measured = 2, .estimates = 0};
+
+    // With box noise: the stream's measurements must carry the camera's noisy boxes, as the batch's past does.
+    batch_options.box_noise = 0.05;
     const std::vector<Frame> batch = data::sequence_frames(seq, batch_options);
     REQUIRE(batch.size() > 20);
+    const std::vector<StreamFrame> inputs = stream_frames(seq, batch_options);
+    REQUIRE(inputs.size() == seq.frames.size());
 
     TemporalR4D est;
     Stream<TemporalR4D> stream(est, {.history = *batch_options.history, .own_estimates = false});
     std::size_t b = 0;
     int compared = 0, with_past = 0;
-    for (const data::TrackingFrame& f : seq.frames) {
-        StreamFrame in;
-        in.id = seq.id + "/" + std::to_string(f.index);
-        in.time = f.index / seq.rate;
-        in.pose = f.pose;
-        in.camera = seq.calibration.p2;
-        in.width = seq.width, in.height = seq.height;
+    for (const StreamFrame& in : inputs) {
         const bool in_batch = b < batch.size() && batch[b].id == in.id;
-        if (in_batch) {
-            in.targets = batch[b].targets;
-            for (const Reference& r : batch[b].references)
-                if (!r.past) in.references.push_back(r);
-        }
-        for (const auto& d : f.lidar) {
-            const auto label = std::find_if(f.labels.begin(), f.labels.end(), [&](const auto& t) { return t.track_id == d.track_id; });
-            REQUIRE(label != f.labels.end());
-            in.measurements.push_back({d.track_id, label->object.box, d.object.location, d.object.type, d.object.score.value_or(1)});
-        }
+        CHECK(in.targets.empty() != in_batch);
+        for (const Reference& r : in.references) CHECK(!r.past);
         const auto streamed = stream.push(in);
         if (!in_batch) continue;
         const Frame& seen = stream.last_frame();
@@ -563,18 +559,21 @@ TEST_CASE("r4d::Stream fed frame by frame equals the batch path on the same hist
     CHECK(compared > 20);
     CHECK(with_past > 0);
 
-    // With its own estimates the stream adds "estimate" references of the targets' tracks.
-    Stream<TemporalR4D> own(est, {.history = TrackHistoryOptions{.measured = 2, .estimates = 1}});
+    // With its own estimates (run_stream) the frames gain "estimate" references of the targets' own tracks.
+    const std::vector<Frame> seen = run_stream(est, inputs, {.history = TrackHistoryOptions{.measured = 2, .estimates = 1}});
+    REQUIRE(seen.size() == batch.size());
     int estimates = 0;
-    for (const Frame& f : batch) {
-        StreamFrame in{f.id, std::stod(f.id.substr(f.id.find('/') + 1)) / seq.rate, Eigen::Isometry3d::Identity(),
-                       f.camera, f.width, f.height, std::nullopt, f.targets, {}, {}};
-        own.push(in);
-        for (const Reference& r : own.last_frame().references) estimates += r.kind == estimate_kind();
-    }
+    for (const Frame& f : seen)
+        for (const Reference& r : f.references)
+            if (r.kind == estimate_kind()) {
+                ++estimates;
+                REQUIRE(r.past);
+                CHECK_FALSE(r.past->measured);
+                CHECK(std::any_of(f.targets.begin(), f.targets.end(), [&](const Target& t) { return t.track == r.past->track; }));
+            }
     CHECK(estimates > 0);
-    StreamFrame back{"0000/0", 0.0, Eigen::Isometry3d::Identity(), batch[0].camera, batch[0].width, batch[0].height,
-                     std::nullopt, {}, {}, {}};
-    CHECK_THROWS_WITH_AS(own.push(back), doctest::Contains("does not follow the previous frame"), r4d::Error);
+    StreamFrame back = inputs.front();
+    back.time = 0;
+    CHECK_THROWS_WITH_AS(stream.push(back), doctest::Contains("does not follow the previous frame"), r4d::Error);
     fs::remove_all(root);
 }

@@ -6,6 +6,7 @@
 #include <r4d/graph/graph.hpp>
 #include <r4d/references/references.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <string>
@@ -461,6 +462,10 @@ TEST_CASE("TrackHistory keeps per track the farthest LiDAR measurements and the 
     REQUIRE(g.ref_past.size() == 4);
     CHECK(g.target_track[0] == 4);
     CHECK(g.ref_past[3].track == 9);
+    // Track 9's past is no reference of track 4's target: only track 4's own past pairs with it.
+    CHECK(g.pairs() == int(std::count_if(refs.begin(), refs.end(), [](const Reference& r) { return r.past->track == 4; })));
+    CHECK(g.pairs() == 3);
+    for (int p = 0; p < g.pairs(); ++p) CHECK(g.ref_past[std::size_t(g.pair_ref[p])].track == 4);
 
     // Bad history: no track, a non-positive distance; bad options.
     SceneRecord bad = scene();

@@ -96,7 +96,8 @@ public:
 };
 
 // EdgeExtractor: three Linear + ReLU layers on graph::temporal_features (a past observation of a
-// track as a reference: size ratios then/now, the ego's advance, age, same-track flag). Add it
+// track as a reference: size ratios then/now and the changes of distance they imply, the ego's
+// advance, age, measured or estimated). Add it
 // beside the geometric pair features: edges<SharedReference, GeoRatio<64>, TemporalFeatures<32>>.
 template <int D>
 class TemporalFeatures

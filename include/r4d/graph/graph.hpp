@@ -5,7 +5,6 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
-#include <numeric>
 #include <span>
 #include <string>
 #include <string_view>
@@ -200,8 +199,12 @@ inline void build(std::span<const Frame* const> frames, const GraphOptions& opti
             g.target_frame.push_back(fi);
             g.target_class.push_back(object_class(t.type));
             g.target_track.push_back(t.track);
-            candidates.resize(f.references.size());
-            std::iota(candidates.begin(), candidates.end(), 0);
+            // A past observation is a reference of its own track's target only: another track's
+            // past says nothing of this target that the present references do not.
+            candidates.clear();
+            for (int j = 0; j < static_cast<int>(f.references.size()); ++j)
+                if (const auto& past = f.references[std::size_t(j)].past; !past || past->track == t.track)
+                    candidates.push_back(j);
             const auto keep = std::min<std::size_t>(candidates.size(), static_cast<std::size_t>(options.max_refs));
             if (options.selection == Selection::nearest_in_image) {
                 const auto d2 = [&](int j) {

@@ -128,11 +128,17 @@ inline Matrix reference_confidence_features(const Graph& g, double /*distance_sc
 // Per pair, what a reference that is an earlier observation of a track (Reference::past) adds
 // (TemporalFeatures): for a rigid object the box-size ratio carries the distance across time,
 // d_now ~ d_then h_then / h_now, whoever moved; the ego's own motion since tells how much of the
-// change is the ego's.
-//   is a past observation, of the target's own track, measured (not the model's estimate)
-//   log(h_then / h_now), log(w_then / w_now)     the size ratios (0 for other references)
-//   d_then h_then / (h_now s)                    the size-ratio estimate of the distance now
-//   (d_then - ego advance) / s                   where the object would be had it stood still
+// change is the ego's. The distances here are changes, read from the past's own distance (not the
+// pair's, which carries the augmentation offset): with d_then + offset from the pair (GeoRatio),
+// the model learns d_now + offset = (d_then + offset) + change, so distance augmentation keeps
+// the size-ratio relation instead of breaking it (train/trainer.hpp).
+// A past observation pairs only with its own track's target (graph::build); other references get
+// zeros.
+//   is a past observation, measured (not the model's estimate)
+//   log(h_then / h_now), log(w_then / w_now)     the size ratios
+//   d_then (h_then / h_now - 1) / s,             the size-ratio rule's change of distance since,
+//   d_then (w_then / w_now - 1) / s              by height and by width (which turns with the object)
+//   -ego advance / s                             the change had the object stood still
 //   log(1 + age / 1 s), spread / d_then          how old, how uncertain
 inline constexpr int temporal_feature_count = 9;
 
@@ -144,17 +150,17 @@ inline Matrix temporal_features(const Graph& g, double distance_scale = default_
         if (o.track < 0) continue;  // not a past observation: all zero
         const Box2D& t = g.target_box[ti];
         const Box2D& r = g.ref_box[ri];
-        const double d = g.pair_ref_distance[p];
-        const double height_ratio = r.height() / t.height();
+        const double then = g.ref_distance[ri];
+        const double height_ratio = r.height() / t.height(), width_ratio = r.width() / t.width();
         const double v[temporal_feature_count] = {1.0,
-                                                  g.target_track[ti] == o.track ? 1.0 : 0.0,
                                                   o.measured ? 1.0 : 0.0,
                                                   std::log(height_ratio),
-                                                  std::log(r.width() / t.width()),
-                                                  d * height_ratio / distance_scale,
-                                                  (d - o.ego_advance) / distance_scale,
+                                                  std::log(width_ratio),
+                                                  then * (height_ratio - 1.0) / distance_scale,
+                                                  then * (width_ratio - 1.0) / distance_scale,
+                                                  -o.ego_advance / distance_scale,
                                                   std::log1p(o.age),
-                                                  o.spread / g.ref_distance[ri]};
+                                                  o.spread / then};
         for (int k = 0; k < temporal_feature_count; ++k) x(p, k) = static_cast<float>(v[k]);
     }
     return x;

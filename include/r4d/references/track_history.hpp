@@ -21,7 +21,8 @@ namespace r4d {
 
 struct TrackHistoryOptions {
     int measured = 2;      // per track: LiDAR measurements kept
-    int estimates = 1;     // per track: the model's own estimates kept
+    int estimates = 4;     // per track: the model's own estimates kept (4 beat 1 with noisy boxes,
+                           // r4d-reproduce sim --table temporal on the development drives)
     double max_age = 30;   // seconds: older observations are left out
 
     void validate() const {
