@@ -277,21 +277,19 @@ inline void track_chart(const std::vector<TrackPanel>& panels, const fs::path& p
     svg << "<text x='14' y='" << top + PH / 2 << "' transform='rotate(-90 14 " << top + PH / 2
         << ")' text-anchor='middle'>distance (m)</text>\n";
     // The legend, one row under the panels: truth, LiDAR, the range, then the methods.
-    double x = left, y = top + PH + bottom + legend;
-    const auto entry = [&](const std::string& name, const std::string& mark) {
-        svg << mark << "<text x='" << x + 22 << "' y='" << y + 4 << "'>" << name << "</text>\n";
+    double x = left;
+    const double y = top + PH + bottom + legend;
+    const auto entry = [&](const std::string& name, const std::string& style, bool dot = false) {
+        if (dot) svg << "<circle cx='" << x + 8 << "' cy='" << y << "' r='2.5' " << style << "/>";
+        else svg << "<line x1='" << x << "' y1='" << y << "' x2='" << x + 16 << "' y2='" << y << "' " << style << "/>";
+        svg << "<text x='" << x + 22 << "' y='" << y + 4 << "'>" << name << "</text>\n";
         x += 30 + 6.2 * double(name.size());
     };
-    entry("truth", "<line x1='" + std::to_string(x) + "' y1='" + std::to_string(y) + "' x2='" + std::to_string(x + 16) +
-                       "' y2='" + std::to_string(y) + "' stroke='black' stroke-width='2'/>");
-    entry("LiDAR measurement", "<circle cx='" + std::to_string(x + 8) + "' cy='" + std::to_string(y) + "' r='2.5' fill='#2ca02c'/>");
-    if (panels.front().lidar_range > 0)
-        entry("LiDAR range", "<line x1='" + std::to_string(x) + "' y1='" + std::to_string(y) + "' x2='" + std::to_string(x + 16) +
-                                 "' y2='" + std::to_string(y) + "' stroke='#2ca02c' stroke-dasharray='4 3'/>");
+    entry("truth", "stroke='black' stroke-width='2'");
+    entry("LiDAR measurement", "fill='#2ca02c'", true);
+    if (panels.front().lidar_range > 0) entry("LiDAR range", "stroke='#2ca02c' stroke-dasharray='4 3'");
     for (std::size_t m = 0; m < panels.front().estimates.size(); ++m)
-        entry(panels.front().estimates[m].first, "<line x1='" + std::to_string(x) + "' y1='" + std::to_string(y) + "' x2='" +
-                                                     std::to_string(x + 16) + "' y2='" + std::to_string(y) + "' stroke='" +
-                                                     colours[m % 4] + "' stroke-width='2'/>");
+        entry(panels.front().estimates[m].first, std::string("stroke='") + colours[m % 4] + "' stroke-width='2'");
     svg << "</svg>\n";
     io::write_text_atomically(path, svg.str());
 }

@@ -464,6 +464,15 @@ void ensure_sequence_world(const fs::path& root, const sim::WorldSettings& setti
     sim::write_sequences(root, settings, timing, seed, sequences, 0.25);
 }
 
+// The rows of one evaluation index the targets of another (pasts, the picture): the same frames
+// in the same order.
+void require_same_frames(const std::vector<Frame>& a, const std::vector<Frame>& b) {
+    require(a.size() == b.size() && std::equal(a.begin(), a.end(), b.begin(), [](const Frame& x, const Frame& y) {
+                return x.id == y.id && x.targets.size() == y.targets.size();
+            }),
+            "sim --table temporal", "two evaluations of the val drives see different frames");
+}
+
 // A model that ignores the "estimate" references: the model that streams the frames another
 // model trains on, which never saw estimates itself.
 template <class Model>
@@ -564,13 +573,11 @@ void table_temporal(const fs::path& out, const Scale& all, Report& rep, std::uin
                                                       {.sigma = sigma}, 1, estimates_report);
         estimates_s += estimates_report.seconds;
         const std::vector<Frame> val_streamed = streamed(*estimates_r4d, val_drives, with_past);
-        for (std::size_t f = 0; f < temporal.val.size(); ++f)  // the same targets in the same order
-            require(val_streamed.at(f).id == temporal.val[f].id, "sim --table temporal", "streamed frames differ");
+        require_same_frames(val_streamed, temporal.val);
         const eval::Evaluation estimates_eval = eval::evaluate(*estimates_r4d, val_streamed, 8, world_bins);
         add("R4D, temporal with its own estimates (streamed)", estimates_eval, estimates_s);
         if (noise == 0) {
-            for (std::size_t f = 0; f < temporal.val.size(); ++f)  // the same targets in the same order
-                require(one_frame.val[f].id == temporal.val[f].id, "sim --table temporal", "frame orders differ");
+            require_same_frames(one_frame.val, temporal.val);
             track_picture(val_drives, temporal.val, pasts,
                           {{"single-frame R4D", &single_eval},
                            {"size-ratio rule", &rule},

@@ -150,7 +150,7 @@ TEST_CASE("temporal pair features: zero for present references, the size-ratio r
     const Frame& f = frames[1];
     const graph::Graph g = graph::build(f, {});
     const Matrix x = graph::temporal_features(g);
-    int own = 0, others = 0;
+    int own = 0;
     for (int p = 0; p < g.pairs(); ++p) {
         const int ti = g.pair_target[p], ri = g.pair_ref[p];
         const PastObservation& o = g.ref_past[ri];
@@ -160,20 +160,16 @@ TEST_CASE("temporal pair features: zero for present references, the size-ratio r
         }
         CHECK(x(p, 0) == 1.0f);
         CHECK(x(p, 1) == (o.measured ? 1.0f : 0.0f));
-        if (g.target_track[ti] == o.track) {
-            ++own;
-            // The toy's boxes scale as 1 / distance: both ratio rules give the target's distance.
-            for (int k : {4, 5})
-                CHECK(g.ref_distance[ri] + x(p, k) * graph::default_distance_scale ==
-                      doctest::Approx(*f.targets[std::size_t(ti)].distance).epsilon(1e-4));
-            CHECK(x(p, 6) * graph::default_distance_scale == doctest::Approx(-o.ego_advance).epsilon(1e-4));
-            CHECK(x(p, 8) == doctest::Approx(o.spread / g.ref_distance[ri]));
-        } else {
-            ++others;
-        }
+        CHECK(g.target_track[ti] == o.track);  // another track's past is no reference of this target
+        ++own;
+        // The toy's boxes scale as 1 / distance: both ratio rules give the target's distance.
+        for (int k : {4, 5})
+            CHECK(g.ref_distance[ri] + x(p, k) * graph::default_distance_scale ==
+                  doctest::Approx(*f.targets[std::size_t(ti)].distance).epsilon(1e-4));
+        CHECK(x(p, 6) * graph::default_distance_scale == doctest::Approx(-o.ego_advance).epsilon(1e-4));
+        CHECK(x(p, 8) == doctest::Approx(o.spread / g.ref_distance[ri]));
     }
     CHECK(own == 2);
-    CHECK(others == 0);
     // Distance augmentation shifts the pairs' distances, not the changes these features carry.
     const std::vector<double> offsets(f.targets.size(), 37.5);
     CHECK(graph::temporal_features(graph::build(f, {}, offsets)) == x);
