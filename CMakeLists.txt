@@ -2,7 +2,7 @@ cmake_minimum_required(VERSION 3.21)
 project(r4d VERSION 0.1.0 DESCRIPTION "Long-range distance estimation with reference objects (R4D)" LANGUAGES CXX)
 
 option(R4D_BUILD_TESTS "Build the r4d test suite" ${PROJECT_IS_TOP_LEVEL})
-option(R4D_BUILD_APPS "Build the installed commands (apps/: r4d, r4d-sim, r4d-kitti, r4d-reproduce)" ${PROJECT_IS_TOP_LEVEL})
+option(R4D_BUILD_APPS "Build the installed commands (apps/: r4d, r4d-sim, r4d-kitti, r4d-reproduce) and the Python module" ${PROJECT_IS_TOP_LEVEL})
 option(R4D_BUILD_EXAMPLES "Build the examples (examples/)" ${PROJECT_IS_TOP_LEVEL})
 option(R4D_BUILD_BENCHMARKS "Build the r4d Google Benchmark binaries" ${PROJECT_IS_TOP_LEVEL})
 option(R4D_HEADER_CHECK "With the tests: compile every public header on its own (one build of CI's is enough)" ON)
@@ -14,6 +14,12 @@ set_property(CACHE R4D_ONEDNN PROPERTY STRINGS AUTO ON OFF)
 option(R4D_NATIVE "Compile r4d's own executables with -march=native" ${PROJECT_IS_TOP_LEVEL})
 set(R4D_KITTI_DIR "${PROJECT_SOURCE_DIR}/../shared/data/kitti" CACHE PATH
     "Root of the full KITTI train-split labels (tests that need it skip when it is absent)")
+
+# include/r4d/version.hpp states the same version (a header-only library has no configured header).
+file(STRINGS include/r4d/version.hpp r4d_version_line REGEX "^#define R4D_VERSION_STRING ")
+if(NOT r4d_version_line STREQUAL "#define R4D_VERSION_STRING \"${PROJECT_VERSION}\"")
+    message(FATAL_ERROR "include/r4d/version.hpp says ${r4d_version_line}, the project ${PROJECT_VERSION}")
+endif()
 
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
@@ -85,6 +91,10 @@ if(R4D_BUILD_TESTS)
     enable_testing()
     find_package(doctest REQUIRED)
     add_subdirectory(tests)
+endif()
+# The Python module (python/CMakeLists.txt: R4D_PYTHON AUTO, ON or OFF), with the commands.
+if(R4D_BUILD_APPS)
+    add_subdirectory(python)
 endif()
 if(R4D_FUZZ)
     add_subdirectory(fuzz)

@@ -5,8 +5,6 @@ function(r4d_add_app name)
     add_executable(${name} ${ARGN})
     target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
     target_link_libraries(${name} PRIVATE r4d::r4d r4d::sim r4d::baselines r4d_build_flags)
-    # `--version` (common/args.hpp) prints it.
-    target_compile_definitions(${name} PRIVATE R4D_VERSION="${PROJECT_VERSION}")
 endfunction()
 
 # The `r4d` command's target is r4d_cli (the library is `r4d`).

@@ -25,11 +25,9 @@
 #include <utility>
 #include <vector>
 
-#include "tool.hpp"
+#include <r4d/version.hpp>
 
-#ifndef R4D_VERSION
-#define R4D_VERSION "unknown"
-#endif
+#include "tool.hpp"
 
 namespace tool::args {
 
@@ -339,7 +337,7 @@ inline Parsed parse(const Spec& spec, int argc, const char* const* argv) {
         return a;
     }
     if (first == "--version") {
-        a.reply = spec.tool + " " + R4D_VERSION + "\n";
+        a.reply = spec.tool + " " + R4D_VERSION_STRING + "\n";
         return a;
     }
     const Command* cmd = nullptr;
@@ -358,7 +356,7 @@ inline Parsed parse(const Spec& spec, int argc, const char* const* argv) {
     for (int k = i; k < argc; ++k) {
         const std::string_view f = argv[k];
         if (f == "--help" || f == "-h") a.reply = command_usage(spec, *cmd);
-        else if (f == "--version") a.reply = spec.tool + " " + R4D_VERSION + "\n";
+        else if (f == "--version") a.reply = spec.tool + " " + R4D_VERSION_STRING + "\n";
         if (a.reply) return a;
     }
     for (; i < argc; ++i) {

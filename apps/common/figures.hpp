@@ -114,13 +114,133 @@ inline void attention_picture(const std::vector<AttentionPanel>& panels, const f
     require(status == CAIRO_STATUS_SUCCESS, path.string(), "cannot write the attention picture");
 }
 
-// One frame's picture: its target with the most references, to show the weights clearly.
-inline void attention_picture(const Frame& f, const std::vector<TargetPrediction>& pred, const fs::path& path) {
-    if (pred.empty()) return;
-    std::size_t t = 0;
-    for (std::size_t i = 0; i < pred.size(); ++i)
-        if (pred[i].references.size() > pred[t].references.size()) t = i;
-    attention_picture({{&f, pred[t], t, ""}}, path);
+// One frame's picture (r4d predict --draw): every target in yellow with its number, predicted
+// distance (and 90 % interval where the model has a spread) and true distance; every reference
+// it used as a line from the target's box to the reference's, coloured by that target's fusion
+// weight (blue low, red high), each reference box labelled with its distance; labels placed so
+// that none overlaps another; a legend below the image.
+inline void frame_picture(const Frame& f, const std::vector<TargetPrediction>& pred, const fs::path& path) {
+    require(pred.size() == f.targets.size(), path.string(), "expected one prediction per target, got ", pred.size(),
+            " for ", f.targets.size());
+    const double scale = f.width <= 640 ? 3 : 1;  // small worlds drawn larger
+    const int width = int(f.width * scale), image_height = int(f.height * scale), legend = 40;
+    cairo_surface_t* surface = cairo_image_surface_create(CAIRO_FORMAT_RGB24, width, image_height + legend);
+    cairo_t* cr = cairo_create(surface);
+    const int stride = cairo_image_surface_get_stride(surface);
+    unsigned char* px = cairo_image_surface_get_data(surface);
+    cairo_surface_flush(surface);
+    for (int y = 0; y < image_height + legend; ++y)
+        for (int x = 0; x < width; ++x) {
+            const auto c = [&](int k) {  // a frame without an image (geometry only) is drawn on grey
+                if (y >= image_height) return std::uint32_t(24);
+                return f.image ? std::uint32_t(std::clamp((*f.image)(int(y / scale), int(x / scale), k), 0.0f, 1.0f) * 255)
+                               : std::uint32_t(48);
+            };
+            *(reinterpret_cast<std::uint32_t*>(px + y * stride) + x) = (c(0) << 16) | (c(1) << 8) | c(2);
+        }
+    cairo_surface_mark_dirty(surface);
+    // Blue (weight 0) to red (the largest weight a target gave one reference).
+    const auto weight_colour = [&](double w) {
+        cairo_set_source_rgb(cr, 0.2 + 0.8 * w, 0.35 * (1 - w) + 0.1, 1 - 0.9 * w);
+    };
+    const auto rect = [&](const Box2D& b, double line) {
+        cairo_set_line_width(cr, line);
+        cairo_rectangle(cr, b.x1() * scale, b.y1() * scale, b.width() * scale, b.height() * scale);
+        cairo_stroke(cr);
+    };
+    cairo_select_font_face(cr, "sans", CAIRO_FONT_SLANT_NORMAL, CAIRO_FONT_WEIGHT_BOLD);
+    cairo_set_font_size(cr, 11);
+    // Labels on dark plates, each moved down (then up) from where it wants to be until it overlaps
+    // no label placed before it.
+    struct Plate {
+        double x, y, w, h;
+    };
+    std::vector<Plate> placed;
+    const auto label = [&](const std::string& text, double x, double y, double r, double g, double b) {
+        cairo_text_extents_t e;
+        cairo_text_extents(cr, text.c_str(), &e);
+        Plate p{std::clamp(x, 0.0, std::max(0.0, width - e.x_advance - 4)), y, e.x_advance + 4, 14};
+        const auto overlaps = [&](const Plate& q) {
+            return std::any_of(placed.begin(), placed.end(), [&](const Plate& o) {
+                return q.x < o.x + o.w && o.x < q.x + q.w && q.y < o.y + o.h && o.y < q.y + q.h;
+            });
+        };
+        for (int step = 1; overlaps(p) && step < 200; ++step)
+            p.y = y + (step % 2 ? 1 : -1) * 15.0 * ((step + 1) / 2);
+        p.y = std::clamp(p.y, 0.0, double(image_height) - p.h);
+        placed.push_back(p);
+        cairo_set_source_rgba(cr, 0, 0, 0, 0.7);
+        cairo_rectangle(cr, p.x, p.y, p.w, p.h);
+        cairo_fill(cr);
+        cairo_set_source_rgb(cr, r, g, b);
+        cairo_move_to(cr, p.x + 2, p.y + 11);
+        cairo_show_text(cr, text.c_str());
+    };
+    char text[128];
+    std::vector<bool> used(f.references.size(), false);
+    for (std::size_t t = 0; t < pred.size(); ++t) {  // the lines first, under the boxes and labels
+        const TargetPrediction& p = pred[t];
+        double top = 0;
+        for (const double w : p.weights) top = std::max(top, w);
+        const Box2D& a = f.targets[t].box;
+        for (std::size_t k = 0; k < p.references.size(); ++k) {
+            const std::size_t r = std::size_t(p.references[k]);
+            used[r] = true;
+            const Box2D& b = f.references[r].box;
+            weight_colour(top > 0 && k < p.weights.size() ? p.weights[k] / top : 0);
+            cairo_set_line_width(cr, 1.5);
+            cairo_move_to(cr, a.center_x() * scale, a.center_y() * scale);
+            cairo_line_to(cr, b.center_x() * scale, b.center_y() * scale);
+            cairo_stroke(cr);
+        }
+    }
+    for (std::size_t r = 0; r < f.references.size(); ++r) {
+        if (!used[r]) continue;
+        const auto& ref = f.references[r];
+        cairo_set_source_rgb(cr, 0.55, 0.8, 1);
+        rect(ref.box, 1.5);
+        std::snprintf(text, sizeof text, "%s %.1f m", r4d::to_string(ref.kind).c_str(), ref.distance);
+        label(text, ref.box.x1() * scale, ref.box.y1() * scale - 15, 0.55, 0.8, 1);
+    }
+    for (std::size_t t = 0; t < pred.size(); ++t) {
+        const TargetPrediction& p = pred[t];
+        const Target& target = f.targets[t];
+        cairo_set_source_rgb(cr, 1, 0.9, 0);
+        rect(target.box, 2.5);
+        std::string s = "#" + std::to_string(t) + " " + (std::snprintf(text, sizeof text, "%.1f m", p.distance), text);
+        if (p.spread.known()) {
+            const r4d::Interval i = p.interval(0.9);
+            std::snprintf(text, sizeof text, " [%.1f, %.1f]", i.low, i.high);
+            s += text;
+        }
+        if (target.distance) s += (std::snprintf(text, sizeof text, ", true %.1f m", *target.distance), text);
+        label(s, target.box.x1() * scale, target.box.y2() * scale + 2, 1, 0.9, 0);
+    }
+    // The legend: what the colours say, and the weight scale.
+    cairo_set_font_size(cr, 11);
+    const double ly = image_height + 24;
+    cairo_set_source_rgb(cr, 1, 0.9, 0);
+    cairo_move_to(cr, 8, ly);
+    cairo_show_text(cr, pred.front().spread.known() ? "target: #, predicted [90 % interval], true" : "target: #, predicted, true");
+    cairo_set_source_rgb(cr, 0.55, 0.8, 1);
+    cairo_move_to(cr, 300, ly);
+    cairo_show_text(cr, "reference: kind, distance");
+    cairo_set_source_rgb(cr, 0.9, 0.9, 0.9);
+    cairo_move_to(cr, 480, ly);
+    cairo_show_text(cr, "fusion weight (of the target's largest): 0");
+    for (int i = 0; i < 60; ++i) {
+        weight_colour(i / 59.0);
+        cairo_rectangle(cr, 720 + i, ly - 9, 1, 10);
+        cairo_fill(cr);
+    }
+    cairo_set_source_rgb(cr, 0.9, 0.9, 0.9);
+    cairo_move_to(cr, 784, ly);
+    cairo_show_text(cr, "1");
+    cairo_destroy(cr);
+    fs::create_directories(path.parent_path());
+    const auto status = cairo_surface_write_to_png(surface, path.string().c_str());
+    cairo_surface_destroy(surface);
+    require(status == CAIRO_STATUS_SUCCESS, path.string(), "cannot write the frame picture");
 }
 
 // One line of the per-range chart: a method's name and its metrics per distance bin.

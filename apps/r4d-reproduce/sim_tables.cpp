@@ -19,7 +19,7 @@ void table_main(const Split& d, const Scale& all, Report& rep, const fs::path& o
     RunOptions o{.sigma = s.sigma};
     if (with_picture)
         o.inspect = [&](const Frame& f, const std::vector<TargetPrediction>& p, int i) {
-            figures::attention_picture(f, p, out / ("attention_" + std::to_string(i) + ".png"));
+            figures::frame_picture(f, p, out / ("frame_" + std::to_string(i) + ".png"));
         };
     run_fp32_and_bf16<R4D>(rows, "R4D", d, s, o);
     rep.add("main", "Main comparison (paper Tables 1 and 2)", rows);
@@ -237,7 +237,7 @@ void table_attention(const Split& d, const Scale& all, Report& rep, const fs::pa
     train::TrainReport report;
     auto r4d = train_model<R4D>("R4D", d.train, s, {.sigma = s.sigma}, 1, report);
     for (std::size_t i = 0; i < d.val.size() && i < 3; ++i)
-        figures::attention_picture(d.val[i], r4d->predict(d.val[i]), out / ("attention_" + std::to_string(i) + ".png"));
+        figures::frame_picture(d.val[i], r4d->predict(d.val[i]), out / ("frame_" + std::to_string(i) + ".png"));
     best_and_worst_picture(*r4d, d.val, out / "attention_best_worst.png");
     rep.add("attention", "Attention pictures (paper Figure 8: attention_*.png)", {evaluate_row("R4D", *r4d, d, {}, report.seconds)});
 }
@@ -473,18 +473,6 @@ void require_same_frames(const std::vector<Frame>& a, const std::vector<Frame>& 
             "sim --table temporal", "two evaluations of the val drives see different frames");
 }
 
-// A model that ignores the "estimate" references: the model that streams the frames another
-// model trains on, which never saw estimates itself.
-template <class Model>
-struct WithoutEstimates {
-    const Model* model;
-    std::vector<TargetPrediction> predict(const Frame& f) const {
-        Frame g = f;
-        std::erase_if(g.references, [](const Reference& r) { return r.past && !r.past->measured; });
-        return model->predict(g);
-    }
-};
-
 // Per box condition: single-frame DisNet and R4D, DisNet smoothed along each track, the size-ratio
 // rule from the track's last LiDAR measurement, temporal R4D; then the temporal models on val
 // tracks with id switches. Every model trains on the train drives with the same boxes.
@@ -504,10 +492,7 @@ void table_temporal(const fs::path& out, const Scale& all, Report& rep, std::uin
     rep.fields["temporal_world"]["root"] = root.string();
     const auto train_drives = data::read_sequences(root, "train"), val_drives = data::read_sequences(root, "val");
     const auto frames_of = [](const std::vector<data::Sequence>& drives, const data::SequenceFrameOptions& o) {
-        std::vector<Frame> out;
-        for (const auto& q : drives)
-            for (Frame& f : data::sequence_frames(q, o)) out.push_back(std::move(f));
-        return out;
+        return data::sequence_frames(std::span<const data::Sequence>(drives), o);
     };
     std::vector<Row> rows;
     for (const double noise : {0.0, 0.05}) {
@@ -551,23 +536,17 @@ void table_temporal(const fs::path& out, const Scale& all, Report& rep, std::uin
         // streamed by the model of the other half), and streams the val drives itself.
         const StreamOptions own{.history = TrackHistoryOptions{}, .own_estimates = true};
         const auto streamed = [&](const auto& model, const std::vector<data::Sequence>& drives, const data::SequenceFrameOptions& o) {
-            std::vector<Frame> out;
-            for (const data::Sequence& q : drives)
-                for (Frame& f : run_stream(model, stream_frames(q, o), own)) out.push_back(std::move(f));
-            return out;
+            return run_stream(model, std::span<const data::Sequence>(drives), o, own);
         };
-        std::vector<Frame> with_estimates;
         double estimates_s = 0;
-        for (int half : {0, 1}) {
-            std::vector<data::Sequence> fit, streamed_drives;
-            for (std::size_t q = 0; q < train_drives.size(); ++q) (int(q % 2) == half ? fit : streamed_drives).push_back(train_drives[q]);
-            train::TrainReport r;
-            auto m = train_model<TemporalR4D>("temporal R4D on half " + std::to_string(half) + ", " + boxes, frames_of(fit, with_past), s,
-                                              {.sigma = sigma}, 1, r);
-            estimates_s += r.seconds;
-            for (Frame& f : streamed(WithoutEstimates<TemporalR4D>{m.get()}, streamed_drives, with_past))
-                with_estimates.push_back(std::move(f));
-        }
+        const std::vector<Frame> with_estimates =
+            streamed_training_frames(train_drives, with_past, own, [&, half = 0](std::vector<Frame> fit) mutable {
+                train::TrainReport r;
+                auto m = train_model<TemporalR4D>("temporal R4D on half " + std::to_string(half++) + ", " + boxes, fit, s,
+                                                  {.sigma = sigma}, 1, r);
+                estimates_s += r.seconds;
+                return m;
+            });
         train::TrainReport estimates_report;
         auto estimates_r4d = train_model<TemporalR4D>("temporal R4D with estimates, " + boxes, with_estimates, s,
                                                       {.sigma = sigma}, 1, estimates_report);

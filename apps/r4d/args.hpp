@@ -9,7 +9,7 @@ constexpr const char* usage =
     "usage: r4d models\n"
     "       r4d train --root DIR --split S [--val-split S] --model NAME --out FILE\n"
     "                 [--epochs N] [--sigma METRES] [--seed N] [--cutoff METRES] [--radar] [--map] [--resume]\n"
-    "                 [--calibration-split S]\n"
+    "                 [--calibration-split S] [--estimates N]\n"
     "       r4d predict --model FILE|NAME --root DIR --split S --out DIR [--draw DIR] [--targets DIR]\n"
     "                   [--no-sample-check] [--precision fp32|bf16]\n"
     "       r4d evaluate --model FILE|NAME --root DIR --split S [--out DIR] [--targets DIR] [--no-sample-check]\n"
@@ -23,10 +23,15 @@ constexpr const char* usage =
     "            --calibration-split (models with an uncertainty head, *-laplace): after training, scales\n"
     "            the spread by a factor and a power of the distance so that 90 % intervals cover 90 %\n"
     "            of that split's targets (drives the model did not train on, and not those you report)\n"
+    "            --estimates (geometry-temporal): per track, the model's own earlier estimates it takes as\n"
+    "            references besides the track's LiDAR measurements (4; 0: measured only); with N > 0 it trains\n"
+    "            on the drives as streamed by two models of the other half of the drives (3 trainings)\n"
     "  predict   writes DIR/<id>.txt (KITTI label lines of the targets, the predicted distance as the\n"
     "            location's z) and DIR/<id>.json (references used, fusion weights; with an uncertainty\n"
     "            head the spread and the 80 % and 90 % intervals) per frame, and with ground truth\n"
-    "            DIR/metrics.json and metrics.md; --draw writes attention pictures\n"
+    "            DIR/metrics.json and metrics.md; --draw writes a picture per frame; on a tracking root\n"
+    "            DIR/<seq>.txt (label_02 lines of the targets) and DIR/<seq>/<frame>.json, each sequence\n"
+    "            streamed frame by frame (a temporal model with its own earlier estimates)\n"
     "  evaluate  prints the seven metrics and per-range bins (with an uncertainty head also the\n"
     "            intervals' coverage and width); --out writes metrics.json and metrics.md\n"
     "  --no-sample-check  loads the model without re-running its parity sample (a check that the\n"
@@ -34,14 +39,16 @@ constexpr const char* usage =
     "  --precision  bf16: the model's trunk and ROI FCs run in bf16 (oneDNN; AVX512_BF16 or AMX), where\n"
     "            this build and CPU can (else a note, and fp32); fp32 (default): r4d's reference code\n"
     "  --model   a file, or the name of a bundled model (r4d models lists them)\n"
+    "  --root    a KITTI object-format folder (label_2/), or a tracking one (label_02/, calib/, oxts/,\n"
+    "            lidar/; the geometry models; geometry-temporal reads only these): docs/data.md\n"
     "  --cutoff  the pseudo long-range rule: targets at z >= METRES, LiDAR references nearer (40)\n"
     "  --targets a detector's boxes as the targets: DIR/<id>.txt in KITTI format; those of Car, Van, Truck\n"
     "            that no reference covers (IoU >= 0.5); ground truth from the label target each overlaps\n";
 
 inline const tool::args::Spec& arguments() {
     using namespace tool::args;
-    const Flag root = required(path("--root", "DIR", "a KITTI object-format folder"));
-    const Flag split = required(text("--split", "S", "an image set: DIR/ImageSets/S.txt"));
+    const Flag root = required(path("--root", "DIR", "a KITTI object-format or tracking folder"));
+    const Flag split = required(text("--split", "S", "an image set (object root) or sequence list (tracking root): DIR/ImageSets/S.txt"));
     const Flag model = required(text("--model", "FILE|NAME", "a file, or the name of a bundled model (r4d models)"));
     const Flag targets = path("--targets", "DIR", "a detector's boxes as the targets: DIR/<id>.txt (KITTI format)");
     const Flag no_check = on("--no-sample-check", "load the model without re-running its parity sample");
@@ -59,12 +66,13 @@ inline const tool::args::Spec& arguments() {
            number("--cutoff", "METRES", 1, 1000, "targets at z >= METRES, LiDAR references nearer (default 40)"),
            on("--radar", "references from radar/"), on("--map", "references from map/"),
            on("--resume", "continue from FILE.state"),
-           text("--calibration-split", "S", "calibrate the uncertainty head's spread on S (*-laplace models)")},
+           text("--calibration-split", "S", "calibrate the uncertainty head's spread on S (*-laplace models)"),
+           integer("--estimates", "N", 0, 100, "geometry-temporal: own earlier estimates per track as references (4)")},
           {},
           "trains NAME with its recipe on the split's pseudo long-range targets and writes FILE"},
          {"predict",
           {model, root, split, required(path("--out", "DIR", "per frame DIR/<id>.txt and DIR/<id>.json")),
-           path("--draw", "DIR", "attention pictures"), targets, no_check, precision},
+           path("--draw", "DIR", "a picture per frame: targets, references, fusion weights"), targets, no_check, precision},
           {},
           "predicts the distance of every target"},
          {"evaluate",

@@ -6,7 +6,9 @@
 //   r4d evaluate --model FILE|NAME --root DIR --split S [--out DIR] [--targets DIR]
 //
 // A root is any KITTI object-format folder (label_2, calib, ImageSets; image_2 where the model
-// needs images; the synthetic world's lidar/radar/map sidecars where present, docs/data.md).
+// needs images; the synthetic world's lidar/radar/map sidecars where present, docs/data.md), or a
+// KITTI tracking folder (label_02, calib, oxts, lidar/ with the LiDAR detections of tracks) for
+// the geometry models: geometry-temporal reads only these, with the track's past as references.
 // Targets are the label objects of the pseudo long-range rule (Car, Van, Truck at z >= the
 // cutoff), or a detector's boxes (--targets), references come from the LiDAR labels (or the lidar/ detections) nearer than the
 // cutoff, and from radar/ and map/ with --radar and --map. The model file records the model's
@@ -15,11 +17,13 @@
 // Exit status: 0 done, 1 bad data or a failure, 2 a usage error (common/tool.hpp); the arguments: args.hpp.
 #include <r4d/data/detections.hpp>
 #include <r4d/data/frames.hpp>
+#include <r4d/data/sequence_frames.hpp>
 #include <r4d/eval/evaluate.hpp>
 #include <r4d/eval/table.hpp>
 #include <r4d/io/safetensors.hpp>
 #include <r4d/models/recipes.hpp>
 #include <r4d/models/predictor.hpp>
+#include <r4d/stream/sequence.hpp>
 #include <r4d/train/trainer.hpp>
 
 #include <nlohmann/json.hpp>
@@ -74,7 +78,6 @@ std::vector<fs::path> source_model_folders() {
 // Below this many targets a calibration factor is noted as rough (its 90 % quantile rests on a few).
 constexpr std::size_t min_calibration_targets = 30;
 
-const std::vector<double> range_bins{0, 40, 50, 60, 70, 80, 100, 150, std::numeric_limits<double>::infinity()};
 
 void write_metrics(const fs::path& dir, const std::string& title, const eval::Evaluation& e, const ModelFile& m) {
     json j = e;  // the metrics schema (docs/data.md, "Metrics files")
@@ -90,7 +93,48 @@ void write_metrics(const fs::path& dir, const std::string& title, const eval::Ev
 struct Inputs {
     std::vector<Frame> frames;
     std::vector<std::vector<Object3D>> lines;
+    // A tracking root's: per frame its target lines with frame and track id (written back per
+    // sequence), and the sequence ids in the split's order.
+    std::vector<std::vector<kitti::TrackedObject>> tracked;
+    std::vector<std::string> sequences;
 };
+
+// A temporal model reads tracking roots only: a usage error before any work.
+void require_root_for(const models::ModelInfo& info, const fs::path& root, const Args& a) {
+    if (info.temporal && !data::is_tracking_root(root))
+        throw a.error("model '" + std::string(info.name) + "' reads a tracking root (label_02/, calib/, oxts/, lidar/: docs/data.md); " +
+                      root.string() + " has no label_02/");
+}
+
+// A temporal model's track history, as its file records it.
+TrackHistoryOptions history_of(const DataOptions& d) { return d.history.value_or(TrackHistoryOptions{}); }
+
+// A tracking root's frames for `info` (models::load_root_frames: streamed by `model` where it
+// takes its own estimates), and per frame its target lines with frame and track id.
+Inputs load_tracking_inputs(const fs::path& root, const std::string& split, const models::ModelInfo& info,
+                            const DataOptions& d, const models::Predictor* model) {
+    Inputs in;
+    in.frames = models::load_root_frames(root, split, info, d, false, model);
+    const std::vector<data::Sequence> drives = data::read_sequences(root, split);
+    const data::SequenceFrameOptions o = models::sequence_options(info, d);
+    std::map<std::string, const data::Sequence*> by_id;
+    for (const data::Sequence& q : drives) by_id[q.id] = &q, in.sequences.push_back(q.id);
+    for (const Frame& f : in.frames) {
+        const auto slash = f.id.rfind('/');
+        const data::Sequence& q = *by_id.at(f.id.substr(0, slash));
+        const std::size_t index = std::stoul(f.id.substr(slash + 1));
+        std::vector<kitti::TrackedObject> lines;
+        for (const kitti::TrackedObject& t : q.frames.at(index).labels)
+            if (o.rule.is_target(t.object)) lines.push_back(t);
+        require(lines.size() == f.targets.size(), (root / "label_02" / (q.id + ".txt")).string(), "frame ", index,
+                ": expected ", f.targets.size(), " target lines, found ", lines.size());
+        std::vector<Object3D> objects;
+        for (const kitti::TrackedObject& t : lines) objects.push_back(t.object);
+        in.lines.push_back(std::move(objects));
+        in.tracked.push_back(std::move(lines));
+    }
+    return in;
+}
 
 // Targets are the labels' (the pseudo long-range rule), or with `detections` a detector's boxes:
 // <detections>/<id>.txt in KITTI format, matched as data::match_detections does (a target class,
@@ -137,7 +181,10 @@ template <class Est>
 int train_command(const Args& a, const models::ModelInfo& info) {
     const fs::path root = a.get("--root"), out = a.get("--out");
     const std::string split = a.get("--split");
-    const DataOptions d{a.number("--cutoff", 40), a.on("--radar"), a.on("--map")};
+    DataOptions d{a.number("--cutoff", 40), a.on("--radar"), a.on("--map")};
+    if (a.find("--estimates") && !info.temporal)
+        throw a.error("--estimates belongs to the temporal models (geometry-temporal), not '" + std::string(info.name) + "'");
+    if (info.temporal) d.history = TrackHistoryOptions{.estimates = a.integer<int>("--estimates", TrackHistoryOptions{}.estimates)};
     train::TrainerOptions t = models::default_recipe(info);
     t.epochs = a.integer<int>("--epochs", t.epochs);
     if (a.find("--sigma")) {  // distance augmentation, metres; 0: none
@@ -158,22 +205,41 @@ int train_command(const Args& a, const models::ModelInfo& info) {
     t.keep_best = a.find("--val-split").has_value();  // the model file gets the best epoch on it
     train::Trainer<Est> trainer(t);
 
-    const auto fo = frame_options(info, d, false);
-    const std::vector<Frame> frames = data::load_frames(root, split, fo);
+    // An object root's frames, or a tracking root's (a temporal model's with the track's LiDAR past).
+    require_root_for(info, root, a);
+    const auto load = [&](const std::string& s) { return models::load_root_frames<models::Predictor>(root, s, info, d); };
+    std::vector<Frame> frames;
+    if (info.temporal && history_of(d).estimates > 0) {
+        // With its own estimates: it trains on the drives as streamed by models that did not train
+        // on them (stream/sequence.hpp, streamed_training_frames), two more runs of the recipe.
+        const std::vector<data::Sequence> drives = data::read_sequences(root, split);
+        int half = 0;
+        frames = streamed_training_frames(drives, models::sequence_options(info, d),
+                                          {.history = history_of(d), .own_estimates = true}, [&](std::vector<Frame> fit) {
+                                              train::TrainerOptions h = t;
+                                              h.resume.clear(), h.keep_best = false;
+                                              h.label = t.label + " (streams half " + std::to_string(half++) + ")";
+                                              auto m = models::make_unique<Est>({.seed = seed});
+                                              train::Trainer<Est>(h).fit(*m, fit, {});
+                                              return m;
+                                          });
+    } else {
+        frames = load(split);
+    }
     std::size_t targets = 0;
     for (const Frame& f : frames) targets += f.targets.size();
     require(targets > 0, root.string(), "split '", split, "' has no target under the pseudo long-range rule (cutoff ",
             d.cutoff, " m)");
     std::vector<Frame> val;
     if (const auto v = a.find("--val-split")) {
-        val = data::load_frames(root, *v, fo);
+        val = load(*v);
         require(!val.empty(), root.string(), "validation split '", *v, "' has no target");
     }
     std::vector<Frame> calibration;
     if (const auto c = a.find("--calibration-split")) {
         require(info.spread, "--calibration-split", "model '", info.name,
                 "' has no uncertainty head (the *-laplace models have one)");
-        calibration = data::load_frames(root, *c, fo);
+        calibration = load(*c);
         require(!calibration.empty(), root.string(), "calibration split '", *c, "' has no target");
         // Calibrating on frames the model trained on would scale its spread to its training error.
         // (A frame of both splits has the same targets in both, so it is among `frames`.)
@@ -261,12 +327,18 @@ int predict_or_evaluate(const Args& a, bool predict) {
             std::fprintf(stderr, "r4d: note: --precision bf16: this model has no part that runs in bf16 here (a trunk "
                                  "or ROI FCs, with oneDNN in the build and AVX512_BF16 in the CPU); running fp32\n");
     }
-    Inputs in = load_inputs(root, split, info, m.data, predict, detections);
+    const bool tracking = data::is_tracking_root(root);
+    if (tracking && detections) throw a.error("--targets reads an object root's frames; " + root.string() + " is a tracking root");
+    require_root_for(info, root, a);
+    Inputs in = tracking ? load_tracking_inputs(root, split, info, m.data, &predictor)
+                         : load_inputs(root, split, info, m.data, predict, detections);
     const std::string title = std::string(info.name) + " (" + m.path.filename().string() + ") on " + root.string() +
                               " / " + split + (detections ? ", targets from " + detections->string() : "");
 
     if (predict) {
         std::size_t targets = 0;
+        std::map<std::string, std::vector<kitti::TrackedObject>> sequence_lines;  // a tracking root's, per sequence
+        for (const std::string& q : in.sequences) sequence_lines[q];
         for (std::size_t i = 0; i < in.frames.size(); ++i) {
             const Frame& f = in.frames[i];
             const std::vector<TargetPrediction> pred = predictor.predict(f);
@@ -286,11 +358,15 @@ int predict_or_evaluate(const Args& a, bool predict) {
                               {"confidence", r.confidence},
                               {"weight", p.weights[k]}};
                     if (k < p.relative.size()) e["relative"] = p.relative[k];
+                    if (r.past)  // an earlier observation of the target's track
+                        e["past"] = {{"track", r.past->track}, {"age", r.past->age}, {"ego_advance", r.past->ego_advance},
+                                     {"measured", r.past->measured}};
                     refs.push_back(std::move(e));
                 }
                 const Target& target = f.targets[t];
                 json tj = {{"index", t},
                            {"type", target.type},
+                           {"track", target.track},
                            {"box", {target.box.x1(), target.box.y1(), target.box.x2(), target.box.y2()}},
                            {"distance", p.distance},
                            {"true_distance", target.distance ? json(*target.distance) : json(nullptr)}};
@@ -305,11 +381,22 @@ int predict_or_evaluate(const Args& a, bool predict) {
                 tj["references"] = std::move(refs);
                 targets_json.push_back(std::move(tj));
             }
-            kitti::write_labels(*out / (f.id + ".txt"), lines);
+            if (tracking) {  // <seq>/<frame>: the frame's files in a folder per sequence
+                const std::string q = f.id.substr(0, f.id.rfind('/'));
+                for (std::size_t t = 0; t < lines.size(); ++t) {
+                    in.tracked[i][t].object.location = lines[t].location;
+                    sequence_lines[q].push_back(in.tracked[i][t]);
+                }
+                for (const auto& dir : {out, draw})
+                    if (dir) fs::create_directories(*dir / q);
+            } else {
+                kitti::write_labels(*out / (f.id + ".txt"), lines);
+            }
             io::write_text_atomically(*out / (f.id + ".json"),
                                       json{{"id", f.id}, {"model", m.name}, {"targets", std::move(targets_json)}}.dump(2) + "\n");
-            if (draw && !pred.empty()) figures::attention_picture(f, pred, *draw / (f.id + ".png"));
+            if (draw && !pred.empty()) figures::frame_picture(f, pred, *draw / (f.id + ".png"));
         }
+        for (const auto& [q, lines] : sequence_lines) kitti::write_tracking_labels(*out / (q + ".txt"), lines);
         std::fprintf(stderr, "r4d predict: %zu frames, %zu targets -> %s\n", in.frames.size(), targets,
                      out->string().c_str());
     }
@@ -328,7 +415,7 @@ int predict_or_evaluate(const Args& a, bool predict) {
         require(predict, root.string(), "evaluate needs targets with ground-truth distances in split '", split, "'");
         return 0;
     }
-    const eval::Evaluation e = eval::evaluate(predictor, in.frames, 8, range_bins);
+    const eval::Evaluation e = eval::evaluate(predictor, in.frames, 8, eval::range_bin_edges());
     std::cout << eval::markdown_evaluation(title, e) << std::flush;
     if (unknown > 0) std::cout << unknown << " target(s) without ground truth are not in the metrics\n";
     if (out) write_metrics(*out, title, e, m);

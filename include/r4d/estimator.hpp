@@ -11,3 +11,4 @@
 #include "r4d/heads/heads.hpp"
 #include "r4d/model/concepts.hpp"
 #include "r4d/nn/threads.hpp"
+#include "r4d/version.hpp"

@@ -13,6 +13,10 @@
 //   geometry-laplace, image-laplace
 //                geometry and image with an uncertainty head (LaplaceHead): the same distance,
 //                and an interval for it (TargetPrediction::spread, ::interval)
+//   geometry-temporal
+//                geometry with a track's own past as references (references::TrackHistory: its
+//                LiDAR measurements and the model's own earlier estimates) and the temporal pair
+//                features; reads tracking roots, streamed (r4d::Stream)
 //
 // Every composition here has both heads (absolute or Laplace, and relative) except zhu (no
 // references, no relative head). The image models share one small trunk (ResNet-18 at base width 8, stopped
@@ -38,7 +42,7 @@ using GeometryR4D = Estimator<backbone::None, GeometryNode, GeometryPairs, Atten
 using GeometryR4DNA = Estimator<backbone::None, GeometryNode, GeometryPairs, fusion::Mean, Heads>;
 using GeometryR4DLaplace = Estimator<backbone::None, GeometryNode, GeometryPairs, Attention, LaplaceHeads>;
 // Geometry R4D with a track's own past as references (references::TrackHistory): the pairs add
-// the temporal features. Not yet a model-file composition (`r4d train` does not make it).
+// the temporal features.
 using GeometryTemporalPairs = edges<SharedReference, GeoRatio<width>, TemporalFeatures<32>>;
 using GeometryTemporalR4D = Estimator<backbone::None, GeometryNode, GeometryTemporalPairs, Attention, Heads>;
 
@@ -87,9 +91,10 @@ struct ModelInfo {
     bool images = false;           // needs image_2/
     bool references = true;        // uses references (LiDAR, radar, map)
     bool spread = false;           // has an uncertainty head (intervals; r4d train --calibration-split)
+    bool temporal = false;         // takes a track's past as references (needs a tracking root)
 };
 
-inline constexpr std::array<ModelInfo, 7> catalogue{{
+inline constexpr std::array<ModelInfo, 8> catalogue{{
     {"geometry", "2D boxes (labels or a detector's) and references", "geometry-only R4D: box size and class, ratio pair cues, attention", false, true},
     {"geometry-na", "2D boxes (labels or a detector's) and references", "geometry-only R4D-NA: as geometry, mean fusion", false, true},
     {"image", "images, 2D boxes and references", "image R4D: ROI feature + box geometry, union ROI + geo-distance pairs, attention", true, true},
@@ -97,6 +102,8 @@ inline constexpr std::array<ModelInfo, 7> catalogue{{
     {"zhu", "images and 2D boxes", "Zhu & Fang 2019: the target's ROI feature, no references", true, false},
     {"geometry-laplace", "2D boxes (labels or a detector's) and references", "geometry with an uncertainty head: the distance and an interval", false, true, true},
     {"image-laplace", "images, 2D boxes and references", "image with an uncertainty head: the distance and an interval", true, true, true},
+    {"geometry-temporal", "a tracking root: 2D boxes with track ids, references, ego poses",
+     "geometry with the track's own past (LiDAR measurements, own estimates) as references, streamed", false, true, false, true},
 }};
 
 inline const ModelInfo* find_model(std::string_view name) {
@@ -117,7 +124,8 @@ bool with_model(std::string_view name, Fn&& f) {
            call.template operator()<ImageR4D>("image") || call.template operator()<ImageR4DNA>("image-na") ||
            call.template operator()<ZhuFang>("zhu") ||
            call.template operator()<GeometryR4DLaplace>("geometry-laplace") ||
-           call.template operator()<ImageR4DLaplace>("image-laplace");
+           call.template operator()<ImageR4DLaplace>("image-laplace") ||
+           call.template operator()<GeometryTemporalR4D>("geometry-temporal");
 }
 
 }  // namespace r4d::models
@@ -135,7 +143,9 @@ bool with_model(std::string_view name, Fn&& f) {
     X(GeometryR4DNA, backbone::None, models::GeometryNode, models::GeometryPairs, fusion::Mean,     \
       models::Heads)                                                                               \
     X(GeometryR4DLaplace, backbone::None, models::GeometryNode, models::GeometryPairs,              \
-      models::Attention, models::LaplaceHeads)
+      models::Attention, models::LaplaceHeads)                                                     \
+    X(GeometryTemporalR4D, backbone::None, models::GeometryNode, models::GeometryTemporalPairs,     \
+      models::Attention, models::Heads)
 #define R4D_IMAGE_MODELS(X)                                                                       \
     X(ImageR4D, models::SmallTrunk, models::ImageNode, models::ImagePairs, models::Attention,       \
       models::Heads)                                                                               \

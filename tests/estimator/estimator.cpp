@@ -9,6 +9,8 @@
 
 #include <algorithm>
 #include <cstdio>
+#include <memory>
+#include <set>
 #include <span>
 #include <filesystem>
 
@@ -507,12 +509,18 @@ TEST_CASE("distance augmentation leaves the targets of a frame without reference
     }
 }
 
-TEST_CASE("r4d::Stream fed frame by frame equals the batch path on the same history; keeps its own estimates") {
-    const fs::path root = fs::temp_directory_path() / "r4d_test_estimator_stream";
+// `count` small synthetic drives of `seconds` each in a fresh temporary folder `name`.
+static fs::path small_drives(const std::string& name, double seconds, std::uint64_t seed, int count) {
+    const fs::path root = fs::temp_directory_path() / name;
     fs::remove_all(root);
     sim::WorldSettings cfg;
     cfg.width = 320, cfg.height = 96, cfg.supersample = 1;
-    sim::write_sequences(root, cfg, sim::SequenceSettings{8.0, 10}, 21, 1, 0);
+    sim::write_sequences(root, cfg, sim::SequenceSettings{seconds, 10}, seed, count, 0);
+    return root;
+}
+
+TEST_CASE("r4d::Stream fed frame by frame equals the batch path on the same history; keeps its own estimates") {
+    const fs::path root = small_drives("r4d_test_estimator_stream", 8.0, 21, 1);
     const data::Sequence seq = data::read_sequence(root, "0000");
     data::SequenceFrameOptions batch_options;
     batch_options.history = TrackHistoryOptions{.measured = 2, .estimates = 0};
@@ -571,5 +579,41 @@ TEST_CASE("r4d::Stream fed frame by frame equals the batch path on the same hist
     StreamFrame back = inputs.front();
     back.time = 0;
     CHECK_THROWS_WITH_AS(stream.push(back), doctest::Contains("does not follow the previous frame"), r4d::Error);
+    fs::remove_all(root);
+}
+
+TEST_CASE("streamed_training_frames: each half of the drives streamed, with estimates, by a model of the other half") {
+    const fs::path root = small_drives("r4d_test_estimator_streamed_training", 4.0, 22, 3);
+    const std::vector<data::Sequence> drives = data::read_sequences(root, "trainval");
+    REQUIRE(drives.size() == 3);
+    const data::SequenceFrameOptions options;
+    const auto prefixes = [](const std::vector<Frame>& frames) {
+        std::set<std::string> p;
+        for (const Frame& f : frames) p.insert(f.id.substr(0, f.id.rfind('/')));
+        return p;
+    };
+    std::vector<std::set<std::string>> fitted;
+    const std::vector<Frame> frames = streamed_training_frames(
+        drives, options, {.history = TrackHistoryOptions{.estimates = 2}, .own_estimates = true}, [&](std::vector<Frame> fit) {
+            for (const Frame& f : fit)
+                for (const Reference& r : f.references) CHECK((!r.past || r.past->measured));  // the batch path's past only
+            fitted.push_back(prefixes(fit));
+            return std::make_unique<TemporalR4D>();
+        });
+    REQUIRE(fitted.size() == 2);
+    CHECK(fitted[0] == std::set<std::string>{drives[0].id, drives[2].id});
+    CHECK(fitted[1] == std::set<std::string>{drives[1].id});
+    // Every frame with targets once, half 0's streamed drive (drive 1) first, with estimates among the references.
+    const std::vector<Frame> all = data::sequence_frames(drives, options);
+    REQUIRE(frames.size() == all.size());
+    CHECK(frames.front().id.starts_with(drives[1].id + "/"));
+    CHECK(prefixes(frames) == prefixes(all));
+    CHECK(std::any_of(frames.begin(), frames.end(), [](const Frame& f) {
+        return std::any_of(f.references.begin(), f.references.end(), [](const Reference& r) { return r.kind == estimate_kind(); });
+    }));
+    CHECK_THROWS_WITH_AS(streamed_training_frames(std::span(drives).first(1), options, {}, [](std::vector<Frame>) {
+                             return std::make_unique<TemporalR4D>();
+                         }),
+                         doctest::Contains("needs two drives or more"), r4d::Error);
     fs::remove_all(root);
 }

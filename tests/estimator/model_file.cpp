@@ -141,6 +141,35 @@ TEST_CASE("models::save writes the metadata; open reports it; a loaded model sav
     ::unsetenv("R4D_MODELS_DIR");
 }
 
+TEST_CASE("a temporal model file records its track history; its sequence options read a tracking root with it") {
+    Folder dir;
+    const fs::path path = dir.path / "temporal.safetensors";
+    auto est = models::make<models::GeometryTemporalR4D>({.seed = 2});
+    models::save(est, path, {.data = {.cutoff = 40, .history = TrackHistoryOptions{.measured = 3, .estimates = 0, .max_age = 12}}});
+    const models::Predictor p = models::open(path.string());
+    CHECK(p.info().name == "geometry-temporal");
+    CHECK(p.info().temporal);
+    REQUIRE(p.data().history);
+    CHECK(p.data().history->measured == 3);
+    CHECK(p.data().history->estimates == 0);
+    CHECK(p.data().history->max_age == 12);
+    const data::SequenceFrameOptions o = models::sequence_options(p.info(), p.data());
+    REQUIRE(o.history);
+    CHECK(o.history->measured == 3);
+    CHECK(o.lidar->range == 40);
+    // A single-frame model reads a tracking root without the track's past; radar or images it cannot.
+    const models::ModelInfo& geometry = *models::find_model("geometry");
+    CHECK_FALSE(models::sequence_options(geometry, {}).history);
+    CHECK_THROWS_WITH_AS(models::sequence_options(geometry, {.radar = true}), doctest::Contains("a tracking root serves"),
+                         r4d::Error);
+    CHECK_THROWS_AS(models::sequence_options(*models::find_model("image"), {}), r4d::Error);
+    // A bad history in the file is an error naming it.
+    est.save(path, {{"r4d.data", R"({"cutoff": 40, "radar": false, "map": false, "history": {"measured": -1, "estimates": 0, "max_age": 1}})"}});
+    CHECK_THROWS_WITH_AS(models::open(path.string()), doctest::Contains("bad history"), r4d::Error);
+    est.save(path, {{"r4d.data", R"({"cutoff": 40, "radar": false, "map": false, "history": {"measured": 1}})"}});
+    CHECK_THROWS_WITH_AS(models::open(path.string()), doctest::Contains("bad r4d.data metadata"), r4d::Error);
+}
+
 TEST_CASE("the bundled model loaded and saved again from C++ keeps its metadata") {
     Folder dir;
     const fs::path bundled = test::source_dir() / "models" / "kitti-geometry.safetensors";

@@ -7,3 +7,9 @@ if(TARGET r4d_cli)
              COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/bundled_model.sh $<TARGET_FILE:r4d_cli> ${PROJECT_SOURCE_DIR}
                      ${CMAKE_CURRENT_BINARY_DIR}/bundled)
 endif()
+# The `r4d` command on a tracking root of a few synthetic drives (geometry-temporal, streamed).
+if(TARGET r4d_cli AND TARGET r4d-sim)
+    add_test(NAME r4d_command_tracking
+             COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/r4d_tracking.sh $<TARGET_FILE:r4d_cli> $<TARGET_FILE:r4d-sim>
+                     ${CMAKE_CURRENT_BINARY_DIR}/tracking)
+endif()

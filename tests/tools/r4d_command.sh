@@ -189,3 +189,23 @@ iv = m["intervals"]
 assert 0 <= iv["coverage80"] <= iv["coverage90"] <= 1 and iv["width90"] > iv["width80"] > 0, iv
 print("r4d command, uncertainty head: %d targets with intervals; 90 %% coverage %.2f" % (n, iv["coverage90"]))
 PY
+
+# --draw: one picture per frame with targets (every target drawn, a legend strip below the image),
+# here with the uncertainty head's intervals.
+"$r4d" predict --model "$work/laplace.safetensors" --root "$root" --split sample --out "$work/pred_draw" --draw "$work/draw" \
+    > /dev/null 2> "$work/draw.log" || { cat "$work/draw.log"; fail "predict --draw"; }
+"$py" - "$work" <<'PY'
+import json, os, struct, sys
+work = sys.argv[1]
+with_targets = sorted(n[:-5] for n in os.listdir(os.path.join(work, "pred_draw"))
+                      if n.endswith(".json") and n != "metrics.json"
+                      and json.load(open(os.path.join(work, "pred_draw", n)))["targets"])
+pictures = sorted(n[:-4] for n in os.listdir(os.path.join(work, "draw")))
+assert pictures == with_targets and pictures, (pictures, with_targets)
+for name in pictures:
+    head = open(os.path.join(work, "draw", name + ".png"), "rb").read(24)
+    assert head[:8] == b"\x89PNG\r\n\x1a\n", name
+    width, height = struct.unpack(">II", head[16:24])
+    assert width >= 1000 and height == 375 + 40, (name, width, height)  # the sample's frame size, the legend
+print("r4d predict --draw: %d pictures" % len(pictures))
+PY

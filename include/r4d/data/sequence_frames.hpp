@@ -13,6 +13,7 @@
 #include <cstdint>
 #include <map>
 #include <optional>
+#include <span>
 #include <utility>
 #include <vector>
 
@@ -134,6 +135,14 @@ inline std::vector<Frame> sequence_frames(const Sequence& original, const Sequen
         frames.push_back(std::move(frame));
     }
     return frames;
+}
+
+// The frames of several sequences, one after the other.
+inline std::vector<Frame> sequence_frames(std::span<const Sequence> sequences, const SequenceFrameOptions& options) {
+    std::vector<Frame> out;
+    for (const Sequence& s : sequences)
+        for (Frame& f : sequence_frames(s, options)) out.push_back(std::move(f));
+    return out;
 }
 
 }  // namespace r4d::data

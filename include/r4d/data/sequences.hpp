@@ -117,6 +117,12 @@ inline Sequence read_sequence(const fs::path& root, std::string_view id) {
     return s;
 }
 
+// Whether `root` is a tracking root (label_02/) rather than an object-format one (label_2/).
+inline bool is_tracking_root(const fs::path& root) {
+    std::error_code error;
+    return fs::is_directory(root / "label_02", error);
+}
+
 // The sequence ids of a split: ImageSets/<split>.txt, or (split "all") every label_02/*.txt.
 inline std::vector<std::string> sequence_ids(const fs::path& root, std::string_view split) {
     const fs::path list = root / "ImageSets" / (std::string(split) + ".txt");

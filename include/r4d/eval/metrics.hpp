@@ -85,6 +85,13 @@ inline const std::vector<double>& default_bin_edges() {
     return edges;
 }
 
+// The bins of the `r4d` command's metrics files and of the Python module's evaluate: finer far out,
+// for a user's roots whose targets go beyond 70 m.
+inline const std::vector<double>& range_bin_edges() {
+    static const std::vector<double> edges{0, 40, 50, 60, 70, 80, 100, 150, std::numeric_limits<double>::infinity()};
+    return edges;
+}
+
 // Metrics per ground-truth bin; edges are increasing, the last may be infinity. Pairs outside
 // [edges.front(), edges.back()) belong to no bin.
 inline std::vector<DistanceBin> metrics_by_distance(std::span<const double> predictions,

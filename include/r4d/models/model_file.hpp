@@ -8,6 +8,7 @@
 //                   (Estimator::save; load makes this process number them alike or refuses)
 //   r4d.model       the catalogue name (models.hpp: "geometry", "image-laplace", ...)
 //   r4d.data        how a root is read for the model, JSON {"cutoff": 40, "radar": false, "map": false}
+//                   and, for a temporal model, "history": {"measured": 2, "estimates": 4, "max_age": 30}
 //   r4d.trained_on  provenance, JSON (`r4d train`: root, split, frames, epochs, seed, ...)
 //
 // models::save(est, path, ModelMetadata) writes the last three; a file written by plain
@@ -26,6 +27,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <map>
+#include <optional>
 #include <set>
 #include <span>
 #include <string>
@@ -35,6 +37,7 @@
 
 #include "r4d/core/error.hpp"
 #include "r4d/data/frames.hpp"
+#include "r4d/data/sequence_frames.hpp"
 #include "r4d/io/safetensors.hpp"
 #include "r4d/models.hpp"
 
@@ -44,10 +47,16 @@ namespace r4d::models {
 struct DataOptions {
     double cutoff = 40;  // the pseudo long-range rule: targets at z >= cutoff, LiDAR references nearer
     bool radar = false, map = false;  // radar/ and map/ references
+    // A temporal model's track history (ModelInfo::temporal): per track, the LiDAR measurements
+    // and own estimates it takes as references; nullopt: TrackHistoryOptions{}.
+    std::optional<TrackHistoryOptions> history{};
 };
 
 inline nlohmann::ordered_json to_json(const DataOptions& d) {
-    return {{"cutoff", d.cutoff}, {"radar", d.radar}, {"map", d.map}};
+    nlohmann::ordered_json j = {{"cutoff", d.cutoff}, {"radar", d.radar}, {"map", d.map}};
+    if (d.history)
+        j["history"] = {{"measured", d.history->measured}, {"estimates", d.history->estimates}, {"max_age", d.history->max_age}};
+    return j;
 }
 
 // r4d.data's text; `where` names the file in errors.
@@ -56,10 +65,21 @@ inline DataOptions data_options_from(const std::string& text, const std::string&
     try {
         const nlohmann::ordered_json j = nlohmann::ordered_json::parse(text);
         d = {j.at("cutoff").get<double>(), j.at("radar").get<bool>(), j.at("map").get<bool>()};
+        if (j.contains("history")) {
+            const auto& h = j.at("history");
+            d.history = TrackHistoryOptions{h.at("measured").get<int>(), h.at("estimates").get<int>(), h.at("max_age").get<double>()};
+        }
     } catch (const nlohmann::json::exception& e) {
         throw Error(where, std::string("bad r4d.data metadata: ") + e.what());
     }
     require(std::isfinite(d.cutoff) && d.cutoff > 0, where, "r4d.data: cutoff must be positive, got ", d.cutoff);
+    if (d.history) {
+        try {
+            d.history->validate();
+        } catch (const Error& e) {
+            throw Error(where, std::string("r4d.data: bad history: ") + e.what());
+        }
+    }
     return d;
 }
 
@@ -76,6 +96,27 @@ inline data::FrameOptions frame_options(const ModelInfo& m, const DataOptions& d
     fo.load_images = m.images;
     fo.keep_frames_without_targets = keep_frames_without_targets;
     return fo;
+}
+
+// The options that read a tracking root (data/sequences.hpp) for model `m`: the targets of the
+// pseudo long-range rule at d.cutoff with their track ids, each frame's LiDAR references nearer
+// (none for a model without references), and for a temporal model its track history: the
+// track's earlier LiDAR measurements (the model's own estimates come in when streamed:
+// stream/sequence.hpp). A tracking root has no radar or map sidecars, nor images the loader reads.
+inline data::SequenceFrameOptions sequence_options(const ModelInfo& m, const DataOptions& d,
+                                                   bool keep_frames_without_targets = false) {
+    require(!d.radar && !d.map && !m.images, std::string(m.name),
+            "a tracking root serves the geometry models with LiDAR references (no radar, map or images yet)");
+    data::SequenceFrameOptions o;
+    o.rule.cutoff = d.cutoff;
+    if (m.references)
+        o.lidar->range = d.cutoff;
+    else
+        o.lidar.reset();
+    o.history.reset();
+    if (m.temporal) o.history = d.history.value_or(TrackHistoryOptions{});
+    o.keep_frames_without_targets = keep_frames_without_targets;
+    return o;
 }
 
 // ---- the named compositions by signature -------------------------------------------------------

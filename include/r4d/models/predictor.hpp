@@ -6,6 +6,8 @@
 //   auto frames = r4d::data::load_frames(root, split, p.frame_options());  // read as training did
 //   for (const r4d::Frame& f : frames) auto out = p.predict(f);            // const, thread-safe
 //   auto e = r4d::eval::evaluate(p, frames);                               // p is a predictor
+//   auto seen = p.load_frames(root, split);  // an object or a tracking root, read for p (streamed
+//                                            // where p takes its own earlier estimates)
 //
 // The handle is cheap to copy (copies share one estimator); predict is const and may run on
 // several threads at once (Estimator::predict). set_precision converts the weights: not while
@@ -18,7 +20,9 @@
 #include <utility>
 #include <vector>
 
+#include "r4d/data/sequences.hpp"
 #include "r4d/models/model_file.hpp"
+#include "r4d/stream/sequence.hpp"
 
 namespace r4d::models {
 
@@ -30,6 +34,31 @@ struct OpenOptions {
     std::vector<std::filesystem::path> folders{};   // bundled-model folders after the usual ones
     std::string where{};                            // names the model in a not-found error
 };
+
+// The frames of split `split` of `root` read for model `m` with data options `d`: an object
+// root's (data::load_frames with frame_options), or a tracking root's (a root with label_02/:
+// sequence_options, every frame with targets of the split's drives). A temporal model that takes
+// its own earlier estimates gets each drive as `streamer` streams it (r4d::run_stream: the
+// estimates are among the references); without a streamer, and for any other model, a tracking
+// root gives the batch path's frames (for a temporal model the track's LiDAR past, which a
+// stream without estimates equals). `keep_frames_without_targets` applies to object roots.
+template <class Model>
+std::vector<Frame> load_root_frames(const std::filesystem::path& root, const std::string& split, const ModelInfo& m,
+                                    const DataOptions& d, bool keep_frames_without_targets = false,
+                                    const Model* streamer = nullptr) {
+    if (!data::is_tracking_root(root)) {
+        require(!m.temporal, root.string(), "model '", m.name, "' reads a tracking root (label_02/, calib/, oxts/, lidar/: "
+                "docs/data.md); this one has no label_02/");
+        return data::load_frames(root, split, frame_options(m, d, keep_frames_without_targets));
+    }
+    const std::vector<data::Sequence> drives = data::read_sequences(root, split);
+    require(!drives.empty(), root.string(), "split '", split, "' names no sequence");
+    const data::SequenceFrameOptions o = sequence_options(m, d);
+    const TrackHistoryOptions h = d.history.value_or(TrackHistoryOptions{});
+    if (m.temporal && h.estimates > 0 && streamer)
+        return run_stream(*streamer, std::span<const data::Sequence>(drives), o, {.history = h, .own_estimates = true});
+    return data::sequence_frames(std::span<const data::Sequence>(drives), o);
+}
 
 namespace detail {
 struct PredictorModel {
@@ -74,6 +103,12 @@ public:
     // The options that read a root as training did (models::frame_options).
     data::FrameOptions frame_options(bool keep_frames_without_targets = false) const {
         return models::frame_options(*info_, file_.data, keep_frames_without_targets);
+    }
+    // The frames of a split of an object or a tracking root read for this model (load_root_frames;
+    // a temporal model that takes its own estimates streams each drive).
+    std::vector<Frame> load_frames(const std::filesystem::path& root, const std::string& split,
+                                   bool keep_frames_without_targets = false) const {
+        return load_root_frames(root, split, *info_, file_.data, keep_frames_without_targets, this);
     }
     // Whether load ran the parity sample, and why not when it did not (empty when it did).
     bool sample_checked() const { return sample_checked_; }

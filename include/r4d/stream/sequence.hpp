@@ -11,8 +11,14 @@
 // run_stream feeds them to one Stream and returns the frames as the model saw them: with the
 // track history (and the model's own estimates, if asked) among their references. Evaluating the
 // model on them gives the streamed predictions; another model can train on them.
+//
+// streamed_training_frames gives what a model that takes its own estimates trains on: drives as
+// a model streams them, by a model that did not train on those drives (the recipe of `r4d train
+// --model geometry-temporal` and of `r4d-reproduce sim --table temporal`).
 #include <span>
+#include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "r4d/data/sequence_frames.hpp"
@@ -55,6 +61,50 @@ std::vector<Frame> run_stream(const Model& model, std::span<const StreamFrame> f
         if (!in.targets.empty()) seen.push_back(stream.last_frame());
     }
     return seen;
+}
+
+// Each drive streamed afresh (one Stream per drive), its frames as the model saw them, in order.
+template <class Model>
+std::vector<Frame> run_stream(const Model& model, std::span<const data::Sequence> drives,
+                              const data::SequenceFrameOptions& frames, const StreamOptions& options = {}) {
+    std::vector<Frame> seen;
+    for (const data::Sequence& q : drives)
+        for (Frame& f : run_stream(model, stream_frames(q, frames), options)) seen.push_back(std::move(f));
+    return seen;
+}
+
+// A model that ignores the "estimate" references: it streams the frames another model trains on,
+// and never saw estimates itself.
+template <class Model>
+struct WithoutEstimates {
+    const Model* model;
+    std::vector<TargetPrediction> predict(const Frame& f) const {
+        Frame g = f;
+        std::erase_if(g.references, [](const Reference& r) { return r.past && !r.past->measured; });
+        return model->predict(g);
+    }
+};
+
+// The training frames of a model that takes its own estimates: alternate drives form two halves;
+// each half is streamed (with `stream`'s own estimates) by a model that `fit` trains on the other
+// half's batch frames (their LiDAR past only) and that ignores estimates, so that the estimates
+// have the errors of a model on drives it did not see. fit(std::vector<Frame>) returns the model
+// by pointer (std::unique_ptr<Est>: an Estimator does not move). The frames of half 0's streamed
+// drives come first. Needs two drives or more.
+template <class Fit>
+std::vector<Frame> streamed_training_frames(std::span<const data::Sequence> drives, const data::SequenceFrameOptions& options,
+                                            const StreamOptions& stream, Fit&& fit) {
+    require(drives.size() >= 2, "r4d::streamed_training_frames", "needs two drives or more to stream each half by a "
+            "model of the other, got ", drives.size());
+    std::vector<Frame> out;
+    for (const int half : {0, 1}) {
+        std::vector<data::Sequence> fitted, streamed;
+        for (std::size_t q = 0; q < drives.size(); ++q) (int(q % 2) == half ? fitted : streamed).push_back(drives[q]);
+        const auto model = fit(data::sequence_frames(fitted, options));
+        using Model = std::remove_cvref_t<decltype(*model)>;
+        for (Frame& f : run_stream(WithoutEstimates<Model>{&*model}, streamed, options, stream)) out.push_back(std::move(f));
+    }
+    return out;
 }
 
 }  // namespace r4d
