@@ -29,7 +29,8 @@ set(R4D_PYTHON_DIR "lib/python3/dist-packages" CACHE STRING "Where the r4d packa
 # NO_EXTRAS: no link-time optimisation (it tripled the module's build on 2 cores for no measured gain).
 pybind11_add_module(r4d_python MODULE NO_EXTRAS r4d_python.cpp)
 set_target_properties(r4d_python PROPERTIES OUTPUT_NAME _r4d CXX_VISIBILITY_PRESET hidden LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/r4d)
-target_link_libraries(r4d_python PRIVATE r4d r4d_build_flags)
+target_include_directories(r4d_python PRIVATE ${PROJECT_SOURCE_DIR}/apps)  # common/figures.hpp
+target_link_libraries(r4d_python PRIVATE r4d r4d_sim r4d_build_flags)  # r4d_sim: Cairo, for the pictures
 target_compile_definitions(r4d_python PRIVATE R4D_SOURCE_MODELS_DIR="${PROJECT_SOURCE_DIR}/models")
 configure_file(r4d/__init__.py ${CMAKE_CURRENT_BINARY_DIR}/r4d/__init__.py COPYONLY)
 install(TARGETS r4d_python LIBRARY DESTINATION ${R4D_PYTHON_DIR}/r4d)

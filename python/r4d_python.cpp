@@ -12,9 +12,12 @@
 
 #include <r4d/eval/evaluate.hpp>
 #include <r4d/models/predictor.hpp>
+#include <r4d/models/train_root.hpp>
 #include <r4d/version.hpp>
 
 #include <nlohmann/json.hpp>
+
+#include "common/figures.hpp"  // r4d predict --draw's picture (apps/common, Cairo)
 
 #include <cstring>
 #include <filesystem>
@@ -292,6 +295,16 @@ PYBIND11_MODULE(_r4d, m) {
             },
             py::arg("frames"), py::arg("batch") = 1)
         .def(
+            "draw",
+            [](const PyPredictor& self, const Frame& f, const fs::path& path) {
+                py::gil_scoped_release unlocked;
+                require(!f.targets.empty(), path.string(), "frame '", f.id, "' has no target to draw");
+                figures::frame_picture(f, self.p.predict(f), path);
+            },
+            py::arg("frame"), py::arg("path"),
+            "predicts `frame` and writes r4d predict --draw's picture of it (PNG): every target with its predicted "
+            "and true distance (and interval), its references coloured by fusion weight, a legend")
+        .def(
             "load_frames",
             [](const PyPredictor& self, const fs::path& root, const std::string& split, bool keep_empty) {
                 py::gil_scoped_release unlocked;
@@ -300,7 +313,8 @@ PYBIND11_MODULE(_r4d, m) {
             py::arg("root"), py::arg("split"), py::arg("keep_frames_without_targets") = false)
         .def(
             "evaluate_json",
-            [](const PyPredictor& self, const py::object& frames, std::vector<double> bins, int batch) {
+            [](const PyPredictor& self, const py::object& frames, std::vector<double> bins, int batch,
+               std::optional<fs::path> charts) {
                 bool single = false;
                 const std::vector<const Frame*> f = frame_pointers(frames, single);
                 std::vector<Frame> copies;
@@ -308,9 +322,11 @@ PYBIND11_MODULE(_r4d, m) {
                 py::gil_scoped_release unlocked;
                 const eval::Evaluation e = eval::evaluate(self.p, std::span<const Frame>(copies), batch,
                                                           bins.empty() ? eval::range_bin_edges() : bins);
+                if (charts) figures::evaluation_charts(e, *charts);
                 return nlohmann::ordered_json(e).dump();
             },
-            py::arg("frames"), py::arg("bins") = std::vector<double>{}, py::arg("batch") = 8);
+            py::arg("frames"), py::arg("bins") = std::vector<double>{}, py::arg("batch") = 8,
+            py::arg("charts") = py::none());
 
     m.def(
         "open_model",
@@ -321,6 +337,25 @@ PYBIND11_MODULE(_r4d, m) {
             return PyPredictor{models::open(model, o)};
         },
         py::arg("model"), py::arg("sample_check") = true, py::arg("folders") = std::vector<fs::path>{});
+    m.def(
+        "train_json",
+        [](const fs::path& root, const std::string& split, const std::string& model, const fs::path& out,
+           std::optional<int> epochs, std::optional<double> sigma, std::uint64_t seed, std::optional<std::string> val_split,
+           std::optional<std::string> calibration_split, double cutoff, bool radar, bool map, std::optional<int> estimates,
+           bool resume) {
+            models::RootTraining r{.root = root, .split = split, .model = model, .out = out};
+            r.data = {cutoff, radar, map};
+            if (estimates) r.data.history = TrackHistoryOptions{.estimates = *estimates};
+            r.epochs = epochs, r.sigma = sigma, r.seed = seed;
+            r.val_split = std::move(val_split), r.calibration_split = std::move(calibration_split);
+            r.resume = resume;
+            py::gil_scoped_release unlocked;
+            return models::train_root(r).dump();
+        },
+        py::arg("root"), py::arg("split"), py::arg("model"), py::arg("out"), py::arg("epochs") = py::none(),
+        py::arg("sigma") = py::none(), py::arg("seed") = 1, py::arg("val_split") = py::none(),
+        py::arg("calibration_split") = py::none(), py::arg("cutoff") = 40.0, py::arg("radar") = false,
+        py::arg("map") = false, py::arg("estimates") = py::none(), py::arg("resume") = false);
     m.def("bundled_models", [](std::vector<fs::path> folders) { return models::bundled_models(folders); },
           py::arg("folders") = std::vector<fs::path>{});
 }

@@ -1,7 +1,10 @@
 #pragma once
-// The pictures of r4d-reproduce and r4d predict --draw: the attention picture (the paper's Figure 8, PNG through Cairo),
-// the per-range chart (Figure 5, SVG), the intervals' calibration chart (SVG) and tracks over time (SVG). Kept apart from the tool's tables
-// and command line.
+// The pictures of r4d-reproduce and the r4d command: the attention picture (the paper's Figure 8,
+// PNG through Cairo), r4d predict --draw's frame picture (PNG), r4d evaluate --out's scatter and
+// per-range charts (SVG and PNG), the per-range chart of methods (Figure 5, SVG), the intervals'
+// calibration chart (SVG) and tracks over time (SVG). Kept apart from the tools' tables and command
+// lines; the Python module draws with it too.
+#include <cairo-svg.h>
 #include <cairo.h>
 
 #include <algorithm>
@@ -9,12 +12,15 @@
 #include <cstdint>
 #include <cstdio>
 #include <filesystem>
+#include <functional>
+#include <numbers>
 #include <sstream>
 #include <string>
 #include <utility>
 #include <vector>
 
 #include <r4d/core/frame.hpp>
+#include <r4d/eval/evaluate.hpp>
 #include <r4d/eval/intervals.hpp>
 #include <r4d/eval/metrics.hpp>
 #include <r4d/io/atomic_file.hpp>
@@ -150,8 +156,8 @@ inline void frame_picture(const Frame& f, const std::vector<TargetPrediction>& p
     };
     cairo_select_font_face(cr, "sans", CAIRO_FONT_SLANT_NORMAL, CAIRO_FONT_WEIGHT_BOLD);
     cairo_set_font_size(cr, 11);
-    // Labels on dark plates, each moved down (then up) from where it wants to be until it overlaps
-    // no label placed before it.
+    // Labels on dark plates, each at the free place inside the image nearest to where it wants to
+    // be (rows above and below, then columns aside): no label overlaps one placed before it.
     struct Plate {
         double x, y, w, h;
     };
@@ -159,16 +165,31 @@ inline void frame_picture(const Frame& f, const std::vector<TargetPrediction>& p
     const auto label = [&](const std::string& text, double x, double y, double r, double g, double b) {
         cairo_text_extents_t e;
         cairo_text_extents(cr, text.c_str(), &e);
-        Plate p{std::clamp(x, 0.0, std::max(0.0, width - e.x_advance - 4)), y, e.x_advance + 4, 14};
-        const auto overlaps = [&](const Plate& q) {
-            return std::any_of(placed.begin(), placed.end(), [&](const Plate& o) {
-                return q.x < o.x + o.w && o.x < q.x + q.w && q.y < o.y + o.h && o.y < q.y + q.h;
-            });
+        const double w = e.x_advance + 4, h = 14;
+        const auto free = [&](const Plate& q) {
+            return q.x >= 0 && q.x + q.w <= width && q.y >= 0 && q.y + q.h <= image_height &&
+                   std::none_of(placed.begin(), placed.end(), [&](const Plate& o) {
+                       return q.x < o.x + o.w && o.x < q.x + q.w && q.y < o.y + o.h && o.y < q.y + q.h;
+                   });
         };
-        for (int step = 1; overlaps(p) && step < 200; ++step)
-            p.y = y + (step % 2 ? 1 : -1) * 15.0 * ((step + 1) / 2);
-        p.y = std::clamp(p.y, 0.0, double(image_height) - p.h);
-        placed.push_back(p);
+        const double x0 = std::clamp(x, 0.0, std::max(0.0, width - w)), y0 = std::clamp(y, 0.0, std::max(0.0, image_height - h));
+        Plate p{x0, y0, w, h};
+        bool found = free(p);
+        for (int column = 0; !found && column < 2 * int(width / w) + 2; ++column) {
+            const double dx = (column % 2 ? 1 : -1) * w * ((column + 1) / 2);
+            for (int row = 0; !found && row < 2 * int(image_height / h) + 2; ++row) {
+                const Plate q{x0 + dx, y0 + (row % 2 ? 1 : -1) * (h + 1) * ((row + 1) / 2), w, h};
+                if ((found = free(q))) p = q;
+            }
+        }
+        placed.push_back(p);  // where no place is free (a crowded frame), at its own place
+        if (p.x != x0 || p.y != y0) {  // moved: a thin leader back to where it belongs
+            cairo_set_source_rgba(cr, r, g, b, 0.5);
+            cairo_set_line_width(cr, 0.8);
+            cairo_move_to(cr, p.x + (p.x < x0 ? p.w : 0), p.y + h / 2);
+            cairo_line_to(cr, x0, y0 + (p.y < y0 ? 0 : h / 2));
+            cairo_stroke(cr);
+        }
         cairo_set_source_rgba(cr, 0, 0, 0, 0.7);
         cairo_rectangle(cr, p.x, p.y, p.w, p.h);
         cairo_fill(cr);
@@ -216,31 +237,166 @@ inline void frame_picture(const Frame& f, const std::vector<TargetPrediction>& p
         if (target.distance) s += (std::snprintf(text, sizeof text, ", true %.1f m", *target.distance), text);
         label(s, target.box.x1() * scale, target.box.y2() * scale + 2, 1, 0.9, 0);
     }
-    // The legend: what the colours say, and the weight scale.
+    // The legend, one item after another: what the colours say, and the weight scale.
     cairo_set_font_size(cr, 11);
     const double ly = image_height + 24;
-    cairo_set_source_rgb(cr, 1, 0.9, 0);
-    cairo_move_to(cr, 8, ly);
-    cairo_show_text(cr, pred.front().spread.known() ? "target: #, predicted [90 % interval], true" : "target: #, predicted, true");
-    cairo_set_source_rgb(cr, 0.55, 0.8, 1);
-    cairo_move_to(cr, 300, ly);
-    cairo_show_text(cr, "reference: kind, distance");
-    cairo_set_source_rgb(cr, 0.9, 0.9, 0.9);
-    cairo_move_to(cr, 480, ly);
-    cairo_show_text(cr, "fusion weight (of the target's largest): 0");
+    double lx = 8;
+    const auto item = [&](const char* s, double r, double g, double b) {
+        cairo_set_source_rgb(cr, r, g, b);
+        cairo_move_to(cr, lx, ly);
+        cairo_show_text(cr, s);
+        cairo_text_extents_t e;
+        cairo_text_extents(cr, s, &e);
+        lx += e.x_advance + 18;
+    };
+    item(pred.front().spread.known() ? "target: #, predicted [90 % interval], true" : "target: #, predicted, true", 1, 0.9, 0);
+    item("reference: kind, distance", 0.55, 0.8, 1);
+    item("line: fusion weight, of the target's largest: 0", 0.9, 0.9, 0.9);
+    lx -= 12;
     for (int i = 0; i < 60; ++i) {
         weight_colour(i / 59.0);
-        cairo_rectangle(cr, 720 + i, ly - 9, 1, 10);
+        cairo_rectangle(cr, lx + i, ly - 9, 1, 10);
         cairo_fill(cr);
     }
-    cairo_set_source_rgb(cr, 0.9, 0.9, 0.9);
-    cairo_move_to(cr, 784, ly);
-    cairo_show_text(cr, "1");
+    lx += 64;
+    item("1", 0.9, 0.9, 0.9);
     cairo_destroy(cr);
     fs::create_directories(path.parent_path());
     const auto status = cairo_surface_write_to_png(surface, path.string().c_str());
     cairo_surface_destroy(surface);
     require(status == CAIRO_STATUS_SUCCESS, path.string(), "cannot write the frame picture");
+}
+
+// One drawing as `<stem>.svg` and `<stem>.png` (Cairo's SVG and image surfaces, the same code),
+// each begun white, with black 11 pt sans and 1-unit lines.
+inline void svg_and_png(const fs::path& stem, double width, double height, const std::function<void(cairo_t*)>& draw_chart) {
+    fs::create_directories(stem.parent_path());
+    const std::string svg = stem.string() + ".svg", png = stem.string() + ".png";
+    const auto draw = [&](cairo_t* cr) {
+        cairo_set_source_rgb(cr, 1, 1, 1);
+        cairo_paint(cr);
+        cairo_select_font_face(cr, "sans", CAIRO_FONT_SLANT_NORMAL, CAIRO_FONT_WEIGHT_NORMAL);
+        cairo_set_font_size(cr, 11);
+        cairo_set_source_rgb(cr, 0, 0, 0);
+        cairo_set_line_width(cr, 1);
+        draw_chart(cr);
+    };
+    cairo_surface_t* vector = cairo_svg_surface_create(svg.c_str(), width, height);
+    cairo_t* cr = cairo_create(vector);
+    draw(cr);
+    cairo_destroy(cr);
+    cairo_surface_finish(vector);
+    const auto svg_status = cairo_surface_status(vector);
+    cairo_surface_destroy(vector);
+    require(svg_status == CAIRO_STATUS_SUCCESS, svg, "cannot write the chart");
+    cairo_surface_t* image = cairo_image_surface_create(CAIRO_FORMAT_RGB24, int(width), int(height));
+    cr = cairo_create(image);
+    draw(cr);
+    cairo_destroy(cr);
+    const auto png_status = cairo_surface_write_to_png(image, png.c_str());
+    cairo_surface_destroy(image);
+    require(png_status == CAIRO_STATUS_SUCCESS, png, "cannot write the chart");
+}
+
+namespace detail {
+inline void text(cairo_t* cr, double x, double y, const std::string& s, double align = 0) {  // align 0.5: centred
+    cairo_text_extents_t e;
+    cairo_text_extents(cr, s.c_str(), &e);
+    cairo_move_to(cr, x - align * e.x_advance, y);
+    cairo_show_text(cr, s.c_str());
+}
+inline std::string number(double v, int decimals = 0) {
+    char b[32];
+    std::snprintf(b, sizeof b, "%.*f", decimals, v);
+    return b;
+}
+}  // namespace detail
+
+// `r4d evaluate --out DIR`'s pictures of an evaluation: DIR/scatter.{svg,png}, predicted against
+// true distance per target (the 90 % interval as a bar where the model has a spread) with the
+// diagonal and the +-10 % lines; DIR/per_range.{svg,png}, Abs Rel per true-distance bin with each
+// bin's target count and share within 10 %.
+inline void evaluation_charts(const r4d::eval::Evaluation& e, const fs::path& dir) {
+    using detail::number;
+    using detail::text;
+    const double S = 440, left = 56, bottom = 44, top = 16, right = 16;
+    double hi = 1;
+    for (std::size_t i = 0; i < e.predictions.size(); ++i) hi = std::max({hi, e.predictions[i], e.ground_truths[i]});
+    hi *= 1.05;
+    const double side = S - left - right;
+    const auto X = [&](double v) { return left + side * v / hi; };
+    const auto Y = [&](double v) { return top + side * (1 - v / hi); };
+    const double step = hi > 150 ? 50 : hi > 60 ? 20 : 10;
+    svg_and_png(dir / "scatter", S, S, [&](cairo_t* cr) {
+        cairo_rectangle(cr, X(0), Y(hi), side, side);
+        cairo_stroke(cr);
+        for (double v = 0; v <= hi; v += step) {
+            text(cr, X(v), Y(0) + 15, number(v), 0.5);
+            text(cr, X(0) - 5, Y(v) + 4, number(v), 1);
+        }
+        text(cr, X(hi / 2), Y(0) + 34, "true distance (m)", 0.5);
+        cairo_save(cr);
+        cairo_translate(cr, 14, Y(hi / 2));
+        cairo_rotate(cr, -std::numbers::pi / 2);
+        text(cr, 0, 0, "predicted distance (m)", 0.5);
+        cairo_restore(cr);
+        const auto line = [&](double slope, bool dashed) {
+            const double dash = 4;
+            cairo_set_dash(cr, &dash, dashed ? 1 : 0, 0);
+            cairo_set_source_rgb(cr, 0.5, 0.5, 0.5);
+            cairo_move_to(cr, X(0), Y(0));
+            cairo_line_to(cr, X(std::min(hi, hi / slope)), Y(std::min(hi, hi * slope)));
+            cairo_stroke(cr);
+            cairo_set_dash(cr, nullptr, 0, 0);
+        };
+        line(1, false), line(1.1, true), line(0.9, true);
+        const bool spreads = e.spreads.size() == e.predictions.size() && !e.spreads.empty();
+        for (std::size_t i = 0; i < e.predictions.size(); ++i) {
+            const double t = e.ground_truths[i], p = e.predictions[i];
+            if (spreads && e.spreads[i].known()) {
+                const r4d::Interval iv = r4d::spread_interval(p, e.spreads[i], 0.9);
+                cairo_set_source_rgba(cr, 0.12, 0.47, 0.71, 0.25);
+                cairo_move_to(cr, X(t), Y(std::min(iv.high, hi)));
+                cairo_line_to(cr, X(t), Y(iv.low));
+                cairo_stroke(cr);
+            }
+            const bool within = std::abs(p - t) < 0.1 * t;
+            cairo_set_source_rgba(cr, within ? 0.12 : 0.84, within ? 0.47 : 0.15, within ? 0.71 : 0.16, 0.6);
+            cairo_arc(cr, X(t), Y(std::min(p, hi)), 2, 0, 2 * std::numbers::pi);
+            cairo_fill(cr);
+        }
+        cairo_set_source_rgb(cr, 0, 0, 0);
+        text(cr, X(0) + 8, Y(hi) + 16,
+             number(double(e.predictions.size())) + " targets; dashed: +-10 %" + (spreads ? "; bars: 90 % intervals" : ""));
+    });
+    const double W = 560, H = 320;
+    const std::size_t bins = e.by_distance.size();
+    double ymax = 0.05;
+    for (const auto& b : e.by_distance)
+        if (b.metrics) ymax = std::max(ymax, b.metrics->abs_rel * 1.2);
+    const auto BX = [&](std::size_t i) { return left + (W - left - right) * (double(i) + 0.5) / double(std::max<std::size_t>(bins, 1)); };
+    const auto BY = [&](double v) { return H - bottom - (H - bottom - top - 14) * v / ymax; };
+    svg_and_png(dir / "per_range", W, H, [&](cairo_t* cr) {
+        cairo_move_to(cr, left, BY(ymax));
+        cairo_line_to(cr, left, BY(0));
+        cairo_line_to(cr, W - right, BY(0));
+        cairo_stroke(cr);
+        for (int k = 0; k <= 4; ++k) text(cr, left - 5, BY(ymax * k / 4) + 4, number(100 * ymax * k / 4, 1) + "%", 1);
+        const double bar = 0.6 * (W - left - right) / double(std::max<std::size_t>(bins, 1));
+        for (std::size_t i = 0; i < bins; ++i) {
+            const auto& b = e.by_distance[i];
+            cairo_set_source_rgb(cr, 0, 0, 0);
+            text(cr, BX(i), BY(0) + 15, number(b.lo) + (std::isinf(b.hi) ? "+" : "-" + number(b.hi)), 0.5);
+            if (!b.metrics) continue;
+            cairo_set_source_rgb(cr, 0.12, 0.47, 0.71);
+            cairo_rectangle(cr, BX(i) - bar / 2, BY(b.metrics->abs_rel), bar, BY(0) - BY(b.metrics->abs_rel));
+            cairo_fill(cr);
+            cairo_set_source_rgb(cr, 0, 0, 0);
+            text(cr, BX(i), BY(b.metrics->abs_rel) - 16, "n " + number(double(b.metrics->count)), 0.5);
+            text(cr, BX(i), BY(b.metrics->abs_rel) - 4, number(100 * b.metrics->lt10) + "% <10%", 0.5);
+        }
+        text(cr, (left + W - right) / 2, H - 8, "true distance (m); bars: Abs Rel", 0.5);
+    });
 }
 
 // One line of the per-range chart: a method's name and its metrics per distance bin.

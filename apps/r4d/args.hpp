@@ -29,11 +29,12 @@ constexpr const char* usage =
     "  predict   writes DIR/<id>.txt (KITTI label lines of the targets, the predicted distance as the\n"
     "            location's z) and DIR/<id>.json (references used, fusion weights; with an uncertainty\n"
     "            head the spread and the 80 % and 90 % intervals) per frame, and with ground truth\n"
-    "            DIR/metrics.json and metrics.md; --draw writes a picture per frame; on a tracking root\n"
+    "            DIR/metrics.json, metrics.md and evaluate's charts; --draw writes a picture per frame; on a tracking root\n"
     "            DIR/<seq>.txt (label_02 lines of the targets) and DIR/<seq>/<frame>.json, each sequence\n"
     "            streamed frame by frame (a temporal model with its own earlier estimates)\n"
     "  evaluate  prints the seven metrics and per-range bins (with an uncertainty head also the\n"
-    "            intervals' coverage and width); --out writes metrics.json and metrics.md\n"
+    "            intervals' coverage and width); --out writes metrics.json and metrics.md, and the pictures\n"
+    "            scatter.svg|png (predicted against true distance) and per_range.svg|png (Abs Rel by distance)\n"
     "  --no-sample-check  loads the model without re-running its parity sample (a check that the\n"
     "            file's weights compute what they computed when saved; it costs one small prediction)\n"
     "  --precision  bf16: the model's trunk and ROI FCs run in bf16 (oneDNN; AVX512_BF16 or AMX), where\n"
@@ -76,7 +77,7 @@ inline const tool::args::Spec& arguments() {
           {},
           "predicts the distance of every target"},
          {"evaluate",
-          {model, root, split, path("--out", "DIR", "writes metrics.json and metrics.md"), targets, no_check, precision},
+          {model, root, split, path("--out", "DIR", "writes metrics.json, metrics.md and the scatter and per-range charts"), targets, no_check, precision},
           {},
           "prints the seven metrics and per-range bins"}}};
     return spec;

@@ -21,10 +21,8 @@
 #include <r4d/eval/evaluate.hpp>
 #include <r4d/eval/table.hpp>
 #include <r4d/io/safetensors.hpp>
-#include <r4d/models/recipes.hpp>
 #include <r4d/models/predictor.hpp>
-#include <r4d/stream/sequence.hpp>
-#include <r4d/train/trainer.hpp>
+#include <r4d/models/train_root.hpp>
 
 #include <nlohmann/json.hpp>
 
@@ -75,10 +73,6 @@ std::vector<fs::path> source_model_folders() {
 }
 
 // ---- output ----------------------------------------------------------------------------------
-// Below this many targets a calibration factor is noted as rough (its 90 % quantile rests on a few).
-constexpr std::size_t min_calibration_targets = 30;
-
-
 void write_metrics(const fs::path& dir, const std::string& title, const eval::Evaluation& e, const ModelFile& m) {
     json j = e;  // the metrics schema (docs/data.md, "Metrics files")
     j["model"] = m.name;
@@ -105,9 +99,6 @@ void require_root_for(const models::ModelInfo& info, const fs::path& root, const
         throw a.error("model '" + std::string(info.name) + "' reads a tracking root (label_02/, calib/, oxts/, lidar/: docs/data.md); " +
                       root.string() + " has no label_02/");
 }
-
-// A temporal model's track history, as its file records it.
-TrackHistoryOptions history_of(const DataOptions& d) { return d.history.value_or(TrackHistoryOptions{}); }
 
 // A tracking root's frames for `info` (models::load_root_frames: streamed by `model` where it
 // takes its own estimates), and per frame its target lines with frame and track id.
@@ -177,118 +168,28 @@ int list_models() {
     return 0;
 }
 
-template <class Est>
-int train_command(const Args& a, const models::ModelInfo& info) {
-    const fs::path root = a.get("--root"), out = a.get("--out");
-    const std::string split = a.get("--split");
-    DataOptions d{a.number("--cutoff", 40), a.on("--radar"), a.on("--map")};
-    if (a.find("--estimates") && !info.temporal)
-        throw a.error("--estimates belongs to the temporal models (geometry-temporal), not '" + std::string(info.name) + "'");
-    if (info.temporal) d.history = TrackHistoryOptions{.estimates = a.integer<int>("--estimates", TrackHistoryOptions{}.estimates)};
-    train::TrainerOptions t = models::default_recipe(info);
-    t.epochs = a.integer<int>("--epochs", t.epochs);
-    if (a.find("--sigma")) {  // distance augmentation, metres; 0: none
-        const double sigma = a.number("--sigma", 0);
-        t.augmentation.reset();
-        if (sigma > 0) t.augmentation = train::Augmentation{sigma};
-    }
-    const auto seed = a.integer<std::uint64_t>("--seed", 1);
-    t.seed = models::trainer_seed(seed);
-    t.label = std::string(info.name);
-    // The output is proven before hours of training: a file name in a writable folder, apart
-    // from the root's data; the trainer takes FILE.state's lock at once (another live run on
-    // this --out stops here) and holds it until the model file is written.
-    tool::require_output_file(out, "--out", {".state", ".state.lock"}, a.help);
-    tool::require_apart(out, "--out", tool::root_inputs(root), a.help);
-    t.resume = out.string() + ".state";
-    t.restart = !a.on("--resume");
-    t.keep_best = a.find("--val-split").has_value();  // the model file gets the best epoch on it
-    train::Trainer<Est> trainer(t);
-
-    // An object root's frames, or a tracking root's (a temporal model's with the track's LiDAR past).
-    require_root_for(info, root, a);
-    const auto load = [&](const std::string& s) { return models::load_root_frames<models::Predictor>(root, s, info, d); };
-    std::vector<Frame> frames;
-    if (info.temporal && history_of(d).estimates > 0) {
-        // With its own estimates: it trains on the drives as streamed by models that did not train
-        // on them (stream/sequence.hpp, streamed_training_frames), two more runs of the recipe.
-        const std::vector<data::Sequence> drives = data::read_sequences(root, split);
-        int half = 0;
-        frames = streamed_training_frames(drives, models::sequence_options(info, d),
-                                          {.history = history_of(d), .own_estimates = true}, [&](std::vector<Frame> fit) {
-                                              train::TrainerOptions h = t;
-                                              h.resume.clear(), h.keep_best = false;
-                                              h.label = t.label + " (streams half " + std::to_string(half++) + ")";
-                                              auto m = models::make_unique<Est>({.seed = seed});
-                                              train::Trainer<Est>(h).fit(*m, fit, {});
-                                              return m;
-                                          });
-    } else {
-        frames = load(split);
-    }
-    std::size_t targets = 0;
-    for (const Frame& f : frames) targets += f.targets.size();
-    require(targets > 0, root.string(), "split '", split, "' has no target under the pseudo long-range rule (cutoff ",
-            d.cutoff, " m)");
-    std::vector<Frame> val;
-    if (const auto v = a.find("--val-split")) {
-        val = load(*v);
-        require(!val.empty(), root.string(), "validation split '", *v, "' has no target");
-    }
-    std::vector<Frame> calibration;
-    if (const auto c = a.find("--calibration-split")) {
-        require(info.spread, "--calibration-split", "model '", info.name,
-                "' has no uncertainty head (the *-laplace models have one)");
-        calibration = load(*c);
-        require(!calibration.empty(), root.string(), "calibration split '", *c, "' has no target");
-        // Calibrating on frames the model trained on would scale its spread to its training error.
-        // (A frame of both splits has the same targets in both, so it is among `frames`.)
-        std::set<std::string> trained_ids;
-        for (const Frame& f : frames) trained_ids.insert(f.id);
-        for (const Frame& f : calibration)
-            require(!trained_ids.contains(f.id), "--calibration-split " + *c, "frame ", f.id,
-                    " is in the training split '", split, "': calibrate on frames the model does not train on");
-        std::size_t n = 0;
-        for (const Frame& f : calibration) n += f.targets.size();
-        if (n < min_calibration_targets)
-            std::fprintf(stderr, "r4d train: note: calibration split '%s' has %zu targets (under %zu): its factor is a rough one\n",
-                         c->c_str(), n, min_calibration_targets);
-    }
-    std::fprintf(stderr, "r4d train: %s on %zu frames (%zu targets) of %s, split %s, %d epochs\n", t.label.c_str(),
-                 frames.size(), targets, root.string().c_str(), split.c_str(), t.epochs);
-
-    Est est = models::make<Est>({.seed = seed});
-    const train::TrainReport report = trainer.fit(est, frames, val);
-    SpreadCalibration spread_calibration;
-    if (!calibration.empty()) {
-        spread_calibration = eval::calibrate_spread(est, std::span<const Frame>(calibration));
-        std::fprintf(stderr, "r4d train: spread calibrated on %zu frames: %s\n", calibration.size(),
-                     eval::describe(spread_calibration).c_str());
-    }
-    const json provenance = {{"root", root.lexically_normal().string()},
-                             {"split", split},
-                             {"frames", frames.size()},
-                             {"targets", targets},
-                             {"frames_digest", [&] {
-                                  std::vector<const Frame*> p;
-                                  for (const Frame& f : frames) p.push_back(&f);
-                                  return train::frames_digest(p);
-                              }()},
-                             {"epochs", t.epochs},
-                             {"sigma", t.augmentation ? t.augmentation->sigma : 0.0},
-                             {"seed", seed},
-                             {"spread_calibration", json(spread_calibration)},
-                             {"train_seconds", report.seconds}};
-    models::save(est, out, {.data = d, .trained_on = provenance.dump()});
-    fs::remove(t.resume);  // the finished model replaces its training state
-    json summary = {{"model", info.name}, {"out", out.string()}, {"train_seconds", report.seconds}};
-    if (t.keep_best && report.best_epoch > 0) {  // the saved weights are the best epoch's on --val-split
-        std::fprintf(stderr, "r4d train: saved epoch %d of %zu, the best on the validation split (Abs Rel %.4f)\n",
-                     report.best_epoch, report.epochs.size(), report.best_abs_rel);
-        summary["best_epoch"] = report.best_epoch;
-        summary["val"] = *report.epochs[static_cast<std::size_t>(report.best_epoch - 1)].val;
-    }
-    std::cout << summary.dump() << "\n";
+int train_command(const Args& a) {
+    const std::string name = a.get("--model");
+    const models::ModelInfo* info = models::find_model(name);
+    if (!info) throw a.error("unknown model '" + name + "' (r4d models lists them)");
+    models::RootTraining r{.root = a.get("--root"), .split = a.get("--split"), .model = name, .out = a.get("--out")};
+    r.data = {a.number("--cutoff", 40), a.on("--radar"), a.on("--map")};
+    if (a.find("--estimates") && !info->temporal)
+        throw a.error("--estimates belongs to the temporal models (geometry-temporal), not '" + name + "'");
+    if (info->temporal) r.data.history = TrackHistoryOptions{.estimates = a.integer<int>("--estimates", TrackHistoryOptions{}.estimates)};
+    if (a.find("--epochs")) r.epochs = a.integer<int>("--epochs", 0);
+    if (a.find("--sigma")) r.sigma = a.number("--sigma", 0);
+    r.seed = a.integer<std::uint64_t>("--seed", 1);
+    if (const auto v = a.find("--val-split")) r.val_split = *v;
+    if (const auto c = a.find("--calibration-split")) r.calibration_split = *c;
+    r.resume = a.on("--resume");
+    require_root_for(*info, r.root, a);
+    // The output is proven before hours of training: a file name in a writable folder, apart from
+    // the root's data; the trainer takes FILE.state's lock at once (another live run on this
+    // --out stops there) and holds it until the model file is written.
+    tool::require_output_file(r.out, "--out", {".state", ".state.lock"}, a.help);
+    tool::require_apart(r.out, "--out", tool::root_inputs(r.root), a.help);
+    std::cout << models::train_root(r).dump() << "\n";
     return 0;
 }
 
@@ -418,7 +319,10 @@ int predict_or_evaluate(const Args& a, bool predict) {
     const eval::Evaluation e = eval::evaluate(predictor, in.frames, 8, eval::range_bin_edges());
     std::cout << eval::markdown_evaluation(title, e) << std::flush;
     if (unknown > 0) std::cout << unknown << " target(s) without ground truth are not in the metrics\n";
-    if (out) write_metrics(*out, title, e, m);
+    if (out) {
+        write_metrics(*out, title, e, m);
+        figures::evaluation_charts(e, *out);
+    }
     return 0;
 }
 
@@ -429,15 +333,7 @@ int main_body(int argc, char** argv) {
         return 0;
     }
     if (a.command == "models") return list_models();
-    if (a.command == "train") {
-        const std::string name = a.get("--model");
-        int status = 2;
-        if (!models::with_model(name, [&](const models::ModelInfo& info, auto* tag) {
-                status = train_command<std::remove_pointer_t<decltype(tag)>>(a, info);
-            }))
-            throw a.error("unknown model '" + name + "' (r4d models lists them)");
-        return status;
-    }
+    if (a.command == "train") return train_command(a);
     return predict_or_evaluate(a, a.command == "predict");
 }
 

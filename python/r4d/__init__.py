@@ -6,6 +6,8 @@
     out = model.predict(frames)                               # per frame: "distance", "references", ...
                                                               # (batch=8: faster, equal to within float rounding)
     metrics = r4d.evaluate(model, frames)                     # the metrics schema (docs/data.md)
+    model.draw(frames[0], "frame.png")                        # r4d predict --draw's picture
+    r4d.train("data/kitti_sample", "sample", model="geometry", out="mine.safetensors")  # as `r4d train`
 
 A frame from arrays (boxes are x1, y1, x2, y2 in pixels; distances in metres along the optical
 axis; the camera KITTI's 3 x 4 P2 or a 3 x 3 matrix):
@@ -30,7 +32,7 @@ import os as _os
 from ._r4d import Error, Frame, Predictor, __version__, source_models_dir as _source_models_dir
 from . import _r4d
 
-__all__ = ["Error", "Frame", "Predictor", "open", "load_frames", "evaluate", "bundled_models", "__version__"]
+__all__ = ["Error", "Frame", "Predictor", "open", "load_frames", "evaluate", "train", "bundled_models", "__version__"]
 
 
 def _model_folders():
@@ -61,7 +63,20 @@ def load_frames(root, split, model, keep_frames_without_targets=False):
     return model.load_frames(_os.fspath(root), split, keep_frames_without_targets)
 
 
-def evaluate(model, frames, bins=None):
+def evaluate(model, frames, bins=None, charts=None):
     """`model` on `frames` (targets with ground truth): the metrics schema of `r4d evaluate --out`'s
-    metrics.json as a dict (metrics, per-distance bins, intervals where the model has a spread)."""
-    return _json.loads(model.evaluate_json(frames, list(bins) if bins is not None else []))
+    metrics.json as a dict (metrics, per-distance bins, intervals where the model has a spread).
+    bins: the distance bins' edges (r4d evaluate's by default); charts: a folder for its
+    scatter.svg|png and per_range.svg|png."""
+    return _json.loads(model.evaluate_json(frames, list(bins) if bins is not None else [], 8,
+                                           _os.fspath(charts) if charts is not None else None))
+
+
+def train(root, split, model, out, epochs=None, sigma=None, seed=1, val_split=None, calibration_split=None,
+          cutoff=40.0, radar=False, map=False, estimates=None, resume=False):
+    """Trains the composition `model` ("geometry", "geometry-laplace", "geometry-temporal", ...; `r4d
+    models` lists them) with its recipe on `split` of `root` and writes the model file `out`, as
+    `r4d train` does (the same flags; progress on stderr; <out>.state while training). Returns
+    the summary: {"model", "out", "train_seconds"} and with val_split "best_epoch" and "val"."""
+    return _json.loads(_r4d.train_json(_os.fspath(root), split, model, _os.fspath(out), epochs, sigma, seed, val_split,
+                                       calibration_split, cutoff, radar, map, estimates, resume))

@@ -86,6 +86,16 @@ def test_a_frame_from_numpy_predicts_as_the_loaded_one(model, frames):
         assert model.predict(listed)["distance"].shape == (f.targets,)
 
 
+def test_draw_writes_the_command_picture(work, model, frames):
+    f = next(f for f in frames if f.targets >= 2)
+    path = os.path.join(work, "drawn", f.id + ".png")
+    model.draw(f, path)
+    head = open(path, "rb").read(24)
+    assert head[:8] == b"\x89PNG\r\n\x1a\n"
+    with pytest.raises(r4d.Error, match="no target to draw"):
+        model.draw(next(f for f in frames if f.targets == 0), path)
+
+
 def test_threads_share_one_predictor(model, frames):
     expected = [p["distance"] for p in model.predict(frames)]
     results, errors = {}, []
@@ -111,7 +121,9 @@ def test_evaluate_gives_the_command_metrics_schema(work, model):
     subprocess.run([CLI, "evaluate", "--model", "kitti-geometry", "--root", SAMPLE, "--split", "sample", "--out", out],
                    check=True, capture_output=True)
     expected = json.load(open(os.path.join(out, "metrics.json")))
-    got = r4d.evaluate(model, r4d.load_frames(SAMPLE, "sample", model))
+    got = r4d.evaluate(model, r4d.load_frames(SAMPLE, "sample", model), charts=os.path.join(work, "charts"))
+    for chart in ("scatter.svg", "scatter.png", "per_range.svg", "per_range.png"):
+        assert os.path.getsize(os.path.join(work, "charts", chart)) > 0, chart
     for key in ("count", "lt5", "lt10", "lt15", "abs_rel", "sq_rel", "rmse", "rmse_log", "by_distance"):
         assert got[key] == expected[key], key
     assert set(got) | {"model", "model_file"} == set(expected)
@@ -150,6 +162,23 @@ def test_a_temporal_model_streams_a_tracking_root_as_the_command_does(work):
     expected = json.load(open(os.path.join(out, "metrics.json")))
     got = r4d.evaluate(m, frames)
     assert got["abs_rel"] == expected["abs_rel"] and got["count"] == expected["count"] > 0
+
+
+def test_a_model_trained_from_python_opens_in_the_command(work):
+    path = os.path.join(work, "from_python.safetensors")
+    summary = r4d.train(SAMPLE, "sample", model="geometry", out=path, epochs=2, seed=3)
+    assert summary["model"] == "geometry" and summary["out"] == path and not os.path.exists(path + ".state")
+    m = r4d.open(path)
+    assert json.loads(m.metadata["r4d.trained_on"])["seed"] == 3
+    out = os.path.join(work, "from_python_eval")
+    subprocess.run([CLI, "evaluate", "--model", path, "--root", SAMPLE, "--split", "sample", "--out", out],
+                   check=True, capture_output=True)
+    assert json.load(open(os.path.join(out, "metrics.json")))["abs_rel"] == \
+        r4d.evaluate(m, r4d.load_frames(SAMPLE, "sample", m))["abs_rel"]
+    with pytest.raises(r4d.Error, match="unknown model 'nope'"):
+        r4d.train(SAMPLE, "sample", model="nope", out=path)
+    with pytest.raises(r4d.Error, match="reads a tracking root"):
+        r4d.train(SAMPLE, "sample", model="geometry-temporal", out=path)
 
 
 P2 = np.array([[721.5, 0, 609.6, 44.9], [0, 721.5, 172.9, 0.2], [0, 0, 1, 0.003]])

@@ -84,6 +84,11 @@ TEST_CASE("npy header versions 2 and 3, byte order and Fortran order") {
     const auto f = parse_npy(npy(1, "{\"shape\": (2, 3), \"fortran_order\": True, \"descr\": \"<i4\"}",
                                  raw<std::int32_t>({0, 3, 1, 4, 2, 5})));
     CHECK(f.values == arange(6, 1.0f, 0.0f));
+    // An empty Fortran-order array whose other extents overflow any stride (found by fuzz_npy):
+    // empty, with its shape, and no overflow (the sanitizer build checks).
+    const auto empty = parse_npy(npy(1, "{'descr': '>f8', 'fortran_order': True, 'shape': (0, 3000000000000, 800000004), }", ""));
+    CHECK(empty.values.empty());
+    CHECK(empty.shape == std::vector<std::int64_t>{0, 3000000000000, 800000004});
 }
 
 TEST_CASE("npy rejects bad files") {

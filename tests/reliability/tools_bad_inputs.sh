@@ -291,7 +291,7 @@ expect_note "--val-split keeps the best epoch" "saved epoch [0-9]+ of 4, the bes
     "$bin/r4d" train --model geometry --root "$work/kitti" --split sample --val-split sample --out "$work/best.safetensors" --epochs 4
 expect_note "a calibration split of few targets" "has [0-9]+ targets \(under 30\): its factor is a rough one" \
     "$bin/r4d" train --model geometry-laplace --root "$work/kitti" --split first --calibration-split second --out "$work/cal.safetensors" --epochs 2
-expect "a calibration split that is the training split" 1 "--calibration-split sample: frame [0-9]+ is in the training split 'sample'" \
+expect "a calibration split that is the training split" 1 "calibration split sample: frame [0-9]+ is in the training split 'sample'" \
     "$bin/r4d" train --model geometry-laplace --root "$work/kitti" --split sample --calibration-split sample --out "$work/cal.safetensors" --epochs 2
 
 # expect_reply NAME PATTERN COMMAND...: exit 0, nothing on stderr, stdout's first line matches PATTERN.

@@ -36,6 +36,11 @@ grep -q "(r4d train --help)$" "$work/err.txt" || fail "the usage error does not 
     > "$work/predict.md" 2> "$work/predict.log" || { cat "$work/predict.log"; fail "predict"; }
 "$r4d" evaluate --model "$work/tiny.safetensors" --root "$root" --split sample --out "$work/eval" > "$work/eval.md"
 grep -q "Abs Rel" "$work/eval.md" || fail "evaluate printed no metrics"
+# --out's charts, as SVG and PNG.
+for chart in scatter per_range; do
+    grep -q "<svg" "$work/eval/$chart.svg" || fail "no $chart.svg"
+    head -c 8 "$work/eval/$chart.png" | od -An -c | grep -q "P   N   G" || fail "no $chart.png"
+done
 # A model saved from C++ with plain est.save(path) (its metadata only the estimator's own
 # r4d.signature, r4d.format and r4d.sample: here the trained file with the rest removed) opens
 # as its composition, read with the default data options (those it was trained with), and

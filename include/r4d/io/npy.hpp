@@ -189,7 +189,9 @@ inline TensorData parse_npy(std::string_view bytes, std::string_view source = "n
                          data.begin() + static_cast<std::ptrdiff_t>(i) + size);
     t.values = decode_values(t.dtype, reinterpret_cast<const unsigned char*>(data.data()), count, options, src);
 
-    if (fortran && t.shape.size() > 1) {  // file order: first axis fastest; reorder to C order
+    // File order: first axis fastest; reorder to C order. An empty array has nothing to reorder,
+    // and its other extents may be far too large for strides (fuzz_npy found one).
+    if (fortran && t.shape.size() > 1 && count > 0) {
         const std::size_t rank = t.shape.size();
         std::vector<std::int64_t> stride(rank, 1), index(rank, 0);
         for (std::size_t a = rank - 1; a > 0; --a) stride[a - 1] = stride[a] * t.shape[a];
