@@ -105,8 +105,8 @@ void require_root_for(const models::ModelInfo& info, const fs::path& root, const
 Inputs load_tracking_inputs(const fs::path& root, const std::string& split, const models::ModelInfo& info,
                             const DataOptions& d, const models::Predictor* model) {
     Inputs in;
-    in.frames = models::load_root_frames(root, split, info, d, false, model);
-    const std::vector<data::Sequence> drives = data::read_sequences(root, split);
+    const std::vector<data::Sequence> drives = models::read_tracking_drives(root, split, info);
+    in.frames = models::load_sequence_frames(std::span<const data::Sequence>(drives), info, d, model);
     const data::SequenceFrameOptions o = models::sequence_options(info, d);
     std::map<std::string, const data::Sequence*> by_id;
     for (const data::Sequence& q : drives) by_id[q.id] = &q, in.sequences.push_back(q.id);

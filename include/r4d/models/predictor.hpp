@@ -42,22 +42,35 @@ struct OpenOptions {
 // estimates are among the references); without a streamer, and for any other model, a tracking
 // root gives the batch path's frames (for a temporal model the track's LiDAR past, which a
 // stream without estimates equals). `keep_frames_without_targets` applies to object roots.
+// load_sequence_frames is the tracking half, on drives read by read_tracking_drives (which refuses
+// a root without label_02/ and a split without a drive).
+inline std::vector<data::Sequence> read_tracking_drives(const std::filesystem::path& root, const std::string& split,
+                                                        const ModelInfo& m) {
+    require(data::is_tracking_root(root), root.string(), "model '", m.name, "' reads a tracking root (label_02/, calib/, "
+            "oxts/, lidar/: docs/data.md); this one has no label_02/");
+    std::vector<data::Sequence> drives = data::read_sequences(root, split);
+    require(!drives.empty(), root.string(), "split '", split, "' names no sequence");
+    return drives;
+}
+
+template <class Model>
+std::vector<Frame> load_sequence_frames(std::span<const data::Sequence> drives, const ModelInfo& m, const DataOptions& d,
+                                        const Model* streamer = nullptr) {
+    const data::SequenceFrameOptions o = sequence_options(m, d);
+    const TrackHistoryOptions h = d.history.value_or(TrackHistoryOptions{});
+    if (m.temporal && h.estimates > 0 && streamer)
+        return run_stream(*streamer, drives, o, {.history = h, .own_estimates = true});
+    return data::sequence_frames(drives, o);
+}
+
 template <class Model>
 std::vector<Frame> load_root_frames(const std::filesystem::path& root, const std::string& split, const ModelInfo& m,
                                     const DataOptions& d, bool keep_frames_without_targets = false,
                                     const Model* streamer = nullptr) {
-    if (!data::is_tracking_root(root)) {
-        require(!m.temporal, root.string(), "model '", m.name, "' reads a tracking root (label_02/, calib/, oxts/, lidar/: "
-                "docs/data.md); this one has no label_02/");
+    if (!data::is_tracking_root(root) && !m.temporal)
         return data::load_frames(root, split, frame_options(m, d, keep_frames_without_targets));
-    }
-    const std::vector<data::Sequence> drives = data::read_sequences(root, split);
-    require(!drives.empty(), root.string(), "split '", split, "' names no sequence");
-    const data::SequenceFrameOptions o = sequence_options(m, d);
-    const TrackHistoryOptions h = d.history.value_or(TrackHistoryOptions{});
-    if (m.temporal && h.estimates > 0 && streamer)
-        return run_stream(*streamer, std::span<const data::Sequence>(drives), o, {.history = h, .own_estimates = true});
-    return data::sequence_frames(std::span<const data::Sequence>(drives), o);
+    const std::vector<data::Sequence> drives = read_tracking_drives(root, split, m);
+    return load_sequence_frames(std::span<const data::Sequence>(drives), m, d, streamer);
 }
 
 namespace detail {

@@ -73,8 +73,7 @@ nlohmann::ordered_json train_root_as(const ModelInfo& info, const RootTraining& 
     if (info.temporal && d.history->estimates > 0) {
         // With its own estimates: it trains on the drives as streamed by models that did not train
         // on them (stream/sequence.hpp, streamed_training_frames), two more runs of the recipe.
-        require(data::is_tracking_root(r.root), r.root.string(), "model '", info.name, "' reads a tracking root");
-        const std::vector<data::Sequence> drives = data::read_sequences(r.root, r.split);
+        const std::vector<data::Sequence> drives = read_tracking_drives(r.root, r.split, info);
         int half = 0;
         frames = streamed_training_frames(drives, sequence_options(info, d), {.history = *d.history, .own_estimates = true},
                                           [&](std::vector<Frame> fit) {
