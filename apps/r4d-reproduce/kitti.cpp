@@ -1,4 +1,7 @@
 // r4d-reproduce kitti: the geometry-only comparison on real KITTI labels, over drive-disjoint folds.
+#include <fstream>
+#include <iomanip>
+
 #include "reproduce.hpp"
 
 namespace reproduce {
@@ -81,9 +84,26 @@ int kitti_table(const Args& a) {
     std::string calibration_md;
     for (std::size_t m = 0; m < opt.methods.size(); ++m) {
         IntervalPool with, without;
+        // Every target's prediction, truth and raw spread, of the out-of-fold pool each fold's
+        // calibration was fitted on and of the fold reported: the input of tools/calibration_study.py.
+        std::ofstream csv;
         for (const auto& fold : result.folds) {
             const auto& r = fold.methods[m];
             if (!r.evaluation.intervals) continue;
+            if (!csv.is_open()) {
+                const fs::path path = out / ("intervals_" + r.name + ".csv");
+                csv.open(path);
+                require(csv.good(), path.string(), "cannot write");
+                csv << "eval_split,set,prediction,truth,raw_below,raw_above\n" << std::setprecision(9);
+            }
+            const auto rows = [&](const char* set, std::span<const double> p, std::span<const double> t,
+                                  std::span<const Spread> raw) {
+                for (std::size_t i = 0; i < p.size(); ++i)
+                    csv << fold.eval_split << ',' << set << ',' << p[i] << ',' << t[i] << ',' << raw[i].below << ','
+                        << raw[i].above << '\n';
+            };
+            rows("calibration", r.calibration_pool.predictions, r.calibration_pool.truths, r.calibration_pool.raw);
+            rows("evaluation", r.evaluation.predictions, r.evaluation.ground_truths, r.raw_spreads);
             with.add(r.evaluation, r.raw_spreads, r.baseline);
             without.add(*r.without_references, r.raw_spreads_without_references, r.baseline);
             calibrations.push_back({{"model", r.name}, {"eval_split", fold.eval_split},

@@ -119,8 +119,8 @@ struct MethodResult {
     std::string name{};
     // Metrics, per-range bins, targets (evaluation.metrics.count), mean inference latency
     // (batches of 8 frames) and, with an uncertainty head (R4D-Laplace), the spreads and
-    // intervals, calibrated by `calibration` (fitted on the inner validation fold by the model
-    // trained without it: never on the fold reported).
+    // intervals, calibrated by `calibration` (fitted on out-of-fold predictions of the training
+    // folds, calibration_pool: never on the fold reported).
     eval::Evaluation evaluation{};
     double train_seconds = 0;
     std::string setting{};  // the hyper-parameters chosen on the inner validation fold
@@ -130,6 +130,12 @@ struct MethodResult {
     SpreadCalibration calibration{};
     std::vector<Spread> raw_spreads{}, raw_spreads_without_references{};  // before the calibration, per target
     eval::FixedPercentage baseline{};  // the fixed-percentage intervals, k fitted where `calibration` was
+    // What `calibration` and `baseline` were fitted on: the out-of-fold predictions of the training
+    // folds (select_and_run), per target.
+    struct Pool {
+        std::vector<double> predictions, truths;
+        std::vector<Spread> raw;
+    } calibration_pool{};
 };
 
 // One train -> eval run: a fold of the cross-validation, or the single split.
@@ -297,20 +303,21 @@ inline MethodResult select_and_run(const std::string& method, const Sides& inner
         }
     }
     Calibration fitted;
+    MethodResult::Pool pool;
     if (!inner_runs.empty() && inner_runs[best].evaluation.intervals) {
-        std::vector<double> predictions, truths;
-        std::vector<Spread> raw;
-        const auto pool = [&](const MethodResult& r) {  // its calibration is the identity: the spreads are raw
+        const auto add = [&](const MethodResult& r) {  // its calibration is the identity: the spreads are raw
             const eval::Evaluation& e = r.evaluation;
-            predictions.insert(predictions.end(), e.predictions.begin(), e.predictions.end());
-            truths.insert(truths.end(), e.ground_truths.begin(), e.ground_truths.end());
-            raw.insert(raw.end(), r.raw_spreads.begin(), r.raw_spreads.end());
+            pool.predictions.insert(pool.predictions.end(), e.predictions.begin(), e.predictions.end());
+            pool.truths.insert(pool.truths.end(), e.ground_truths.begin(), e.ground_truths.end());
+            pool.raw.insert(pool.raw.end(), r.raw_spreads.begin(), r.raw_spreads.end());
         };
-        pool(inner_runs[best]);
-        for (const Sides& side : calibration) pool(run_candidate(method, candidates[best], side, quiet));
-        fitted = {eval::fit_spread_calibration(predictions, truths, raw), eval::fit_fixed_percentage(predictions, truths)};
+        add(inner_runs[best]);
+        for (const Sides& side : calibration) add(run_candidate(method, candidates[best], side, quiet));
+        fitted = {eval::fit_spread_calibration(pool.predictions, pool.truths, pool.raw),
+                  eval::fit_fixed_percentage(pool.predictions, pool.truths)};
     }
     MethodResult r = run_candidate(method, candidates[best], outer, o, fitted);
+    r.calibration_pool = std::move(pool);
     r.setting = candidates[best].label;
     r.selection = std::move(scores);
     return r;
