@@ -134,25 +134,35 @@ BENCHMARK_TEMPLATE(Trunk, 18)->ArgNames({"h", "w"})->Args({384, 1248})->Args({12
 BENCHMARK_TEMPLATE(Trunk, 50)->ArgNames({"h", "w"})->Args({384, 1248})->Args({128, 416})->Unit(benchmark::kMillisecond);
 
 // A training step (forward + backward, BatchNorm in training mode) at a small training size:
-// batch 2 x 128 x 416, width multiplier as given (x 1/100).
+// batch 2 x 128 x 416, width multiplier as given (x 1/100); the convolutions on r4d's own code
+// (engine 0) or oneDNN's (engine 1, where built in).
 template <int Depth>
 void TrainStep(benchmark::State& state) {
     backbone::ResNet<Depth> model({.width = double(state.range(0)) / 100.0});
     model.train(true);
+    if (state.range(1) == 1) {
+        if (!onednn::available()) return state.SkipWithError("this build has no oneDNN");
+        model.set_training_engine(nn::Engine::onednn);
+    }
     const Tensor4 image = random_image(2, 128, 416);
     Tensor4 grad;
     double flops = 0;
-    for (auto _ : state) {
+    const auto step = [&] {
         const Tensor4& y = model.forward(image);
         flops = model.last_forward_flops();
         grad.resize(y.shape());
         grad.fill(1e-3f);
         benchmark::DoNotOptimize(model.backward(grad).data());
-    }
+    };
+    step();  // first touch of the buffers, and oneDNN's primitives made
+    for (auto _ : state) step();
     report(state, 3.0 * flops);  // backward: input and weight gradients, 2x the forward's GEMMs
 }
-BENCHMARK_TEMPLATE(TrainStep, 18)->ArgName("width_pct")->Arg(25)->Arg(100)->Unit(benchmark::kMillisecond);
-BENCHMARK_TEMPLATE(TrainStep, 50)->ArgName("width_pct")->Arg(100)->Unit(benchmark::kMillisecond);
+BENCHMARK_TEMPLATE(TrainStep, 18)
+    ->ArgNames({"width_pct", "engine"})
+    ->ArgsProduct({{25, 100}, {0, 1}})
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_TEMPLATE(TrainStep, 50)->ArgNames({"width_pct", "engine"})->ArgsProduct({{100}, {0, 1}})->Unit(benchmark::kMillisecond);
 
 }  // namespace
 

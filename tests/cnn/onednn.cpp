@@ -3,6 +3,8 @@
 #include <doctest/doctest.h>
 
 #include <r4d/backbone/resnet.hpp>
+#include <r4d/cnn/conv2d.hpp>
+#include <r4d/nn/gradcheck.hpp>
 #include <r4d/nn/linear.hpp>
 #include <r4d/nn/onednn.hpp>
 
@@ -109,6 +111,112 @@ TEST_CASE("oneDNN trunk: fp32 as the reference, bf16 within a few per cent, no r
     check_trunk<18>(0.25, 3);   // BasicBlocks
     check_trunk<50>(0.125, 4);  // Bottlenecks with downsample, a depth channel
 #endif
+}
+
+TEST_CASE("oneDNN training engine of Conv2d: forward and both gradients equal the reference, pass the gradient check") {
+    cnn::Conv2d probe(2, 2, 3);
+    if (!onednn::available()) {
+        MESSAGE("skipped: r4d was built without oneDNN");
+        CHECK_THROWS_WITH_AS(probe.set_engine(nn::Engine::onednn), doctest::Contains("no oneDNN"), Error);
+        return;
+    }
+    struct Case {
+        int cin, cout, k, stride, pad, dil;
+        bool bias, residual, relu;
+    };
+    const Case cases[] = {{3, 4, 3, 1, 1, 1, true, false, false}, {2, 3, 3, 2, 1, 1, false, false, false},
+                          {3, 2, 3, 1, 2, 2, true, false, false}, {4, 5, 1, 1, 0, 1, true, false, false},
+                          {4, 3, 1, 2, 0, 1, false, false, false}, {2, 3, 7, 2, 3, 1, false, false, false},
+                          {8, 16, 3, 1, 1, 1, true, true, true}};
+    Rng rng(21);
+    for (const Case& c : cases) {
+        CAPTURE(c.cin);
+        CAPTURE(c.k);
+        CAPTURE(c.stride);
+        CAPTURE(c.dil);
+        CAPTURE(c.residual);
+        const cnn::ConvOptions o{.stride = c.stride, .padding = c.pad, .dilation = c.dil, .bias = c.bias};
+        cnn::Conv2d ref(c.cin, c.cout, c.k, o), dnn(c.cin, c.cout, c.k, o);
+        for (Eigen::Index i = 0; i < ref.weight.value.size(); ++i) ref.weight.value.data()[i] = float(rng.normal(0, 0.5));
+        if (c.bias) ref.bias.value.setRandom();
+        dnn.weight.value = ref.weight.value;
+        if (c.bias) dnn.bias.value = ref.bias.value;
+        dnn.set_engine(nn::Engine::onednn);
+        CHECK(dnn.engine() == nn::Engine::onednn);
+        ref.train(true), dnn.train(true);
+        Tensor4 x = random_image(9, 11, std::size_t(c.cin), 5);
+        Tensor4 r = ref.forward(x);
+        for (auto& v : r) v = float(rng.normal(0, 1));
+        const cnn::Epilogue e{.residual = c.residual ? &r : nullptr, .relu = c.relu};
+        const Tensor4 y_ref = ref.forward(x, e), y = dnn.forward(x, e);
+        CHECK(relative_l2(y, y_ref) < 1e-6);
+        Tensor4 dy = y_ref;
+        for (auto& v : dy) v = float(rng.normal(0, 1));
+        const Tensor4 dx_ref = ref.backward(dy), dx = dnn.backward(dy);
+        CHECK(relative_l2(dx, dx_ref) < 1e-6);
+        CHECK((dnn.weight.grad - ref.weight.grad).norm() < 1e-5 * ref.weight.grad.norm());
+        if (c.bias) CHECK((dnn.bias.grad - ref.bias.grad).norm() < 1e-5 * ref.bias.grad.norm());
+        // Gradients accumulate, as the reference's do; a second step is bit for bit the first.
+        const Matrix first = dnn.weight.grad;
+        CHECK(identical(dnn.forward(x, e), y));
+        CHECK(identical(dnn.backward(dy), dx));
+        CHECK((dnn.weight.grad - 2 * first).norm() <= 1e-6 * first.norm());
+        if (c.residual) continue;  // the finite differences below perturb x only
+        dnn.weight.zero_grad();
+        if (c.bias) dnn.bias.zero_grad();
+        Tensor4 g;
+        const auto report = nn::gradcheck(
+            dnn, [&] { return dnn.forward(x); }, [&](const Tensor4& d) { g = dnn.backward(d); },
+            {nn::grad_input("x", x, g)});
+        CHECK_MESSAGE(report.passed, report.summary());
+    }
+    // A frozen weight gets no gradient; without the input gradient backward returns an empty map.
+    cnn::Conv2d conv(3, 4, 3, {.padding = 1});
+    conv.set_engine(nn::Engine::onednn);
+    conv.train(true);
+    conv.weight.frozen = true;
+    const Tensor4 x = random_image(6, 6, 3, 8);
+    const Tensor4 y = conv.forward(x);
+    CHECK(conv.backward(y, false).size() == 0);
+    CHECK(conv.weight.grad.norm() == 0);
+    CHECK_THROWS_AS(conv.forward(random_image(6, 6, 2, 8)), Error);
+}
+
+TEST_CASE("oneDNN training engine of a ResNet trunk: a training step's gradients equal the reference's, run to run identical") {
+    if (!onednn::available()) {
+        MESSAGE("skipped: r4d was built without oneDNN");
+        return;
+    }
+    const auto step = [](nn::Engine e, Tensor4* out) {
+        backbone::ResNet<18> net({.width = 0.25, .seed = 4});
+        net.train(true);
+        net.set_training_engine(e);
+        CHECK(net.training_engine() == e);
+        const Tensor4 x = random_image(64, 96, 3, 12);
+        Tensor4 x2 = x;  // batch of one; BatchNorm in training mode
+        const Tensor4& y = net.forward(x2);
+        *out = y;
+        Tensor4 dy = y;
+        for (std::size_t i = 0; i < dy.size(); ++i) dy.data()[i] = float(std::sin(0.01 * double(i)));
+        net.backward(dy);
+        std::vector<Matrix> grads;
+        net.visit_parameters([&](const std::string&, nn::Parameter& p) { grads.push_back(p.grad); });
+        return grads;
+    };
+    Tensor4 y_ref, y_dnn, y_again;
+    const auto ref = step(nn::Engine::reference, &y_ref);
+    const auto dnn = step(nn::Engine::onednn, &y_dnn);
+    const auto again = step(nn::Engine::onednn, &y_again);
+    CHECK(relative_l2(y_dnn, y_ref) < 1e-5);
+    CHECK(identical(y_again, y_dnn));
+    REQUIRE(ref.size() == dnn.size());
+    double worst = 0;
+    for (std::size_t i = 0; i < ref.size(); ++i) {
+        if (ref[i].norm() == 0) continue;
+        worst = std::max(worst, double((dnn[i] - ref[i]).norm() / ref[i].norm()));
+        CHECK(dnn[i] == again[i]);
+    }
+    CHECK_MESSAGE(worst < 1e-4, "worst relative gradient difference ", worst);
 }
 
 TEST_CASE("bf16 ROI FC rows beyond the streaming kernel go to oneDNN's matmul, as close as the kernel") {

@@ -20,6 +20,12 @@
 //     After changing weights of a folded layer, fold again.
 // Gradients are accumulated into weight.grad / bias.grad in the Parameter layout.
 // Inputs are checked for shape; finiteness is checked where maps enter the network (ResNet).
+//
+// Training engine (set_engine): Engine::reference is the code above; Engine::onednn (a build with
+// oneDNN) runs a training-mode forward and both gradients as oneDNN's convolution primitives on the
+// same NHWC buffers (no im2col or col2im), in fp32; the weights are reordered into its layout on
+// every forward, since an optimiser step changes them. It agrees with the reference to float
+// rounding (tests/cnn/conv.cpp); infer() and folded layers always run the reference.
 #include <algorithm>
 #include <cstdint>
 #include <cstring>
@@ -29,6 +35,8 @@
 #include "r4d/core/error.hpp"
 #include "r4d/core/random.hpp"
 #include "r4d/core/tensor.hpp"
+#include "r4d/nn/linear.hpp"
+#include "r4d/nn/onednn.hpp"
 #include "r4d/nn/parameter.hpp"
 
 namespace r4d::cnn {
@@ -105,6 +113,14 @@ public:
     void train(bool on) { training_ = on; }
     bool training() const { return training_; }
 
+    // The code of a training-mode forward and of backward (see the top). oneDNN needs a build with it.
+    void set_engine(nn::Engine e) {
+        require(e == nn::Engine::reference || onednn::available(), "Conv2d::set_engine",
+                "this build has no oneDNN (CMake option R4D_ONEDNN)");
+        engine_ = e;
+    }
+    nn::Engine engine() const { return engine_; }
+
     // torchvision ResNet's initialisation: kaiming normal, fan_out, gain sqrt(2); zero bias.
     void init_kaiming(Rng& rng) {
         const double std = std::sqrt(2.0 / (static_cast<double>(cout_) * k_ * k_));
@@ -128,6 +144,9 @@ public:
 
     const Tensor4& forward(const Tensor4& x, const Epilogue& epilogue = {}) {
         if (training_) input_ = x;
+#ifdef R4D_HAVE_ONEDNN
+        if (engine_ == nn::Engine::onednn && training_ && !run_.folded) return dnnl_forward(x, epilogue);
+#endif
         return infer(x, epilogue, run_);
     }
     // forward with the caller's scratch (folded or not, as its last fold left it), caching nothing:
@@ -170,6 +189,9 @@ public:
         require(grad_out.shape() == run_.out.shape(), "Conv2d::backward", "gradient ", shape_string(grad_out),
                 " differs from the output ", shape_string(run_.out));
         const bool weight_grad = !weight.frozen;
+#ifdef R4D_HAVE_ONEDNN
+        if (engine_ == nn::Engine::onednn) return dnnl_backward(grad_out, input_grad, weight_grad);
+#endif
         if (weight_grad) set_zero(grad_gemm_, run_.gemm_weight.rows(), cout_);
         if (input_grad) {
             dx_.resize(input_.shape());
@@ -303,8 +325,158 @@ private:
         }
     }
 
+#ifdef R4D_HAVE_ONEDNN
+    // oneDNN's primitives for one input shape and thread count, and the weights in their layouts.
+    struct Dnnl {
+        std::int64_t n = -1, h = 0, w = 0;
+        int threads = 0;
+        bool residual = false, relu = false;
+        dnnl::memory::desc src, dst, user_weights, bias;
+        dnnl::convolution_forward forward;
+        dnnl::convolution_backward_data backward_data;
+        dnnl::convolution_backward_weights backward_weights;
+        dnnl::memory forward_weights, data_weights, diff_weights, diff_bias, bias_memory;
+        bool data_reorder = false, diff_reorder = false;
+        dnnl::stream stream;
+    };
+
+    void dnnl_prepare(const Tensor4& x, const Epilogue& epilogue) {
+        using dt = dnnl::memory::data_type;
+        using tag = dnnl::memory::format_tag;
+        const std::int64_t n = std::int64_t(x.shape(0)), h = std::int64_t(x.shape(1)), w = std::int64_t(x.shape(2));
+        Dnnl& d = dnnl_;
+        if (d.n == n && d.h == h && d.w == w && d.threads == nn::threads() && d.residual == bool(epilogue.residual) &&
+            d.relu == epilogue.relu)
+            return;
+        nn::ThreadScope threads;  // oneDNN fixes a primitive's thread count when it is made
+        dnnl::engine& eng = onednn::cpu_engine();
+        const std::int64_t oh = run_.oh, ow = run_.ow;
+        d = Dnnl{};
+        d.n = n, d.h = h, d.w = w, d.threads = nn::threads(), d.residual = bool(epilogue.residual), d.relu = epilogue.relu;
+        d.src = dnnl::memory::desc({n, cin_, h, w}, dt::f32, tag::nhwc);
+        d.dst = dnnl::memory::desc({n, cout_, oh, ow}, dt::f32, tag::nhwc);
+        d.user_weights = dnnl::memory::desc({cout_, cin_, k_, k_}, dt::f32, tag::oihw);
+        d.bias = dnnl::memory::desc({cout_}, dt::f32, tag::a);
+        const dnnl::memory::desc any_weights({cout_, cin_, k_, k_}, dt::f32, tag::any);
+        const dnnl::memory::dims stride{opt_.stride, opt_.stride}, dilation{opt_.dilation - 1, opt_.dilation - 1},
+            pad{opt_.padding, opt_.padding};
+        const auto direct = dnnl::algorithm::convolution_direct;
+        const auto fd = opt_.bias ? dnnl::convolution_forward::desc(dnnl::prop_kind::forward_training, direct, d.src,
+                                                                    any_weights, d.bias, d.dst, stride, dilation, pad, pad)
+                                  : dnnl::convolution_forward::desc(dnnl::prop_kind::forward_training, direct, d.src,
+                                                                    any_weights, d.dst, stride, dilation, pad, pad);
+        dnnl::post_ops ops;
+        if (epilogue.residual) ops.append_sum(1.0f);
+        if (epilogue.relu) ops.append_eltwise(1.0f, dnnl::algorithm::eltwise_relu, 0.0f, 0.0f);
+        dnnl::primitive_attr attr;
+        attr.set_post_ops(ops);
+        const dnnl::convolution_forward::primitive_desc fpd(fd, attr, eng);
+        d.forward = dnnl::convolution_forward(fpd);
+        d.forward_weights = dnnl::memory(fpd.weights_desc(), eng);
+        if (opt_.bias) d.bias_memory = dnnl::memory(d.bias, eng);
+
+        const dnnl::convolution_backward_data::desc bd(direct, d.src, any_weights, d.dst, stride, dilation, pad, pad);
+        const dnnl::convolution_backward_data::primitive_desc bpd(bd, eng, fpd);
+        d.backward_data = dnnl::convolution_backward_data(bpd);
+        d.data_reorder = bpd.weights_desc() != fpd.weights_desc();
+        d.data_weights = d.data_reorder ? dnnl::memory(bpd.weights_desc(), eng) : d.forward_weights;
+
+        const auto wd = opt_.bias ? dnnl::convolution_backward_weights::desc(direct, d.src, any_weights, d.bias, d.dst,
+                                                                             stride, dilation, pad, pad)
+                                  : dnnl::convolution_backward_weights::desc(direct, d.src, any_weights, d.dst, stride,
+                                                                             dilation, pad, pad);
+        const dnnl::convolution_backward_weights::primitive_desc wpd(wd, eng, fpd);
+        d.backward_weights = dnnl::convolution_backward_weights(wpd);
+        d.diff_reorder = wpd.diff_weights_desc() != d.user_weights;
+        d.diff_weights = dnnl::memory(wpd.diff_weights_desc(), eng);
+        if (opt_.bias) d.diff_bias = dnnl::memory(d.bias, eng);
+        d.stream = dnnl::stream(eng);
+    }
+
+    const Tensor4& dnnl_forward(const Tensor4& x, const Epilogue& epilogue) {
+        require(x.shape(3) == static_cast<std::size_t>(cin_), "Conv2d::forward", "input ", shape_string(x), " has ",
+                x.shape(3), " channels, the layer expects ", cin_);
+        Scratch& s = run_;
+        s.n = std::int64_t(x.shape(0)), s.h = std::int64_t(x.shape(1)), s.w = std::int64_t(x.shape(2));
+        s.oh = window_output_size(s.h, k_, opt_.stride, opt_.padding, opt_.dilation);
+        s.ow = window_output_size(s.w, k_, opt_.stride, opt_.padding, opt_.dilation);
+        require(s.oh > 0 && s.ow > 0, "Conv2d::forward", "input ", shape_string(x), " is smaller than the ", k_, "x",
+                k_, " window (dilation ", opt_.dilation, ", padding ", opt_.padding, ")");
+        s.out.resize({std::size_t(s.n), std::size_t(s.oh), std::size_t(s.ow), std::size_t(cout_)});
+        if (epilogue.residual) {
+            require(epilogue.residual->shape() == s.out.shape(), "Conv2d::forward", "residual ",
+                    shape_string(*epilogue.residual), " differs from the output ", shape_string(s.out));
+            std::copy(epilogue.residual->data(), epilogue.residual->data() + s.out.size(), s.out.data());  // the sum post-op adds to it
+        }
+        require(weight.value.rows() == cout_ && weight.value.cols() == depth(), "Conv2d", "weight value ",
+                shape_of(weight.value), " should be [", cout_, " x ", depth(), "]");
+        dnnl_prepare(x, epilogue);
+        nn::ThreadScope threads;
+        Dnnl& d = dnnl_;
+        dnnl::engine& eng = onednn::cpu_engine();
+        dnnl::memory user(d.user_weights, eng, const_cast<float*>(weight.value.data()));
+        dnnl::reorder(user, d.forward_weights).execute(d.stream, user, d.forward_weights);
+        dnnl::memory src(d.src, eng, const_cast<float*>(x.data())), dst(d.dst, eng, s.out.data());
+        std::unordered_map<int, dnnl::memory> args{{DNNL_ARG_SRC, src}, {DNNL_ARG_WEIGHTS, d.forward_weights},
+                                                   {DNNL_ARG_DST, dst}};
+        if (opt_.bias) {
+            std::copy(bias.value.data(), bias.value.data() + cout_, static_cast<float*>(d.bias_memory.get_data_handle()));
+            args[DNNL_ARG_BIAS] = d.bias_memory;
+        }
+        d.forward.execute(d.stream, args);
+        d.stream.wait();
+        return s.out;
+    }
+
+    const Tensor4& dnnl_backward(const Tensor4& grad_out, bool input_grad, bool weight_grad) {
+        nn::ThreadScope threads;
+        Dnnl& d = dnnl_;
+        require(d.n == run_.n && d.h == run_.h && d.w == run_.w, "Conv2d::backward",
+                "the last forward did not run on oneDNN (set_engine before the forward)");
+        dnnl::engine& eng = onednn::cpu_engine();
+        dnnl::memory diff_dst(d.dst, eng, const_cast<float*>(grad_out.data()));
+        if (weight_grad || (opt_.bias && !bias.frozen)) {
+            dnnl::memory src(d.src, eng, input_.data());
+            std::unordered_map<int, dnnl::memory> args{{DNNL_ARG_SRC, src}, {DNNL_ARG_DIFF_DST, diff_dst},
+                                                       {DNNL_ARG_DIFF_WEIGHTS, d.diff_weights}};
+            if (opt_.bias) args[DNNL_ARG_DIFF_BIAS] = d.diff_bias;
+            d.backward_weights.execute(d.stream, args);
+            if (weight_grad) {
+                resize(grad_gemm_, cout_, depth());  // [Cout x Cin*k*k]: the Parameter's layout
+                dnnl::memory plain(d.user_weights, eng, grad_gemm_.data());
+                if (d.diff_reorder) dnnl::reorder(d.diff_weights, plain).execute(d.stream, d.diff_weights, plain);
+                d.stream.wait();
+                const float* g = d.diff_reorder ? grad_gemm_.data() : static_cast<const float*>(d.diff_weights.get_data_handle());
+                // weight.grad is row-major [Cout x Cin*k*k] (its Matrix type), as oihw
+                Eigen::Map<Eigen::ArrayXf>(weight.grad.data(), weight.grad.size()) +=
+                    Eigen::Map<const Eigen::ArrayXf>(g, weight.grad.size());
+            }
+            d.stream.wait();
+            if (opt_.bias && !bias.frozen)
+                bias.grad.row(0) += Eigen::Map<const RowVector>(static_cast<const float*>(d.diff_bias.get_data_handle()), cout_);
+        }
+        if (!input_grad) {
+            dx_.resize({0, 0, 0, 0});
+            return dx_;
+        }
+        dx_.resize(input_.shape());
+        if (d.data_reorder) {
+            dnnl::memory user(d.user_weights, eng, const_cast<float*>(weight.value.data()));
+            dnnl::reorder(user, d.data_weights).execute(d.stream, user, d.data_weights);
+        }
+        dnnl::memory diff_src(d.src, eng, dx_.data());
+        d.backward_data.execute(d.stream, {{DNNL_ARG_DIFF_DST, diff_dst}, {DNNL_ARG_WEIGHTS, d.data_weights},
+                                           {DNNL_ARG_DIFF_SRC, diff_src}});
+        d.stream.wait();
+        return dx_;
+    }
+
+    Dnnl dnnl_;
+#endif
+
     int cin_ = 0, cout_ = 0, k_ = 1;
     Options opt_;
+    nn::Engine engine_ = nn::Engine::reference;
     bool training_ = false;
     Scratch run_;  // forward's, read by backward
     Matrix grad_gemm_;

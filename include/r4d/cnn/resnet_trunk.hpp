@@ -300,6 +300,13 @@ public:
         });
     }
 
+    // The code of every convolution's training forward and backward (Conv2d::set_engine):
+    // r4d's own (the reference) or oneDNN's primitives. BatchNorm, ReLU and pooling stay r4d's.
+    void set_training_engine(nn::Engine e) {
+        visit_units([&](ConvBn& u) { u.conv.set_engine(e); });
+    }
+    nn::Engine training_engine() const { return stem_.conv.engine(); }
+
     // Runs the trunk to last_stage; returns its map. Every stage's map stays readable by stage().
     const Tensor4& forward(const Tensor4& x) {
         require(x.shape(3) == std::size_t(cfg_.in_channels), "ResNet::forward", "input ", shape_string(x), " has ",
