@@ -1,6 +1,8 @@
 // r4d-reproduce: what its jobs share (reproduce.hpp): the scale, the worlds, the results.
 #include "reproduce.hpp"
 
+#include <mutex>
+
 namespace reproduce {
 
 Scale scale_named(const std::string& name) {
@@ -160,6 +162,8 @@ train::TrainerOptions trainer_options(const Scale& s, const std::string& label, 
     train::TrainerOptions t = models::world_image_recipe(s.epochs, sigma.value_or(0), s.reference_dropout);
     t.warmup_iters = s.warmup;
     t.label = s.table.empty() ? label : s.table + ": " + label;
+    static std::once_flag said;  // what the CNN trunks train on, once per run
+    std::call_once(said, [&] { std::fprintf(stderr, "r4d-reproduce: CNN trunks train on %s (fp32)\n", nn::to_string(t.engine)); });
     return t;
 }
 

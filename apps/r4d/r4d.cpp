@@ -183,6 +183,12 @@ int train_command(const Args& a) {
     if (const auto v = a.find("--val-split")) r.val_split = *v;
     if (const auto c = a.find("--calibration-split")) r.calibration_split = *c;
     r.resume = a.on("--resume");
+    if (const auto e = a.find("--engine")) {
+        if (!info->images) throw a.error("--engine chooses how a trunk trains; '" + name + "' has none (an image model has)");
+        if (*e == "onednn" && !onednn::available())
+            throw a.error("--engine onednn: this build has no oneDNN (CMake option R4D_ONEDNN)");
+        r.engine = *e == "onednn" ? nn::Engine::onednn : nn::Engine::reference;
+    }
     require_root_for(*info, r.root, a);
     // The output is proven before hours of training: a file name in a writable folder, apart from
     // the root's data; the trainer takes FILE.state's lock at once (another live run on this

@@ -231,6 +231,17 @@ public:
         }
     }
 
+    // The code a trunk trains with (its convolutions' forward and backward: cnn::Conv2d::set_engine).
+    // Returns false when no part has a choice (no CNN backbone).
+    bool set_training_engine(nn::Engine e) {
+        if constexpr (requires { backbone_.set_training_engine(e); }) {
+            backbone_.set_training_engine(e);
+            return true;
+        } else {
+            return false;
+        }
+    }
+
     // ---- inference -------------------------------------------------------------------------
     // The buffers of one predict call: the graph, the image batch, every part's scratch and the
     // embeddings. predict(frames) takes one from the estimator's pool (one per concurrent call,

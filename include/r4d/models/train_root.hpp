@@ -39,6 +39,7 @@ struct RootTraining {
     std::optional<std::string> val_split{}; // validation after every epoch; the file keeps the best epoch
     std::optional<std::string> calibration_split{};  // *-laplace: the spread calibrated on it afterwards
     bool resume = false;                    // continue from <out>.state
+    std::optional<nn::Engine> engine{};     // a trunk's training code; TrainerOptions' default (the fastest exact)
     train::TrainerOptions::Progress progress = train::TrainerOptions::Progress::automatic;
 };
 
@@ -61,6 +62,7 @@ nlohmann::ordered_json train_root_as(const ModelInfo& info, const RootTraining& 
         if (*r.sigma > 0) t.augmentation = train::Augmentation{*r.sigma};
     }
     t.seed = trainer_seed(r.seed);
+    if (r.engine) t.engine = *r.engine;
     t.label = std::string(info.name);
     t.progress = r.progress;
     t.resume = r.out.string() + ".state";
@@ -117,6 +119,8 @@ nlohmann::ordered_json train_root_as(const ModelInfo& info, const RootTraining& 
     }
     std::fprintf(stderr, "r4d train: %s on %zu frames (%zu targets) of %s, split %s, %d epochs\n", t.label.c_str(),
                  frames.size(), targets, r.root.string().c_str(), r.split.c_str(), t.epochs);
+    if constexpr (requires(Est& e) { e.backbone().set_training_engine(t.engine); })
+        std::fprintf(stderr, "r4d train: the trunk's convolutions train on %s (fp32)\n", nn::to_string(t.engine));
 
     Est est = make<Est>({.seed = r.seed});
     const train::TrainReport report = trainer.fit(est, frames, val);

@@ -28,6 +28,10 @@ enum class Precision { fp32, bf16 };
 // Which code runs a CNN trunk's inference: r4d's own (im2col + Eigen GEMM, fp32: the reference)
 // or oneDNN (fp32 or bf16; nn/onednn.hpp).
 enum class Engine { reference, onednn };
+// oneDNN where the build has it (its fp32 agrees with the reference to float rounding and is
+// faster), else the reference: the default of training (train::TrainerOptions::engine).
+constexpr Engine fastest_exact_engine() { return onednn::available() ? Engine::onednn : Engine::reference; }
+inline const char* to_string(Engine e) { return e == Engine::onednn ? "oneDNN" : "r4d's own code"; }
 
 template <class = void>  // lazy: compiled only in the units that use it
 class BasicLinear {

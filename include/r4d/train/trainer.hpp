@@ -34,6 +34,7 @@
 #include "r4d/io/file_lock.hpp"
 #include "r4d/io/weights.hpp"
 #include "r4d/model/losses.hpp"
+#include "r4d/nn/linear.hpp"
 #include "r4d/nn/parameter.hpp"
 #include "r4d/nn/optim.hpp"
 #include "r4d/nn/schedule.hpp"
@@ -76,6 +77,10 @@ struct TrainerOptions {
     // on one scene's references.
     double reference_dropout = 0;
     std::uint64_t seed = 7;
+    // What a CNN trunk's convolutions train on (Estimator::set_training_engine): oneDNN where built
+    // in, else r4d's own code (the reference). Both are fp32 and deterministic; they differ in
+    // float rounding only, so a training state resumes under either.
+    nn::Engine engine = nn::fastest_exact_engine();
     std::filesystem::path checkpoint{};         // when set: the best epoch's weights, by val abs_rel
     // With validation frames: fit() ends with the best epoch's weights (by val abs_rel), not the
     // last epoch's; TrainReport::best_epoch says which.
@@ -183,6 +188,7 @@ public:
         for (const Frame& f : train_frames)
             if (!f.targets.empty()) usable.push_back(&f);
         require(!usable.empty(), "train::Trainer::fit", "no training frame has a target");
+        if constexpr (requires { est.set_training_engine(opt_.engine); }) est.set_training_engine(opt_.engine);
         const auto batches_per_epoch = static_cast<std::int64_t>(batch_count(usable));
         const std::int64_t total = batches_per_epoch * opt_.epochs;
         const nn::Schedule decay = opt_.decay == Decay::cosine
