@@ -135,15 +135,16 @@ BENCHMARK_TEMPLATE(Trunk, 50)->ArgNames({"h", "w"})->Args({384, 1248})->Args({12
 
 // A training step (forward + backward, BatchNorm in training mode) at a small training size:
 // batch 2 x 128 x 416, width multiplier as given (x 1/100); the convolutions on r4d's own code
-// (engine 0) or oneDNN's (engine 1, where built in).
+// (engine 0), oneDNN's in fp32 (engine 1, where built in) or in bf16 (engine 2: bf16 products,
+// fp32 sums; where the CPU has them).
 template <int Depth>
 void TrainStep(benchmark::State& state) {
     backbone::ResNet<Depth> model({.width = double(state.range(0)) / 100.0});
     model.train(true);
-    if (state.range(1) == 1) {
-        if (!onednn::available()) return state.SkipWithError("this build has no oneDNN");
-        model.set_training_engine(nn::Engine::onednn);
-    }
+    if (state.range(1) == 1 && !onednn::available()) return state.SkipWithError("this build has no oneDNN");
+    if (state.range(1) == 2 && !onednn::bf16_supported()) return state.SkipWithError("no bf16 products here");
+    if (state.range(1) > 0)
+        model.set_training_engine(nn::Engine::onednn, state.range(1) == 2 ? nn::Precision::bf16 : nn::Precision::fp32);
     const Tensor4 image = random_image(2, 128, 416);
     Tensor4 grad;
     double flops = 0;
@@ -160,9 +161,9 @@ void TrainStep(benchmark::State& state) {
 }
 BENCHMARK_TEMPLATE(TrainStep, 18)
     ->ArgNames({"width_pct", "engine"})
-    ->ArgsProduct({{25, 100}, {0, 1}})
+    ->ArgsProduct({{25, 100}, {0, 1, 2}})
     ->Unit(benchmark::kMillisecond);
-BENCHMARK_TEMPLATE(TrainStep, 50)->ArgNames({"width_pct", "engine"})->ArgsProduct({{100}, {0, 1}})->Unit(benchmark::kMillisecond);
+BENCHMARK_TEMPLATE(TrainStep, 50)->ArgNames({"width_pct", "engine"})->ArgsProduct({{100}, {0, 1, 2}})->Unit(benchmark::kMillisecond);
 
 }  // namespace
 

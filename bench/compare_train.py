@@ -7,11 +7,11 @@ The step is bench_cnn's: ResNet-18 or -50 to layer3 at width 1, BatchNorm in tra
 of 2 x 3 x 128 x 416, forward and backward (input and weight gradients) with a constant output
 gradient; no optimiser step (it is a few ms of element-wise work); one step before the timing
 (first touch, oneDNN's primitives made). r4d runs its convolutions on its own code and, where
-built in, on oneDNN's primitives (Conv2d::set_engine). Torch 1.13 runs it in fp32
+built in, on oneDNN's primitives (Conv2d::set_engine), in fp32 and, where the CPU has bf16
+products, in bf16 (fp32 sums, gradients and weights). Torch 1.13 runs it in fp32
 eager and in bf16 autocast (torch.autocast("cpu", torch.bfloat16): bf16 convolutions through
-oneDNN, fp32 weights), each at the thread settings of compare_torch.py, fastest kept. r4d has no
-bf16 training yet (its row is n/a). Prints
-    TORCH <depth> <threads> <precision> <ms>   R4D <depth> <threads> <own|oneDNN> <ms>
+oneDNN, fp32 weights), each at the thread settings of compare_torch.py, fastest kept. Prints
+    TORCH <depth> <threads> <precision> <ms>   R4D <depth> <threads> <own|oneDNN|bf16> <ms>
     RATIO <depth> <threads> <torch fp32 / r4d's best fp32>
 and writes the table, with bench_cnn's SGEMM peak and each side's GFLOP/s over the step's
 3 x forward GEMM flops (bench_cnn's count), into the "train" section of docs/performance.md.
@@ -96,10 +96,10 @@ def main():
             torch_cells = f"{times['fp32'][0]:.0f} | {times['bf16'][0]:.0f} | {setting_name(times['fp32'][1])}"
             if used[threads] != threads:
                 print(f"R4D {depth} {threads} {r4d_threads_note(bench, threads, used[threads])}", flush=True)
-                rows.append(f"| ResNet-{depth} | {threads} | n/a | n/a | n/a | {torch_cells} | n/a | n/a | n/a |")
+                rows.append(f"| ResNet-{depth} | {threads} | n/a | n/a | n/a | {torch_cells} | n/a | n/a | n/a | n/a |")
                 continue
             r4d = {}
-            for engine, label in ((0, "own"), (1, "oneDNN")):
+            for engine, label in ((0, "own"), (1, "oneDNN"), (2, "bf16")):
                 try:
                     r = r4d_run(bench, f"TrainStep<{depth}>/width_pct:100/engine:{engine}$", threads, min_time)
                 except (subprocess.CalledProcessError, KeyError, IndexError, ValueError):
@@ -108,14 +108,15 @@ def main():
                     continue
                 r4d[label] = (r[clock], r["GFLOPs"] * r["cpu"] / 1e3)  # ms, GFLOP per step (counter per CPU second)
                 print(f"R4D {depth} {threads} {label} {r4d[label][0]:.1f}", flush=True)
-            best = min(r4d.values())
+            best = min(v for k, v in r4d.items() if k != "bf16")  # the fastest exact (fp32) path
             flops = best[1]
             ratio = times["fp32"][0] / best[0]
             print(f"RATIO {depth} {threads} {ratio:.3f}", flush=True)
             share = lambda t: flops / (t / 1e3) / peak[threads]  # of the SGEMM peak
             cell = lambda k: f"{r4d[k][0]:.0f}" if k in r4d else "n/a"
-            rows.append(f"| ResNet-{depth} | {threads} | {cell('own')} | {cell('oneDNN')} | n/a | {torch_cells} | "
-                        f"{ratio:.2f} | {share(best[0]):.2f} | {share(times['fp32'][0]):.2f} |")
+            bf16_ratio = f"{times['bf16'][0] / r4d['bf16'][0]:.2f}" if "bf16" in r4d else "n/a"
+            rows.append(f"| ResNet-{depth} | {threads} | {cell('own')} | {cell('oneDNN')} | {cell('bf16')} | {torch_cells} | "
+                        f"{ratio:.2f} | {bf16_ratio} | {share(best[0]):.2f} | {share(times['fp32'][0]):.2f} |")
     if not args.no_docs:
         write_section(args.docs, "train", "bench/compare_train.py",
                       [f"A trunk's training step against torchvision (PyTorch 1.13), to layer3, width 1, "
@@ -123,9 +124,9 @@ def main():
                       + machine + [torch_header(blas, wins), run_description(args, load0), "",
                                    "| trunk | threads | r4d fp32, own ms | r4d fp32, oneDNN convolutions ms | r4d bf16 ms "
                                    "| torch fp32 ms | torch bf16 autocast ms | torch setting (fp32) "
-                                   "| torch fp32 / r4d's best fp32 | r4d's best fp32 GFLOP/s over the SGEMM peak "
-                                   "| torch fp32 GFLOP/s over the SGEMM peak |",
-                                   "|---|---|---|---|---|---|---|---|---|---|---|"] + rows)
+                                   "| torch fp32 / r4d's best fp32 | torch bf16 / r4d bf16 "
+                                   "| r4d's best fp32 GFLOP/s over the SGEMM peak | torch fp32 GFLOP/s over the SGEMM peak |",
+                                   "|---|---|---|---|---|---|---|---|---|---|---|---|"] + rows)
 
 
 if __name__ == "__main__":

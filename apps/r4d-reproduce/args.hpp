@@ -8,10 +8,11 @@
 namespace reproduce {
 
 constexpr const char* usage =
-    "usage: r4d-reproduce demo [--out DIR] [--quick] [--resume]\n"
+    "usage: r4d-reproduce demo [--out DIR] [--quick] [--resume] [--engine onednn|reference] [--precision fp32|bf16]\n"
     "       r4d-reproduce sim [--root DIR] --table main|sources|learning|embeddings|relative|refs|ood|sigma|camera|\n"
     "                         per-range|attention|dropout|uncertainty|all (or a comma-separated list) --out DIR\n"
     "                         [--scale quick|standard|full] [--reference-dropout P] [--box-noise F] [--resume]\n"
+    "                         [--engine onednn|reference] [--precision fp32|bf16]\n"
     "         --scale: quick (CI), standard (the world of --root, 14 epochs), full (docs/results.md:\n"
     "                  its own world in DIR/world unless --root, longer schedules)\n"
     "         --table dropout: the reference dropout candidates (choose on a development world)\n"
@@ -20,6 +21,10 @@ constexpr const char* usage =
     "                                (default: the scale's)\n"
     "         --resume: continue an interrupted run of the same command from its training states in\n"
     "                   DIR/state (finished models are not trained again); without it they are cleared\n"
+    "         --engine (demo and sim): the CNN trunks' convolutions train on oneDNN (the default where\n"
+    "                  built in) or on r4d's own code (reference: the code of the tables before issue 34)\n"
+    "         --precision bf16 (demo and sim; oneDNN, AVX512_BF16 or AMX): bf16 products, fp32 sums\n"
+    "                  and weights (mixed precision)\n"
     "       r4d-reproduce kitti --root DIR [--folds DIR | --train-split A --eval-split B] --out DIR [--quick]\n"
     "                           [--box-noise F] [--baseline-training long-range|all-distances]\n"
     "                           [--svr tuned|libsvm-defaults] [--methods SVR,DisNet,R4D-NA,R4D,R4D-Laplace]\n"
@@ -40,18 +45,20 @@ inline const tool::args::Spec& arguments() {
     const Flag scale = choice("--scale", {"quick", "standard", "full"});
     const Flag dropout = open_above(number("--reference-dropout", "P", 0, 1,
                                            "drop each reference of a training batch with probability P"));
+    const Flag precision = choice("--precision", {"fp32", "bf16"}, "the CNN trunks' training: bf16 products on oneDNN (mixed precision)");
+    const Flag engine = choice("--engine", {"onednn", "reference"}, "the CNN trunks' training code: oneDNN (default where built in) or r4d's own");
     const Flag box_noise = number("--box-noise", "F", 0, r4d::box_noise_max_fraction,
                                   "detector-like jitter of every box edge, F x the box side (0 = exact labels)");
     static const Spec spec{
         "r4d-reproduce",
         usage,
-        {{"demo", {out(false), quick, resume, scale, dropout}, {}, "DisNet, Zhu & Fang and R4D on a small world"},
+        {{"demo", {out(false), quick, resume, scale, dropout, precision, engine}, {}, "DisNet, Zhu & Fang and R4D on a small world"},
          {"sim",
           {path("--root", "DIR", "the world (default with --scale full: its own, in DIR/world)"),
            required(list("--table", "NAME[,NAME...]",
                          {"main", "sources", "learning", "embeddings", "relative", "refs", "ood", "sigma", "camera",
                           "per-range", "attention", "dropout", "uncertainty", "temporal", "all"})),
-           out(true), scale, dropout, box_noise, quick, resume,
+           out(true), scale, dropout, box_noise, quick, resume, precision, engine,
            integer("--drive-seed", "S", 0, 9e15, "the seed of the temporal table's drives (2040)")},
           {},
           "the paper's tables on the synthetic world"},

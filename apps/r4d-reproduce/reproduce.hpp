@@ -88,6 +88,8 @@ struct Scale {
     int width = 320, height = 96;
     double sigma = 200;       // distance augmentation (the world spans 5-250 m like the paper's set)
     double reference_dropout = 0;  // each training batch's references dropped with this probability
+    nn::Precision precision = nn::Precision::fp32;  // the CNN trunks' training (--precision)
+    nn::Engine engine = nn::fastest_exact_engine(); // and its code (--engine)
     fs::path states;          // one training state per model (resumable); empty: none
     std::string table;        // the table being run (shown in the progress line)
 

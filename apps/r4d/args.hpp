@@ -9,7 +9,7 @@ constexpr const char* usage =
     "usage: r4d models\n"
     "       r4d train --root DIR --split S [--val-split S] --model NAME --out FILE\n"
     "                 [--epochs N] [--sigma METRES] [--seed N] [--cutoff METRES] [--radar] [--map] [--resume]\n"
-    "                 [--calibration-split S] [--estimates N] [--engine onednn|reference]\n"
+    "                 [--calibration-split S] [--estimates N] [--engine onednn|reference] [--precision fp32|bf16]\n"
     "       r4d predict --model FILE|NAME --root DIR --split S --out DIR [--draw DIR] [--targets DIR]\n"
     "                   [--no-sample-check] [--precision fp32|bf16]\n"
     "       r4d evaluate --model FILE|NAME --root DIR --split S [--out DIR] [--targets DIR] [--no-sample-check]\n"
@@ -27,7 +27,8 @@ constexpr const char* usage =
     "            references besides the track's LiDAR measurements (4; 0: measured only); with N > 0 it trains\n"
     "            on the drives as streamed by two models of the other half of the drives (3 trainings)\n"
     "            --engine (image models): the trunk's convolutions train on oneDNN (the default where\n"
-    "            built in) or on r4d's own code (reference); both fp32, equal to float rounding\n"
+    "            built in) or on r4d's own code (reference); both fp32, equal to float rounding;\n"
+    "            --precision bf16 (image models, oneDNN, AVX512_BF16 or AMX): bf16 products, fp32 sums and weights\n"
     "  predict   writes DIR/<id>.txt (KITTI label lines of the targets, the predicted distance as the\n"
     "            location's z) and DIR/<id>.json (references used, fusion weights; with an uncertainty\n"
     "            head the spread and the 80 % and 90 % intervals) per frame, and with ground truth\n"
@@ -71,7 +72,8 @@ inline const tool::args::Spec& arguments() {
            on("--resume", "continue from FILE.state"),
            text("--calibration-split", "S", "calibrate the uncertainty head's spread on S (*-laplace models)"),
            integer("--estimates", "N", 0, 100, "geometry-temporal: own earlier estimates per track as references (4)"),
-           choice("--engine", {"onednn", "reference"}, "image models: the trunk trains on oneDNN (default where built in) or r4d's own code")},
+           choice("--engine", {"onednn", "reference"}, "image models: the trunk trains on oneDNN (default where built in) or r4d's own code"),
+           choice("--precision", {"fp32", "bf16"}, "image models: the trunk's convolutions multiply in bf16 (oneDNN; mixed precision)")},
           {},
           "trains NAME with its recipe on the split's pseudo long-range targets and writes FILE"},
          {"predict",

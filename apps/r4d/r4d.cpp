@@ -189,6 +189,12 @@ int train_command(const Args& a) {
             throw a.error("--engine onednn: this build has no oneDNN (CMake option R4D_ONEDNN)");
         r.engine = *e == "onednn" ? nn::Engine::onednn : nn::Engine::reference;
     }
+    if (a.get("--precision", "fp32") == "bf16") {
+        if (!info->images) throw a.error("--precision bf16 trains a trunk in bf16; '" + name + "' has none (an image model has)");
+        if (!onednn::bf16_supported() || r.engine == nn::Engine::reference)
+            throw a.error("--precision bf16 trains on oneDNN with bf16 products (AVX512_BF16 or AMX): this build, CPU or --engine cannot");
+        r.precision = nn::Precision::bf16;
+    }
     require_root_for(*info, r.root, a);
     // The output is proven before hours of training: a file name in a writable folder, apart from
     // the root's data; the trainer takes FILE.state's lock at once (another live run on this

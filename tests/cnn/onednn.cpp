@@ -219,6 +219,71 @@ TEST_CASE("oneDNN training engine of a ResNet trunk: a training step's gradients
     CHECK_MESSAGE(worst < 1e-4, "worst relative gradient difference ", worst);
 }
 
+TEST_CASE("bf16 training of Conv2d and a ResNet trunk on oneDNN: within bf16's rounding of fp32, deterministic") {
+    cnn::Conv2d probe(2, 2, 3);
+    CHECK_THROWS_WITH_AS(probe.set_engine(nn::Engine::reference, nn::Precision::bf16), doctest::Contains("bf16 training"), Error);
+    if (!onednn::bf16_supported()) {
+        MESSAGE("skipped: no bf16 products in this build or on this CPU");
+        CHECK_THROWS_AS(probe.set_engine(nn::Engine::onednn, nn::Precision::bf16), Error);
+        return;
+    }
+    Rng rng(5);
+    for (const int k : {1, 3}) {
+        CAPTURE(k);
+        cnn::Conv2d ref(16, 32, k, {.padding = k / 2, .bias = true}), low(16, 32, k, {.padding = k / 2, .bias = true});
+        for (Eigen::Index i = 0; i < ref.weight.value.size(); ++i) ref.weight.value.data()[i] = float(rng.normal(0, 0.2));
+        ref.bias.value.setRandom();
+        low.weight.value = ref.weight.value, low.bias.value = ref.bias.value;
+        low.set_engine(nn::Engine::onednn, nn::Precision::bf16);
+        CHECK(low.precision() == nn::Precision::bf16);
+        ref.train(true), low.train(true);
+        const Tensor4 x = random_image(12, 20, 16, 6);
+        const Tensor4 y_ref = ref.forward(x), y = low.forward(x);
+        const double ey = relative_l2(y, y_ref);
+        CHECK_MESSAGE(ey < 1e-2, "bf16 forward relative error ", ey);  // 8 significant bits per operand
+        CHECK(ey > 0);                                                  // really another product
+        Tensor4 dy = y_ref;
+        for (auto& v : dy) v = float(rng.normal(0, 1));
+        const Tensor4 dx_ref = ref.backward(dy), dx = low.backward(dy);
+        CHECK(relative_l2(dx, dx_ref) < 1e-2);
+        CHECK((low.weight.grad - ref.weight.grad).norm() < 1e-2 * ref.weight.grad.norm());
+        CHECK((low.bias.grad - ref.bias.grad).norm() < 1e-2 * ref.bias.grad.norm());  // a sum of bf16 gradients
+        CHECK(identical(low.forward(x), y));
+        CHECK(identical(low.backward(dy), dx));
+    }
+    // Through fifteen bf16 convolutions (and the ReLU masks their rounding flips) a gradient moves
+    // by several per cent: torch's bf16 autocast differs from its fp32 by 4.6 % with BatchNorm
+    // frozen and by 40 % in training mode, where BatchNorm's backward subtracts near-equal means
+    // (torchvision's ResNet-18 to layer3, 1x3x64x96, the same output gradient). A wrong product or
+    // layout would be off by about 100 %.
+    const auto step = [](nn::Precision p, bool frozen_bn) {
+        backbone::ResNet<18> net({.width = 0.25, .frozen_batchnorm = frozen_bn, .seed = 4});
+        net.train(true);
+        net.set_training_engine(nn::Engine::onednn, p);
+        Tensor4 x = random_image(64, 96, 3, 12);
+        const Tensor4& y = net.forward(x);
+        Tensor4 dy = y;
+        for (std::size_t i = 0; i < dy.size(); ++i) dy.data()[i] = float(std::sin(0.01 * double(i)));
+        net.backward(dy);
+        std::vector<float> g;
+        net.visit_parameters([&](const std::string&, nn::Parameter& q) { g.insert(g.end(), q.grad.data(), q.grad.data() + q.grad.size()); });
+        return g;
+    };
+    const auto error = [](const std::vector<float>& a, const std::vector<float>& b) {
+        REQUIRE(a.size() == b.size());
+        double d = 0, n = 0;
+        for (std::size_t i = 0; i < a.size(); ++i) d += double(b[i] - a[i]) * (b[i] - a[i]), n += double(a[i]) * a[i];
+        return std::sqrt(d / n);
+    };
+    const auto bf16 = step(nn::Precision::bf16, true);
+    const double frozen = error(step(nn::Precision::fp32, true), bf16);
+    CHECK_MESSAGE(frozen < 0.15, "bf16 trunk gradients (BatchNorm frozen), relative error ", frozen);
+    CHECK(frozen > 0);
+    CHECK(step(nn::Precision::bf16, true) == bf16);  // deterministic
+    const double training = error(step(nn::Precision::fp32, false), step(nn::Precision::bf16, false));
+    CHECK_MESSAGE(training < 0.4, "bf16 trunk gradients (BatchNorm training), relative error ", training);
+}
+
 TEST_CASE("bf16 ROI FC rows beyond the streaming kernel go to oneDNN's matmul, as close as the kernel") {
     Rng rng(3);
     nn::Linear lin(3000, 70, rng);

@@ -73,5 +73,7 @@ sample="$(dirname "$0")/../../data/kitti_sample"
 expect2 "reads a tracking root" "$r4d" train --root "$sample" --split sample --model geometry-temporal --out "$work/x.safetensors"
 expect2 "reads a tracking root" "$r4d" evaluate --model "$work/t0.safetensors" --root "$sample" --split sample
 expect2 "belongs to the temporal models" "$r4d" train --root "$root" --split train --model geometry --estimates 2 --out "$work/x.safetensors"
+expect2 "has none (an image model has)" "$r4d" train --root "$root" --split train --model geometry --engine reference --out "$work/x.safetensors"
+expect2 "has none (an image model has)" "$r4d" train --root "$root" --split train --model geometry --precision bf16 --out "$work/x.safetensors"
 expect2 "is a tracking root" "$r4d" evaluate --model "$work/t0.safetensors" --root "$root" --split val --targets "$root"
 echo "r4d on a tracking root: ok"

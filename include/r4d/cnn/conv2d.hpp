@@ -25,7 +25,11 @@
 // oneDNN) runs a training-mode forward and both gradients as oneDNN's convolution primitives on the
 // same NHWC buffers (no im2col or col2im), in fp32; the weights are reordered into its layout on
 // every forward, since an optimiser step changes them. It agrees with the reference to float
-// rounding (tests/cnn/conv.cpp); infer() and folded layers always run the reference.
+// rounding (tests/cnn/onednn.cpp); infer() and folded layers always run the reference. On
+// oneDNN the training may also run in bf16 (set_engine's precision): the input and the output
+// gradient are converted to bf16 copies and the weights to bf16 in oneDNN's layout; sums, outputs
+// and every gradient stay fp32 (mixed precision: the parameters, the optimiser and BatchNorm are
+// fp32).
 #include <algorithm>
 #include <cstdint>
 #include <cstring>
@@ -113,13 +117,19 @@ public:
     void train(bool on) { training_ = on; }
     bool training() const { return training_; }
 
-    // The code of a training-mode forward and of backward (see the top). oneDNN needs a build with it.
-    void set_engine(nn::Engine e) {
+    // The code of a training-mode forward and of backward (see the top). oneDNN needs a build with
+    // it; bf16 (products of bf16 activations and weights, fp32 sums, outputs and gradients) needs
+    // oneDNN and a CPU with bf16 products (onednn::bf16_supported).
+    void set_engine(nn::Engine e, nn::Precision p = nn::Precision::fp32) {
         require(e == nn::Engine::reference || onednn::available(), "Conv2d::set_engine",
                 "this build has no oneDNN (CMake option R4D_ONEDNN)");
+        require(p == nn::Precision::fp32 || (e == nn::Engine::onednn && onednn::bf16_supported()), "Conv2d::set_engine",
+                "bf16 training needs the oneDNN engine and a CPU with bf16 products (AVX512_BF16 or AMX)");
         engine_ = e;
+        precision_ = p;
     }
     nn::Engine engine() const { return engine_; }
+    nn::Precision precision() const { return precision_; }
 
     // torchvision ResNet's initialisation: kaiming normal, fan_out, gain sqrt(2); zero bias.
     void init_kaiming(Rng& rng) {
@@ -330,8 +340,11 @@ private:
     struct Dnnl {
         std::int64_t n = -1, h = 0, w = 0;
         int threads = 0;
-        bool residual = false, relu = false;
+        bool residual = false, relu = false, bf16 = false;
         dnnl::memory::desc src, dst, user_weights, bias;
+        // What the convolution reads: src and diff_dst themselves in fp32, bf16 copies in bf16.
+        dnnl::memory::desc conv_src, conv_diff_dst;
+        dnnl::memory low_src, low_diff_dst;
         dnnl::convolution_forward forward;
         dnnl::convolution_backward_data backward_data;
         dnnl::convolution_backward_weights backward_weights;
@@ -345,25 +358,32 @@ private:
         using tag = dnnl::memory::format_tag;
         const std::int64_t n = std::int64_t(x.shape(0)), h = std::int64_t(x.shape(1)), w = std::int64_t(x.shape(2));
         Dnnl& d = dnnl_;
+        const bool bf16 = precision_ == nn::Precision::bf16;
         if (d.n == n && d.h == h && d.w == w && d.threads == nn::threads() && d.residual == bool(epilogue.residual) &&
-            d.relu == epilogue.relu)
+            d.relu == epilogue.relu && d.bf16 == bf16)
             return;
         nn::ThreadScope threads;  // oneDNN fixes a primitive's thread count when it is made
         dnnl::engine& eng = onednn::cpu_engine();
         const std::int64_t oh = run_.oh, ow = run_.ow;
         d = Dnnl{};
         d.n = n, d.h = h, d.w = w, d.threads = nn::threads(), d.residual = bool(epilogue.residual), d.relu = epilogue.relu;
+        d.bf16 = bf16;
+        const dt act = bf16 ? dt::bf16 : dt::f32;
         d.src = dnnl::memory::desc({n, cin_, h, w}, dt::f32, tag::nhwc);
         d.dst = dnnl::memory::desc({n, cout_, oh, ow}, dt::f32, tag::nhwc);
+        d.conv_src = dnnl::memory::desc({n, cin_, h, w}, act, tag::nhwc);
+        d.conv_diff_dst = dnnl::memory::desc({n, cout_, oh, ow}, act, tag::nhwc);
+        if (bf16) d.low_src = dnnl::memory(d.conv_src, eng), d.low_diff_dst = dnnl::memory(d.conv_diff_dst, eng);
         d.user_weights = dnnl::memory::desc({cout_, cin_, k_, k_}, dt::f32, tag::oihw);
         d.bias = dnnl::memory::desc({cout_}, dt::f32, tag::a);
-        const dnnl::memory::desc any_weights({cout_, cin_, k_, k_}, dt::f32, tag::any);
+        const dnnl::memory::desc any_weights({cout_, cin_, k_, k_}, act, tag::any);
+        const dnnl::memory::desc any_diff_weights({cout_, cin_, k_, k_}, dt::f32, tag::any);
         const dnnl::memory::dims stride{opt_.stride, opt_.stride}, dilation{opt_.dilation - 1, opt_.dilation - 1},
             pad{opt_.padding, opt_.padding};
         const auto direct = dnnl::algorithm::convolution_direct;
-        const auto fd = opt_.bias ? dnnl::convolution_forward::desc(dnnl::prop_kind::forward_training, direct, d.src,
+        const auto fd = opt_.bias ? dnnl::convolution_forward::desc(dnnl::prop_kind::forward_training, direct, d.conv_src,
                                                                     any_weights, d.bias, d.dst, stride, dilation, pad, pad)
-                                  : dnnl::convolution_forward::desc(dnnl::prop_kind::forward_training, direct, d.src,
+                                  : dnnl::convolution_forward::desc(dnnl::prop_kind::forward_training, direct, d.conv_src,
                                                                     any_weights, d.dst, stride, dilation, pad, pad);
         dnnl::post_ops ops;
         if (epilogue.residual) ops.append_sum(1.0f);
@@ -375,16 +395,17 @@ private:
         d.forward_weights = dnnl::memory(fpd.weights_desc(), eng);
         if (opt_.bias) d.bias_memory = dnnl::memory(d.bias, eng);
 
-        const dnnl::convolution_backward_data::desc bd(direct, d.src, any_weights, d.dst, stride, dilation, pad, pad);
+        const dnnl::convolution_backward_data::desc bd(direct, d.src, any_weights, d.conv_diff_dst, stride, dilation, pad,
+                                                       pad);
         const dnnl::convolution_backward_data::primitive_desc bpd(bd, eng, fpd);
         d.backward_data = dnnl::convolution_backward_data(bpd);
         d.data_reorder = bpd.weights_desc() != fpd.weights_desc();
         d.data_weights = d.data_reorder ? dnnl::memory(bpd.weights_desc(), eng) : d.forward_weights;
 
-        const auto wd = opt_.bias ? dnnl::convolution_backward_weights::desc(direct, d.src, any_weights, d.bias, d.dst,
-                                                                             stride, dilation, pad, pad)
-                                  : dnnl::convolution_backward_weights::desc(direct, d.src, any_weights, d.dst, stride,
-                                                                             dilation, pad, pad);
+        const auto wd = opt_.bias ? dnnl::convolution_backward_weights::desc(direct, d.conv_src, any_diff_weights, d.bias,
+                                                                             d.conv_diff_dst, stride, dilation, pad, pad)
+                                  : dnnl::convolution_backward_weights::desc(direct, d.conv_src, any_diff_weights,
+                                                                             d.conv_diff_dst, stride, dilation, pad, pad);
         const dnnl::convolution_backward_weights::primitive_desc wpd(wd, eng, fpd);
         d.backward_weights = dnnl::convolution_backward_weights(wpd);
         d.diff_reorder = wpd.diff_weights_desc() != d.user_weights;
@@ -417,8 +438,9 @@ private:
         dnnl::memory user(d.user_weights, eng, const_cast<float*>(weight.value.data()));
         dnnl::reorder(user, d.forward_weights).execute(d.stream, user, d.forward_weights);
         dnnl::memory src(d.src, eng, const_cast<float*>(x.data())), dst(d.dst, eng, s.out.data());
-        std::unordered_map<int, dnnl::memory> args{{DNNL_ARG_SRC, src}, {DNNL_ARG_WEIGHTS, d.forward_weights},
-                                                   {DNNL_ARG_DST, dst}};
+        if (d.bf16) dnnl::reorder(src, d.low_src).execute(d.stream, src, d.low_src);  // kept for backward
+        std::unordered_map<int, dnnl::memory> args{{DNNL_ARG_SRC, d.bf16 ? d.low_src : src},
+                                                   {DNNL_ARG_WEIGHTS, d.forward_weights}, {DNNL_ARG_DST, dst}};
         if (opt_.bias) {
             std::copy(bias.value.data(), bias.value.data() + cout_, static_cast<float*>(d.bias_memory.get_data_handle()));
             args[DNNL_ARG_BIAS] = d.bias_memory;
@@ -435,8 +457,12 @@ private:
                 "the last forward did not run on oneDNN (set_engine before the forward)");
         dnnl::engine& eng = onednn::cpu_engine();
         dnnl::memory diff_dst(d.dst, eng, const_cast<float*>(grad_out.data()));
+        if (d.bf16) {
+            dnnl::reorder(diff_dst, d.low_diff_dst).execute(d.stream, diff_dst, d.low_diff_dst);
+            diff_dst = d.low_diff_dst;
+        }
         if (weight_grad || (opt_.bias && !bias.frozen)) {
-            dnnl::memory src(d.src, eng, input_.data());
+            const dnnl::memory src = d.bf16 ? d.low_src : dnnl::memory(d.src, eng, input_.data());
             std::unordered_map<int, dnnl::memory> args{{DNNL_ARG_SRC, src}, {DNNL_ARG_DIFF_DST, diff_dst},
                                                        {DNNL_ARG_DIFF_WEIGHTS, d.diff_weights}};
             if (opt_.bias) args[DNNL_ARG_DIFF_BIAS] = d.diff_bias;
@@ -477,6 +503,7 @@ private:
     int cin_ = 0, cout_ = 0, k_ = 1;
     Options opt_;
     nn::Engine engine_ = nn::Engine::reference;
+    nn::Precision precision_ = nn::Precision::fp32;
     bool training_ = false;
     Scratch run_;  // forward's, read by backward
     Matrix grad_gemm_;

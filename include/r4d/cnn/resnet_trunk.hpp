@@ -301,11 +301,13 @@ public:
     }
 
     // The code of every convolution's training forward and backward (Conv2d::set_engine):
-    // r4d's own (the reference) or oneDNN's primitives. BatchNorm, ReLU and pooling stay r4d's.
-    void set_training_engine(nn::Engine e) {
-        visit_units([&](ConvBn& u) { u.conv.set_engine(e); });
+    // r4d's own (the reference) or oneDNN's primitives, in fp32 or (oneDNN) bf16. BatchNorm, ReLU
+    // and pooling stay r4d's, in fp32.
+    void set_training_engine(nn::Engine e, nn::Precision p = nn::Precision::fp32) {
+        visit_units([&](ConvBn& u) { u.conv.set_engine(e, p); });
     }
     nn::Engine training_engine() const { return stem_.conv.engine(); }
+    nn::Precision training_precision() const { return stem_.conv.precision(); }
 
     // Runs the trunk to last_stage; returns its map. Every stage's map stays readable by stage().
     const Tensor4& forward(const Tensor4& x) {

@@ -231,11 +231,11 @@ public:
         }
     }
 
-    // The code a trunk trains with (its convolutions' forward and backward: cnn::Conv2d::set_engine).
-    // Returns false when no part has a choice (no CNN backbone).
-    bool set_training_engine(nn::Engine e) {
-        if constexpr (requires { backbone_.set_training_engine(e); }) {
-            backbone_.set_training_engine(e);
+    // The code a trunk trains with (its convolutions' forward and backward: cnn::Conv2d::set_engine),
+    // in fp32 or bf16. Returns false when no part has a choice (no CNN backbone).
+    bool set_training_engine(nn::Engine e, nn::Precision p = nn::Precision::fp32) {
+        if constexpr (requires { backbone_.set_training_engine(e, p); }) {
+            backbone_.set_training_engine(e, p);
             return true;
         } else {
             return false;

@@ -40,6 +40,7 @@ struct RootTraining {
     std::optional<std::string> calibration_split{};  // *-laplace: the spread calibrated on it afterwards
     bool resume = false;                    // continue from <out>.state
     std::optional<nn::Engine> engine{};     // a trunk's training code; TrainerOptions' default (the fastest exact)
+    nn::Precision precision = nn::Precision::fp32;  // a trunk's training products (bf16: oneDNN, mixed precision)
     train::TrainerOptions::Progress progress = train::TrainerOptions::Progress::automatic;
 };
 
@@ -63,6 +64,7 @@ nlohmann::ordered_json train_root_as(const ModelInfo& info, const RootTraining& 
     }
     t.seed = trainer_seed(r.seed);
     if (r.engine) t.engine = *r.engine;
+    t.precision = r.precision;
     t.label = std::string(info.name);
     t.progress = r.progress;
     t.resume = r.out.string() + ".state";
@@ -120,7 +122,8 @@ nlohmann::ordered_json train_root_as(const ModelInfo& info, const RootTraining& 
     std::fprintf(stderr, "r4d train: %s on %zu frames (%zu targets) of %s, split %s, %d epochs\n", t.label.c_str(),
                  frames.size(), targets, r.root.string().c_str(), r.split.c_str(), t.epochs);
     if constexpr (requires(Est& e) { e.backbone().set_training_engine(t.engine); })
-        std::fprintf(stderr, "r4d train: the trunk's convolutions train on %s (fp32)\n", nn::to_string(t.engine));
+        std::fprintf(stderr, "r4d train: the trunk's convolutions train on %s (%s)\n", nn::to_string(t.engine),
+                     t.precision == nn::Precision::bf16 ? "bf16 products, fp32 sums and weights" : "fp32");
 
     Est est = make<Est>({.seed = r.seed});
     const train::TrainReport report = trainer.fit(est, frames, val);

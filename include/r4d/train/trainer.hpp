@@ -81,6 +81,10 @@ struct TrainerOptions {
     // in, else r4d's own code (the reference). Both are fp32 and deterministic; they differ in
     // float rounding only, so a training state resumes under either.
     nn::Engine engine = nn::fastest_exact_engine();
+    // bf16: the trunk's convolutions multiply in bf16 (oneDNN; a CPU with AVX512_BF16 or AMX),
+    // with fp32 sums, gradients, parameters and optimiser (mixed precision). Not exact: part of
+    // the training state's identity. Models without a trunk train in fp32 either way.
+    nn::Precision precision = nn::Precision::fp32;
     std::filesystem::path checkpoint{};         // when set: the best epoch's weights, by val abs_rel
     // With validation frames: fit() ends with the best epoch's weights (by val abs_rel), not the
     // last epoch's; TrainReport::best_epoch says which.
@@ -188,7 +192,8 @@ public:
         for (const Frame& f : train_frames)
             if (!f.targets.empty()) usable.push_back(&f);
         require(!usable.empty(), "train::Trainer::fit", "no training frame has a target");
-        if constexpr (requires { est.set_training_engine(opt_.engine); }) est.set_training_engine(opt_.engine);
+        if constexpr (requires { est.set_training_engine(opt_.engine, opt_.precision); })
+            est.set_training_engine(opt_.engine, opt_.precision);
         const auto batches_per_epoch = static_cast<std::int64_t>(batch_count(usable));
         const std::int64_t total = batches_per_epoch * opt_.epochs;
         const nn::Schedule decay = opt_.decay == Decay::cosine
@@ -269,6 +274,7 @@ private:
                             {"sigma", opt_.augmentation ? opt_.augmentation->sigma : -1.0},
                             {"frames", usable.size()}, {"data", frames_digest(usable)}};
         if constexpr (requires { est.signature(); }) j["model"] = est.signature();
+        if (opt_.precision == nn::Precision::bf16) j["precision"] = "bf16";  // fp32 states keep their identity
         return j.dump();
     }
 
