@@ -73,8 +73,9 @@ def r4d_run(bench, pattern, threads, min_time):
     return dict(b, wall=b["real_time"] * scale, cpu=b["cpu_time"] * scale)
 
 
-def main():
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+def bench_cnn_args(doc):
+    """The command line shared with compare_train.py; returns (args, bench binary, min_time, blas, load0)."""
+    ap = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--bench", help="path of the bench_cnn binary (default: $R4D_BUILD_DIR/bench/bench_cnn)")
     ap.add_argument("--repeats", type=int, default=None,
                     help="torch repeats per variant and setting (default 3, --quick 1)")
@@ -89,17 +90,27 @@ def main():
     load0 = os.getloadavg()[0]
     bench = args.bench or os.path.join(os.environ.get("R4D_BUILD_DIR", os.path.join(ROOT, "build", "release")),
                                        "bench", "bench_cnn")
-    min_time = 0.3 if args.quick else 1.0
     blas = torch_on_openblas()
     warn_if_netlib(blas)
-    machine, used = [], {}
+    return args, bench, 0.3 if args.quick else 1.0, blas, load0
+
+
+def sgemm_peaks(args, bench, min_time):
+    """bench_cnn's SGEMM peak per thread count: (docs lines, threads r4d ran, GFLOP/s)."""
+    machine, used, peak = [], {}, {}
     for threads in args.threads:
         b = r4d_run(bench, "SgemmPeak/2048", threads, min_time)
         used[threads] = int(b["threads"])
-        gflops = b["GFLOPs"] * b["cpu"] / b[clock_of(args, threads)]  # the counter is a rate per CPU second
-        machine.append(f"- R4D_THREADS={threads}: SGEMM 2048 (Eigen, bench_cnn) {gflops:.0f} GFLOP/s; "
+        peak[threads] = b["GFLOPs"] * b["cpu"] / b[clock_of(args, threads)]  # the counter is a rate per CPU second
+        machine.append(f"- R4D_THREADS={threads}: SGEMM 2048 (Eigen, bench_cnn) {peak[threads]:.0f} GFLOP/s; "
                        f"r4d ran {used[threads]} thread(s)")
         print("MACHINE " + machine[-1][2:], flush=True)
+    return machine, used, peak
+
+
+def main():
+    args, bench, min_time, blas, load0 = bench_cnn_args(__doc__)
+    machine, used, _ = sgemm_peaks(args, bench, min_time)
     rows, wins = [], {}
     for depth in args.depths:
         name = f"resnet{depth}_layer3"

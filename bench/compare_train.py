@@ -17,7 +17,6 @@ and writes the table, with bench_cnn's SGEMM peak and each side's GFLOP/s over t
 3 x forward GEMM flops (bench_cnn's count), into the "train" section of docs/performance.md.
 The 2-thread rows need a build with -DR4D_OPENMP=ON (otherwise n/a).
 """
-import argparse
 import os
 import subprocess
 import sys
@@ -27,9 +26,9 @@ import torch.nn as nn
 import torchvision
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from compare_backbone import r4d_run  # noqa: E402
-from compare_torch import (ROOT, best_torch_ms, clock_of, r4d_threads_note, run_description,  # noqa: E402
-                           setting_name, torch_header, torch_on_openblas, warn_if_netlib, write_section)
+from compare_backbone import bench_cnn_args, r4d_run, sgemm_peaks  # noqa: E402
+from compare_torch import (best_torch_ms, clock_of, r4d_threads_note, run_description,  # noqa: E402
+                           setting_name, torch_header, write_section)
 
 BATCH, H, W = 2, 128, 416
 
@@ -56,31 +55,8 @@ def torch_step(depth, precision):
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--bench", help="path of the bench_cnn binary (default: $R4D_BUILD_DIR/bench/bench_cnn)")
-    ap.add_argument("--repeats", type=int, default=None, help="torch repeats per setting (default 3, --quick 1)")
-    ap.add_argument("--quick", action="store_true", help="fewer repeats (a trial run)")
-    ap.add_argument("--clock", choices=("wall", "cpu"), default="wall")
-    ap.add_argument("--depths", type=int, nargs="+", default=[18, 50])
-    ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
-    ap.add_argument("--docs", default=os.path.join(ROOT, "docs", "performance.md"))
-    ap.add_argument("--no-docs", action="store_true")
-    args = ap.parse_args()
-    args.repeats = args.repeats or (1 if args.quick else 3)
-    load0 = os.getloadavg()[0]
-    bench = args.bench or os.path.join(os.environ.get("R4D_BUILD_DIR", os.path.join(ROOT, "build", "release")),
-                                       "bench", "bench_cnn")
-    min_time = 0.3 if args.quick else 1.0
-    blas = torch_on_openblas()
-    warn_if_netlib(blas)
-    machine, used, peak = [], {}, {}
-    for threads in args.threads:
-        b = r4d_run(bench, "SgemmPeak/2048", threads, min_time)
-        used[threads] = int(b["threads"])
-        peak[threads] = b["GFLOPs"] * b["cpu"] / b[clock_of(args, threads)]  # the counter is per CPU second
-        machine.append(f"- R4D_THREADS={threads}: SGEMM 2048 (Eigen, bench_cnn) {peak[threads]:.0f} GFLOP/s; "
-                       f"r4d ran {used[threads]} thread(s)")
-        print("MACHINE " + machine[-1][2:], flush=True)
+    args, bench, min_time, blas, load0 = bench_cnn_args(__doc__)
+    machine, used, peak = sgemm_peaks(args, bench, min_time)
     rows, wins = [], {}
     for depth in args.depths:
         steps = {p: torch_step(depth, p) for p in ("fp32", "bf16")}

@@ -175,8 +175,7 @@ train::TrainerOptions trainer_options(const Scale& s, const std::string& label, 
     t.label = s.table.empty() ? label : s.table + ": " + label;
     static std::once_flag said;  // what the CNN trunks train on, once per run
     std::call_once(said, [&] {
-        std::fprintf(stderr, "r4d-reproduce: CNN trunks train on %s (%s)\n", nn::to_string(t.engine),
-                     t.precision == nn::Precision::bf16 ? "bf16 products, fp32 sums and weights" : "fp32");
+        std::fprintf(stderr, "r4d-reproduce: CNN trunks train on %s\n", nn::training_description(t.engine, t.precision).c_str());
     });
     return t;
 }

@@ -162,19 +162,7 @@ public:
     // forward with the caller's scratch (folded or not, as its last fold left it), caching nothing:
     // const, thread-safe with one Scratch per thread. Returns s.out.
     const Tensor4& infer(const Tensor4& x, const Epilogue& epilogue, Scratch& s) const {
-        require(x.shape(3) == static_cast<std::size_t>(cin_), "Conv2d::forward", "input ", shape_string(x), " has ",
-                x.shape(3), " channels, the layer expects ", cin_);
-        s.n = static_cast<std::int64_t>(x.shape(0));
-        s.h = static_cast<std::int64_t>(x.shape(1));
-        s.w = static_cast<std::int64_t>(x.shape(2));
-        s.oh = window_output_size(s.h, k_, opt_.stride, opt_.padding, opt_.dilation);
-        s.ow = window_output_size(s.w, k_, opt_.stride, opt_.padding, opt_.dilation);
-        require(s.oh > 0 && s.ow > 0, "Conv2d::forward", "input ", shape_string(x), " is smaller than the ", k_, "x",
-                k_, " window (dilation ", opt_.dilation, ", padding ", opt_.padding, ")");
-        s.out.resize({std::size_t(s.n), std::size_t(s.oh), std::size_t(s.ow), std::size_t(cout_)});
-        if (epilogue.residual)
-            require(epilogue.residual->shape() == s.out.shape(), "Conv2d::forward", "residual ",
-                    shape_string(*epilogue.residual), " differs from the output ", shape_string(s.out));
+        size_output(x, epilogue, s);
         if (!s.folded) {
             permute_weight(s.gemm_weight);
             if (opt_.bias) s.gemm_bias = bias.value.row(0);
@@ -241,6 +229,27 @@ private:
     static constexpr Eigen::Index kBlockFloats = Eigen::Index(1) << 20;
 
     bool pointwise() const { return k_ == 1 && opt_.stride == 1 && opt_.padding == 0; }
+
+    // Checks x (and the residual) and sets s's geometry and output size for it.
+    void size_output(const Tensor4& x, const Epilogue& epilogue, Scratch& s) const {
+        require(x.shape(3) == static_cast<std::size_t>(cin_), "Conv2d::forward", "input ", shape_string(x), " has ",
+                x.shape(3), " channels, the layer expects ", cin_);
+        s.n = static_cast<std::int64_t>(x.shape(0));
+        s.h = static_cast<std::int64_t>(x.shape(1));
+        s.w = static_cast<std::int64_t>(x.shape(2));
+        s.oh = window_output_size(s.h, k_, opt_.stride, opt_.padding, opt_.dilation);
+        s.ow = window_output_size(s.w, k_, opt_.stride, opt_.padding, opt_.dilation);
+        require(s.oh > 0 && s.ow > 0, "Conv2d::forward", "input ", shape_string(x), " is smaller than the ", k_, "x",
+                k_, " window (dilation ", opt_.dilation, ", padding ", opt_.padding, ")");
+        s.out.resize({std::size_t(s.n), std::size_t(s.oh), std::size_t(s.ow), std::size_t(cout_)});
+        if (epilogue.residual)
+            require(epilogue.residual->shape() == s.out.shape(), "Conv2d::forward", "residual ",
+                    shape_string(*epilogue.residual), " differs from the output ", shape_string(s.out));
+    }
+    void check_weight() const {
+        require(weight.value.rows() == cout_ && weight.value.cols() == depth(), "Conv2d", "weight value ",
+                shape_of(weight.value), " should be [", cout_, " x ", depth(), "]");
+    }
     Eigen::Index depth() const { return static_cast<Eigen::Index>(k_) * k_ * cin_; }
 
     template <class F>
@@ -315,8 +324,7 @@ private:
 
     // gemm[(ky*k + kx)*Cin + ci, co] = weight[co, ci, ky, kx]
     void permute_weight(Matrix& gemm) const {
-        require(weight.value.rows() == cout_ && weight.value.cols() == depth(), "Conv2d", "weight value ",
-                shape_of(weight.value), " should be [", cout_, " x ", depth(), "]");
+        check_weight();
         resize(gemm, depth(), cout_);
         for (int co = 0; co < cout_; ++co) {
             const float* src = weight.value.data() + co * depth();
@@ -415,22 +423,11 @@ private:
     }
 
     const Tensor4& dnnl_forward(const Tensor4& x, const Epilogue& epilogue) {
-        require(x.shape(3) == static_cast<std::size_t>(cin_), "Conv2d::forward", "input ", shape_string(x), " has ",
-                x.shape(3), " channels, the layer expects ", cin_);
         Scratch& s = run_;
-        s.n = std::int64_t(x.shape(0)), s.h = std::int64_t(x.shape(1)), s.w = std::int64_t(x.shape(2));
-        s.oh = window_output_size(s.h, k_, opt_.stride, opt_.padding, opt_.dilation);
-        s.ow = window_output_size(s.w, k_, opt_.stride, opt_.padding, opt_.dilation);
-        require(s.oh > 0 && s.ow > 0, "Conv2d::forward", "input ", shape_string(x), " is smaller than the ", k_, "x",
-                k_, " window (dilation ", opt_.dilation, ", padding ", opt_.padding, ")");
-        s.out.resize({std::size_t(s.n), std::size_t(s.oh), std::size_t(s.ow), std::size_t(cout_)});
-        if (epilogue.residual) {
-            require(epilogue.residual->shape() == s.out.shape(), "Conv2d::forward", "residual ",
-                    shape_string(*epilogue.residual), " differs from the output ", shape_string(s.out));
-            std::copy(epilogue.residual->data(), epilogue.residual->data() + s.out.size(), s.out.data());  // the sum post-op adds to it
-        }
-        require(weight.value.rows() == cout_ && weight.value.cols() == depth(), "Conv2d", "weight value ",
-                shape_of(weight.value), " should be [", cout_, " x ", depth(), "]");
+        size_output(x, epilogue, s);
+        if (epilogue.residual)  // the sum post-op adds to it
+            std::copy(epilogue.residual->data(), epilogue.residual->data() + s.out.size(), s.out.data());
+        check_weight();
         dnnl_prepare(x, epilogue);
         nn::ThreadScope threads;
         Dnnl& d = dnnl_;
@@ -467,17 +464,18 @@ private:
                                                        {DNNL_ARG_DIFF_WEIGHTS, d.diff_weights}};
             if (opt_.bias) args[DNNL_ARG_DIFF_BIAS] = d.diff_bias;
             d.backward_weights.execute(d.stream, args);
-            if (weight_grad) {
+            if (weight_grad && d.diff_reorder) {
                 resize(grad_gemm_, cout_, depth());  // [Cout x Cin*k*k]: the Parameter's layout
                 dnnl::memory plain(d.user_weights, eng, grad_gemm_.data());
-                if (d.diff_reorder) dnnl::reorder(d.diff_weights, plain).execute(d.stream, d.diff_weights, plain);
-                d.stream.wait();
+                dnnl::reorder(d.diff_weights, plain).execute(d.stream, d.diff_weights, plain);
+            }
+            d.stream.wait();
+            if (weight_grad) {
                 const float* g = d.diff_reorder ? grad_gemm_.data() : static_cast<const float*>(d.diff_weights.get_data_handle());
                 // weight.grad is row-major [Cout x Cin*k*k] (its Matrix type), as oihw
                 Eigen::Map<Eigen::ArrayXf>(weight.grad.data(), weight.grad.size()) +=
                     Eigen::Map<const Eigen::ArrayXf>(g, weight.grad.size());
             }
-            d.stream.wait();
             if (opt_.bias && !bias.frozen)
                 bias.grad.row(0) += Eigen::Map<const RowVector>(static_cast<const float*>(d.diff_bias.get_data_handle()), cout_);
         }

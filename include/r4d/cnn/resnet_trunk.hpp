@@ -307,7 +307,6 @@ public:
         visit_units([&](ConvBn& u) { u.conv.set_engine(e, p); });
     }
     nn::Engine training_engine() const { return stem_.conv.engine(); }
-    nn::Precision training_precision() const { return stem_.conv.precision(); }
 
     // Runs the trunk to last_stage; returns its map. Every stage's map stays readable by stage().
     const Tensor4& forward(const Tensor4& x) {

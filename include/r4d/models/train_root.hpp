@@ -122,8 +122,8 @@ nlohmann::ordered_json train_root_as(const ModelInfo& info, const RootTraining& 
     std::fprintf(stderr, "r4d train: %s on %zu frames (%zu targets) of %s, split %s, %d epochs\n", t.label.c_str(),
                  frames.size(), targets, r.root.string().c_str(), r.split.c_str(), t.epochs);
     if constexpr (requires(Est& e) { e.backbone().set_training_engine(t.engine); })
-        std::fprintf(stderr, "r4d train: the trunk's convolutions train on %s (%s)\n", nn::to_string(t.engine),
-                     t.precision == nn::Precision::bf16 ? "bf16 products, fp32 sums and weights" : "fp32");
+        std::fprintf(stderr, "r4d train: the trunk's convolutions train on %s\n",
+                     nn::training_description(t.engine, t.precision).c_str());
 
     Est est = make<Est>({.seed = r.seed});
     const train::TrainReport report = trainer.fit(est, frames, val);

@@ -32,6 +32,10 @@ enum class Engine { reference, onednn };
 // faster), else the reference: the default of training (train::TrainerOptions::engine).
 constexpr Engine fastest_exact_engine() { return onednn::available() ? Engine::onednn : Engine::reference; }
 inline const char* to_string(Engine e) { return e == Engine::onednn ? "oneDNN" : "r4d's own code"; }
+// What a trunk's convolutions train on, for the commands' one line: "oneDNN (fp32)".
+inline std::string training_description(Engine e, Precision p) {
+    return std::string(to_string(e)) + (p == Precision::bf16 ? " (bf16 products, fp32 sums and weights)" : " (fp32)");
+}
 
 template <class = void>  // lazy: compiled only in the units that use it
 class BasicLinear {
