@@ -499,14 +499,18 @@ struct TrackPanel {
     std::vector<std::pair<std::string, std::vector<double>>> estimates;  // name, one per time
     std::vector<std::pair<double, double>> lidar;                        // time, measured distance
     double lidar_range = 0;                                              // a dashed line where > 0
+    // One method's 90 % intervals (low, high), one per time, as a band; empty: none.
+    std::string interval_name{};
+    std::vector<std::pair<double, double>> interval{};
 };
 
 // Distance against time, one panel per track side by side: the truth in black, LiDAR's
-// measurements as green dots, each method's estimates as a line; as SVG.
+// measurements as green dots, each method's estimates as a line, one method's intervals as a
+// grey band; as SVG.
 inline void track_chart(const std::vector<TrackPanel>& panels, const fs::path& path) {
     require(!panels.empty(), "figures::track_chart", "no track to draw");
     const double PW = 360, PH = 280, left = 55, bottom = 40, top = 28, gap = 20, legend = 22;
-    const double W = left + panels.size() * (PW + gap), H = top + PH + bottom + legend * 2;
+    const double W = left + panels.size() * (PW + gap), H = top + PH + bottom + legend * 3;  // two legend rows
     const char* colours[] = {"#1f77b4", "#ff7f0e", "#d62728", "#9467bd"};
     std::ostringstream svg;
     svg << "<svg xmlns='http://www.w3.org/2000/svg' width='" << W << "' height='" << H
@@ -522,6 +526,10 @@ inline void track_chart(const std::vector<TrackPanel>& panels, const fs::path& p
             for (const auto& e : p.estimates) extend(p.time[i], e.second[i]);
         }
         for (const auto& [t, d] : p.lidar) extend(t, d);
+        require(p.interval.empty() || p.interval.size() == p.time.size(), "figures::track_chart", "track '", p.title,
+                "' has ", p.interval.size(), " intervals for ", p.time.size(), " times");
+        for (std::size_t i = 0; i < p.interval.size(); ++i)
+            extend(p.time[i], p.interval[i].first), extend(p.time[i], p.interval[i].second);
         require(t1 >= t0, "figures::track_chart", "track '", p.title, "' has nothing to draw");
         d0 = 10 * std::floor(d0 / 10), d1 = 10 * std::ceil(d1 / 10 + 1e-9), t1 = std::max(t1, t0 + 1);
         const double x0 = left + k * (PW + gap);
@@ -545,6 +553,12 @@ inline void track_chart(const std::vector<TrackPanel>& panels, const fs::path& p
             for (std::size_t i = 0; i < p.time.size(); ++i) svg << X(p.time[i]) << "," << Y(v[i]) << " ";
             svg << "'/>\n";
         };
+        if (!p.interval.empty()) {  // the band: the highs forward, then the lows back
+            svg << "<polygon fill='#bbbbbb' fill-opacity='0.5' stroke='none' points='";
+            for (std::size_t i = 0; i < p.time.size(); ++i) svg << X(p.time[i]) << "," << Y(p.interval[i].second) << " ";
+            for (std::size_t i = p.time.size(); i-- > 0;) svg << X(p.time[i]) << "," << Y(p.interval[i].first) << " ";
+            svg << "'/>\n";
+        }
         for (std::size_t m = 0; m < p.estimates.size(); ++m) line(p.estimates[m].second, colours[m % 4], 1.2);
         line(p.truth, "black", 2);
         for (const auto& [t, d] : p.lidar)
@@ -553,19 +567,22 @@ inline void track_chart(const std::vector<TrackPanel>& panels, const fs::path& p
     svg << "<text x='14' y='" << top + PH / 2 << "' transform='rotate(-90 14 " << top + PH / 2
         << ")' text-anchor='middle'>distance (m)</text>\n";
     // The legend, one row under the panels: truth, LiDAR, the range, then the methods.
-    double x = left;
-    const double y = top + PH + bottom + legend;
+    double x = left, y = top + PH + bottom + legend;
     const auto entry = [&](const std::string& name, const std::string& style, bool dot = false) {
+        const double wide = 30 + 6.2 * double(name.size());
+        if (x + wide > W && x > left) x = left, y += 16;  // a second row
         if (dot) svg << "<circle cx='" << x + 8 << "' cy='" << y << "' r='2.5' " << style << "/>";
         else svg << "<line x1='" << x << "' y1='" << y << "' x2='" << x + 16 << "' y2='" << y << "' " << style << "/>";
         svg << "<text x='" << x + 22 << "' y='" << y + 4 << "'>" << name << "</text>\n";
-        x += 30 + 6.2 * double(name.size());
+        x += wide;
     };
     entry("truth", "stroke='black' stroke-width='2'");
     entry("LiDAR measurement", "fill='#2ca02c'", true);
     if (panels.front().lidar_range > 0) entry("LiDAR range", "stroke='#2ca02c' stroke-dasharray='4 3'");
     for (std::size_t m = 0; m < panels.front().estimates.size(); ++m)
         entry(panels.front().estimates[m].first, std::string("stroke='") + colours[m % 4] + "' stroke-width='2'");
+    if (!panels.front().interval.empty())
+        entry(panels.front().interval_name, "stroke='#bbbbbb' stroke-width='8' stroke-opacity='0.5'");
     svg << "</svg>\n";
     io::write_text_atomically(path, svg.str());
 }

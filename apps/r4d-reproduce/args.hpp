@@ -21,8 +21,8 @@ constexpr const char* usage =
     "                                (default: the scale's)\n"
     "         --resume: continue an interrupted run of the same command from its training states in\n"
     "                   DIR/state (finished models are not trained again); without it they are cleared\n"
-    "         --engine (demo and sim): the CNN trunks' convolutions train on oneDNN (the default where\n"
-    "                  built in) or on r4d's own code (reference: the code of the tables before issue 34)\n"
+    "         --engine (demo and sim): the CNN trunks' convolutions train and infer on oneDNN (the default\n"
+    "                  where built in) or on r4d's own code (reference: the code of the tables before issue 34)\n"
     "         --precision bf16 (demo and sim; oneDNN, AVX512_BF16 or AMX): bf16 products, fp32 sums\n"
     "                  and weights (mixed precision)\n"
     "       r4d-reproduce kitti --root DIR [--folds DIR | --train-split A --eval-split B] --out DIR [--quick]\n"
@@ -46,7 +46,7 @@ inline const tool::args::Spec& arguments() {
     const Flag dropout = open_above(number("--reference-dropout", "P", 0, 1,
                                            "drop each reference of a training batch with probability P"));
     const Flag precision = choice("--precision", {"fp32", "bf16"}, "the CNN trunks' training: bf16 products on oneDNN (mixed precision)");
-    const Flag engine = choice("--engine", {"onednn", "reference"}, "the CNN trunks' training code: oneDNN (default where built in) or r4d's own");
+    const Flag engine = choice("--engine", {"onednn", "reference"}, "the CNN trunks' code: oneDNN (default where built in) or r4d's own");
     const Flag box_noise = number("--box-noise", "F", 0, r4d::box_noise_max_fraction,
                                   "detector-like jitter of every box edge, F x the box side (0 = exact labels)");
     static const Spec spec{

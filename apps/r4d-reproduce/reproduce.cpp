@@ -26,15 +26,8 @@ Scale scale(const Args& a, const fs::path& out, const std::string& fallback) {
     Scale s = scale_named(a.on("--quick") ? "quick" : a.get("--scale", fallback));
     s.states = out / "state";
     s.reference_dropout = a.number("--reference-dropout", s.reference_dropout);  // in [0, 1) (args.hpp)
-    if (a.get("--engine", "onednn") == "reference") s.engine = nn::Engine::reference;
-    else if (a.find("--engine") && !onednn::available())
-        throw a.error("--engine onednn: this build has no oneDNN (CMake option R4D_ONEDNN)");
-    if (a.get("--precision", "fp32") == "bf16") {
-        if (!onednn::bf16_supported() || s.engine == nn::Engine::reference)
-            throw a.error("--precision bf16 trains the trunks' convolutions in bf16 on oneDNN: this build or CPU "
-                          "cannot (it needs oneDNN and AVX512_BF16 or AMX)");
-        s.precision = nn::Precision::bf16;
-    }
+    s.engine = tool::engine_flag(a);
+    s.precision = tool::training_precision_flag(a, s.engine);
     if (!a.on("--resume")) fs::remove_all(s.states);
     return s;
 }
@@ -173,9 +166,10 @@ train::TrainerOptions trainer_options(const Scale& s, const std::string& label, 
     t.precision = s.precision;
     t.engine = s.engine;
     t.label = s.table.empty() ? label : s.table + ": " + label;
-    static std::once_flag said;  // what the CNN trunks train on, once per run
+    static std::once_flag said;  // what the CNN trunks run on, once per run
     std::call_once(said, [&] {
-        std::fprintf(stderr, "r4d-reproduce: CNN trunks train on %s\n", nn::training_description(t.engine, t.precision).c_str());
+        std::fprintf(stderr, "r4d-reproduce: CNN trunks train on %s and infer on %s (fp32)\n",
+                     nn::training_description(t.engine, t.precision).c_str(), nn::to_string(t.engine));
     });
     return t;
 }

@@ -16,6 +16,7 @@
 #include <r4d/train/trainer.hpp>
 
 #include "common/args.hpp"
+#include "common/engine.hpp"
 #include "common/figures.hpp"
 #include "common/tool.hpp"
 
@@ -206,6 +207,7 @@ std::unique_ptr<Est> train_model(const std::string& name, const std::vector<Fram
     eo.seed = seed;
     eo.freeze_backbone = o.freeze_trunk;
     std::unique_ptr<Est> est = models::make_unique<Est>(eo, o.in_channels);
+    est->set_weight_precision(nn::Precision::fp32, s.engine);  // --engine: the trunks infer on it too
     train::TrainerOptions t = trainer_options(s, name, o.sigma);
     t.seed = models::trainer_seed(seed);  // the batch order and augmentation draws follow the seed too
     if (!s.states.empty()) {

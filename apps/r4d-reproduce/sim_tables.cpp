@@ -353,6 +353,7 @@ void table_uncertainty(const Split& d, const Scale& all, Report& rep, const fs::
 // ---- temporal references (issue 32) -----------------------------------------------------------
 // Geometry R4D with the track's own past as references (models.hpp).
 using TemporalR4D = models::GeometryTemporalR4D;
+using TemporalLaplace = models::GeometryTemporalR4DLaplace;
 
 // What a target's track holds of its past: a LiDAR measurement (within TrackHistory's reach), an
 // earlier frame as a target without one, or nothing (its first frame as a target).
@@ -380,21 +381,30 @@ Row past_row(const std::string& name, const eval::Evaluation& all, const std::ve
              double seconds) {
     eval::Evaluation e;
     for (std::size_t i = 0; i < all.predictions.size(); ++i)
-        if (!which || pasts[i] == *which) e.predictions.push_back(all.predictions[i]), e.ground_truths.push_back(all.ground_truths[i]);
+        if (!which || pasts[i] == *which) {
+            e.predictions.push_back(all.predictions[i]), e.ground_truths.push_back(all.ground_truths[i]);
+            if (!all.spreads.empty()) e.spreads.push_back(all.spreads[i]);
+        }
     if (e.predictions.empty()) return {};
     e.metrics = eval::compute_metrics(e.predictions, e.ground_truths);
     e.by_distance = eval::metrics_by_distance(e.predictions, e.ground_truths, world_bins);
     Row r{name + ", " + (which ? past_names[int(*which)] : "all targets"), e, seconds};
     r.extra["targets"] = e.predictions.size();
+    if (!e.spreads.empty()) {  // an uncertainty head's: its 90 % intervals
+        const eval::IntervalMetrics m = eval::interval_metrics(e.predictions, e.ground_truths, e.spreads);
+        r.extra["coverage90"] = m.coverage90, r.extra["score90_m"] = m.score90;
+    }
     return r;
 }
 
 // Tracks over time (tracks.svg): the two val tracks that went farthest with a LiDAR measurement in
 // their past (of those measured for 2 s or more) and the never-measured track with most frames,
 // each with the methods' estimates.
+// `intervals` (an evaluation with spreads, of the same targets) gives the band of 90 % intervals.
 void track_picture(const std::vector<data::Sequence>& drives, const std::vector<Frame>& frames,
                    const std::vector<Past>& pasts, const std::vector<std::pair<std::string, const eval::Evaluation*>>& methods,
-                   double rate, double lidar_range, const fs::path& path) {
+                   const std::pair<std::string, const eval::Evaluation*>& intervals, double rate, double lidar_range,
+                   const fs::path& path) {
     struct Track {
         std::string sequence;
         int id = 0, measured = 0;
@@ -435,6 +445,12 @@ void track_picture(const std::vector<data::Sequence>& drives, const std::vector<
         p.time = k->time;
         p.lidar_range = lidar_range;
         for (std::size_t t : k->targets) p.truth.push_back(methods.front().second->ground_truths[t]);
+        p.interval_name = intervals.first;
+        for (std::size_t t : k->targets) {
+            const double d = intervals.second->predictions[t];
+            const Interval i = spread_interval(d, intervals.second->spreads.at(t), 0.9);
+            p.interval.emplace_back(i.low, i.high);
+        }
         for (const auto& [name, e] : methods) {
             std::vector<double> v;
             for (std::size_t t : k->targets) v.push_back(e->predictions[t]);
@@ -538,23 +554,46 @@ void table_temporal(const fs::path& out, const Scale& all, Report& rep, std::uin
         const auto streamed = [&](const auto& model, const std::vector<data::Sequence>& drives, const data::SequenceFrameOptions& o) {
             return run_stream(model, std::span<const data::Sequence>(drives), o, own);
         };
+        // A model that takes its own estimates, trained on `drives` as streamed by two models of the
+        // other half of them; `seconds` gets the three trainings' time.
+        const auto train_streaming = [&]<class Est>(const std::string& name, const std::vector<data::Sequence>& drives,
+                                                    double& seconds) {
+            const std::vector<Frame> frames =
+                streamed_training_frames(drives, with_past, own, [&, half = 0](std::vector<Frame> fit) mutable {
+                    train::TrainReport r;
+                    auto m = train_model<Est>(name + " on half " + std::to_string(half++) + ", " + boxes, fit, s,
+                                              {.sigma = sigma}, 1, r);
+                    seconds += r.seconds;
+                    return m;
+                });
+            train::TrainReport r;
+            auto m = train_model<Est>(name + " with estimates, " + boxes, frames, s, {.sigma = sigma}, 1, r);
+            seconds += r.seconds;
+            return m;
+        };
         double estimates_s = 0;
-        const std::vector<Frame> with_estimates =
-            streamed_training_frames(train_drives, with_past, own, [&, half = 0](std::vector<Frame> fit) mutable {
-                train::TrainReport r;
-                auto m = train_model<TemporalR4D>("temporal R4D on half " + std::to_string(half++) + ", " + boxes, fit, s,
-                                                  {.sigma = sigma}, 1, r);
-                estimates_s += r.seconds;
-                return m;
-            });
-        train::TrainReport estimates_report;
-        auto estimates_r4d = train_model<TemporalR4D>("temporal R4D with estimates, " + boxes, with_estimates, s,
-                                                      {.sigma = sigma}, 1, estimates_report);
-        estimates_s += estimates_report.seconds;
+        auto estimates_r4d = train_streaming.template operator()<TemporalR4D>("temporal R4D", train_drives, estimates_s);
         const std::vector<Frame> val_streamed = streamed(*estimates_r4d, val_drives, with_past);
         require_same_frames(val_streamed, temporal.val);
         const eval::Evaluation estimates_eval = eval::evaluate(*estimates_r4d, val_streamed, 8, world_bins);
         add("R4D, temporal with its own estimates (streamed)", estimates_eval, estimates_s);
+        // The same with the uncertainty head (geometry-temporal-laplace), for intervals: trained the
+        // same way on four fifths of the train drives, its spread calibrated on the last fifth as
+        // it streams them (eval::calibrate_spread; its estimates carry the raw spread, which the
+        // calibration leaves as it is), then streaming val.
+        const auto held = static_cast<std::ptrdiff_t>(train_drives.size() / 5);
+        const std::vector<data::Sequence> fit_drives(train_drives.begin(), train_drives.end() - held),
+            calibration_drives(train_drives.end() - held, train_drives.end());
+        double laplace_s = 0;
+        auto laplace = train_streaming.template operator()<TemporalLaplace>("temporal R4D-Laplace", fit_drives, laplace_s);
+        const std::vector<Frame> calibration_streamed = streamed(*laplace, calibration_drives, with_past);
+        const SpreadCalibration calibration = eval::calibrate_spread(*laplace, std::span<const Frame>(calibration_streamed));
+        std::fprintf(stderr, "temporal: R4D-Laplace, %s: spread calibrated on %zu frames of %zu drives: %s\n", boxes.c_str(),
+                     calibration_streamed.size(), calibration_drives.size(), eval::describe(calibration).c_str());
+        const std::vector<Frame> laplace_val = streamed(*laplace, val_drives, with_past);
+        require_same_frames(laplace_val, temporal.val);
+        const eval::Evaluation laplace_eval = eval::evaluate(*laplace, laplace_val, 8, world_bins);
+        add("R4D-Laplace, temporal with its own estimates (streamed; 4/5 of the train drives)", laplace_eval, laplace_s);
         if (noise == 0) {
             require_same_frames(one_frame.val, temporal.val);
             track_picture(val_drives, temporal.val, pasts,
@@ -562,7 +601,8 @@ void table_temporal(const fs::path& out, const Scale& all, Report& rep, std::uin
                            {"size-ratio rule", &rule},
                            {"temporal R4D", &temporal_eval},
                            {"temporal R4D, own estimates", &estimates_eval}},
-                          timing.rate, w.lidar_range, out / "tracks.svg");
+                          {"90 % interval (temporal R4D-Laplace, own estimates)", &laplace_eval}, timing.rate,
+                          w.lidar_range, out / "tracks.svg");
         }
         // A tracker's id switches on the val drives (the models trained on the perfect tracks).
         for (const double switches : {0.05, 0.2}) {

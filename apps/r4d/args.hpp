@@ -11,9 +11,9 @@ constexpr const char* usage =
     "                 [--epochs N] [--sigma METRES] [--seed N] [--cutoff METRES] [--radar] [--map] [--resume]\n"
     "                 [--calibration-split S] [--estimates N] [--engine onednn|reference] [--precision fp32|bf16]\n"
     "       r4d predict --model FILE|NAME --root DIR --split S --out DIR [--draw DIR] [--targets DIR]\n"
-    "                   [--no-sample-check] [--precision fp32|bf16]\n"
+    "                   [--no-sample-check] [--engine onednn|reference] [--precision fp32|bf16]\n"
     "       r4d evaluate --model FILE|NAME --root DIR --split S [--out DIR] [--targets DIR] [--no-sample-check]\n"
-    "                    [--precision fp32|bf16]\n"
+    "                    [--engine onednn|reference] [--precision fp32|bf16]\n"
     "\n"
     "  models    the compositions train knows, what each needs, and the bundled trained models\n"
     "  train     trains NAME with its recipe (models/recipes.hpp) on the split's pseudo long-range targets and\n"
@@ -40,8 +40,10 @@ constexpr const char* usage =
     "            scatter.svg|png (predicted against true distance) and per_range.svg|png (Abs Rel by distance)\n"
     "  --no-sample-check  loads the model without re-running its parity sample (a check that the\n"
     "            file's weights compute what they computed when saved; it costs one small prediction)\n"
+    "  --engine  (predict, evaluate) the trunk of an image model infers on oneDNN (the default where built\n"
+    "            in; BatchNorm folded) or on r4d's own code (reference); both fp32, equal to float rounding\n"
     "  --precision  bf16: the model's trunk and ROI FCs run in bf16 (oneDNN; AVX512_BF16 or AMX), where\n"
-    "            this build and CPU can (else a note, and fp32); fp32 (default): r4d's reference code\n"
+    "            this build and CPU can (else a note, and fp32); fp32 (default)\n"
     "  --model   a file, or the name of a bundled model (r4d models lists them)\n"
     "  --root    a KITTI object-format folder (label_2/), or a tracking one (label_02/, calib/, oxts/,\n"
     "            lidar/; the geometry models; geometry-temporal reads only these): docs/data.md\n"
@@ -57,6 +59,7 @@ inline const tool::args::Spec& arguments() {
     const Flag targets = path("--targets", "DIR", "a detector's boxes as the targets: DIR/<id>.txt (KITTI format)");
     const Flag no_check = on("--no-sample-check", "load the model without re-running its parity sample");
     const Flag precision = choice("--precision", {"fp32", "bf16"}, "bf16: the trunk and ROI FCs in bf16 where they can");
+    const Flag engine = choice("--engine", {"onednn", "reference"}, "an image model's trunk infers on oneDNN (default where built in) or r4d's own code");
     static const Spec spec{
         "r4d",
         usage,
@@ -72,17 +75,17 @@ inline const tool::args::Spec& arguments() {
            on("--resume", "continue from FILE.state"),
            text("--calibration-split", "S", "calibrate the uncertainty head's spread on S (*-laplace models)"),
            integer("--estimates", "N", 0, 100, "geometry-temporal: own earlier estimates per track as references (4)"),
-           choice("--engine", {"onednn", "reference"}, "image models: the trunk trains on oneDNN (default where built in) or r4d's own code"),
+           choice("--engine", {"onednn", "reference"}, "image models: the trunk trains (and validates) on oneDNN (default where built in) or r4d's own code"),
            choice("--precision", {"fp32", "bf16"}, "image models: the trunk's convolutions multiply in bf16 (oneDNN; mixed precision)")},
           {},
           "trains NAME with its recipe on the split's pseudo long-range targets and writes FILE"},
          {"predict",
           {model, root, split, required(path("--out", "DIR", "per frame DIR/<id>.txt and DIR/<id>.json")),
-           path("--draw", "DIR", "a picture per frame: targets, references, fusion weights"), targets, no_check, precision},
+           path("--draw", "DIR", "a picture per frame: targets, references, fusion weights"), targets, no_check, engine, precision},
           {},
           "predicts the distance of every target"},
          {"evaluate",
-          {model, root, split, path("--out", "DIR", "writes metrics.json, metrics.md and the scatter and per-range charts"), targets, no_check, precision},
+          {model, root, split, path("--out", "DIR", "writes metrics.json, metrics.md and the scatter and per-range charts"), targets, no_check, engine, precision},
           {},
           "prints the seven metrics and per-range bins"}}};
     return spec;

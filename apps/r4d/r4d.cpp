@@ -27,6 +27,7 @@
 #include <nlohmann/json.hpp>
 
 #include "args.hpp"
+#include "common/engine.hpp"
 #include "common/figures.hpp"
 #include "common/tool.hpp"
 
@@ -183,18 +184,11 @@ int train_command(const Args& a) {
     if (const auto v = a.find("--val-split")) r.val_split = *v;
     if (const auto c = a.find("--calibration-split")) r.calibration_split = *c;
     r.resume = a.on("--resume");
-    if (const auto e = a.find("--engine")) {
-        if (!info->images) throw a.error("--engine chooses how a trunk trains; '" + name + "' has none (an image model has)");
-        if (*e == "onednn" && !onednn::available())
-            throw a.error("--engine onednn: this build has no oneDNN (CMake option R4D_ONEDNN)");
-        r.engine = *e == "onednn" ? nn::Engine::onednn : nn::Engine::reference;
-    }
-    if (a.get("--precision", "fp32") == "bf16") {
-        if (!info->images) throw a.error("--precision bf16 trains a trunk in bf16; '" + name + "' has none (an image model has)");
-        if (!onednn::bf16_supported() || r.engine == nn::Engine::reference)
-            throw a.error("--precision bf16 trains on oneDNN with bf16 products (AVX512_BF16 or AMX): this build, CPU or --engine cannot");
-        r.precision = nn::Precision::bf16;
-    }
+    for (const char* flag : {"--engine", "--precision"})
+        if (a.find(flag) && !info->images)
+            throw a.error(std::string(flag) + " chooses how a trunk trains; '" + name + "' has none (an image model has)");
+    r.engine = tool::engine_flag(a);
+    r.precision = tool::training_precision_flag(a, *r.engine);
     require_root_for(*info, r.root, a);
     // The output is proven before hours of training: a file name in a writable folder, apart from
     // the root's data; the trainer takes FILE.state's lock at once (another live run on this
@@ -229,14 +223,15 @@ int predict_or_evaluate(const Args& a, bool predict) {
     if (precision && *precision != "fp32" && *precision != "bf16")
         throw tool::UsageError{"--precision is fp32 or bf16, got '" + *precision + "'"};
 
-    models::OpenOptions open_options{.folders = source_model_folders(), .where = "--model " + model};
+    const nn::Engine engine = tool::engine_flag(a);
+    models::OpenOptions open_options{.engine = engine, .folders = source_model_folders(), .where = "--model " + model};
     if (a.on("--no-sample-check")) open_options.sample_check = models::SampleCheck::off;
     models::Predictor predictor = models::open(model, open_options);
     const ModelFile& m = predictor.file();
     const models::ModelInfo& info = predictor.info();
     if (!predictor.load_note().empty()) std::fprintf(stderr, "r4d: note: %s\n", predictor.load_note().c_str());
     if (precision) {
-        if (*precision == "bf16" && predictor.set_precision(nn::Precision::bf16) != nn::Precision::bf16)
+        if (*precision == "bf16" && predictor.set_precision(nn::Precision::bf16, engine) != nn::Precision::bf16)
             std::fprintf(stderr, "r4d: note: --precision bf16: this model has no part that runs in bf16 here (a trunk "
                                  "or ROI FCs, with oneDNN in the build and AVX512_BF16 in the CPU); running fp32\n");
     }
@@ -245,6 +240,9 @@ int predict_or_evaluate(const Args& a, bool predict) {
     require_root_for(info, root, a);
     Inputs in = tracking ? load_tracking_inputs(root, split, info, m.data, &predictor)
                          : load_inputs(root, split, info, m.data, predict, detections);
+    if (info.images)  // once the inputs are read: a refusal stays the first line on stderr
+        std::fprintf(stderr, "r4d: the trunk infers on %s (%s)\n", nn::to_string(predictor.engine()),
+                     predictor.precision() == nn::Precision::bf16 ? "bf16" : "fp32");
     const std::string title = std::string(info.name) + " (" + m.path.filename().string() + ") on " + root.string() +
                               " / " + split + (detections ? ", targets from " + detections->string() : "");
 
@@ -273,7 +271,7 @@ int predict_or_evaluate(const Args& a, bool predict) {
                     if (k < p.relative.size()) e["relative"] = p.relative[k];
                     if (r.past)  // an earlier observation of the target's track
                         e["past"] = {{"track", r.past->track}, {"age", r.past->age}, {"ego_advance", r.past->ego_advance},
-                                     {"measured", r.past->measured}};
+                                     {"measured", r.past->measured}, {"spread", r.past->spread}};
                     refs.push_back(std::move(e));
                 }
                 const Target& target = f.targets[t];

@@ -17,6 +17,9 @@
 //                geometry with a track's own past as references (references::TrackHistory: its
 //                LiDAR measurements and the model's own earlier estimates) and the temporal pair
 //                features; reads tracking roots, streamed (r4d::Stream)
+//   geometry-temporal-laplace
+//                geometry-temporal with the uncertainty head: intervals, and its own estimates
+//                carry their spread into the next frames (PastObservation::spread)
 //
 // Every composition here has both heads (absolute or Laplace, and relative) except zhu (no
 // references, no relative head). The image models share one small trunk (ResNet-18 at base width 8, stopped
@@ -45,6 +48,7 @@ using GeometryR4DLaplace = Estimator<backbone::None, GeometryNode, GeometryPairs
 // the temporal features.
 using GeometryTemporalPairs = edges<SharedReference, GeoRatio<width>, TemporalFeatures<32>>;
 using GeometryTemporalR4D = Estimator<backbone::None, GeometryNode, GeometryTemporalPairs, Attention, Heads>;
+using GeometryTemporalR4DLaplace = Estimator<backbone::None, GeometryNode, GeometryTemporalPairs, Attention, LaplaceHeads>;
 
 using SmallTrunk = backbone::ResNet<18>;
 // A template only so that a unit which never calls it does not compile the trunk's code.
@@ -94,7 +98,7 @@ struct ModelInfo {
     bool temporal = false;         // takes a track's past as references (needs a tracking root)
 };
 
-inline constexpr std::array<ModelInfo, 8> catalogue{{
+inline constexpr std::array<ModelInfo, 9> catalogue{{
     {"geometry", "2D boxes (labels or a detector's) and references", "geometry-only R4D: box size and class, ratio pair cues, attention", false, true},
     {"geometry-na", "2D boxes (labels or a detector's) and references", "geometry-only R4D-NA: as geometry, mean fusion", false, true},
     {"image", "images, 2D boxes and references", "image R4D: ROI feature + box geometry, union ROI + geo-distance pairs, attention", true, true},
@@ -104,6 +108,8 @@ inline constexpr std::array<ModelInfo, 8> catalogue{{
     {"image-laplace", "images, 2D boxes and references", "image with an uncertainty head: the distance and an interval", true, true, true},
     {"geometry-temporal", "a tracking root: 2D boxes with track ids, references, ego poses",
      "geometry with the track's own past (LiDAR measurements, own estimates) as references, streamed", false, true, false, true},
+    {"geometry-temporal-laplace", "a tracking root: 2D boxes with track ids, references, ego poses",
+     "geometry-temporal with an uncertainty head: the distance and an interval", false, true, true, true},
 }};
 
 inline const ModelInfo* find_model(std::string_view name) {
@@ -125,7 +131,8 @@ bool with_model(std::string_view name, Fn&& f) {
            call.template operator()<ZhuFang>("zhu") ||
            call.template operator()<GeometryR4DLaplace>("geometry-laplace") ||
            call.template operator()<ImageR4DLaplace>("image-laplace") ||
-           call.template operator()<GeometryTemporalR4D>("geometry-temporal");
+           call.template operator()<GeometryTemporalR4D>("geometry-temporal") ||
+           call.template operator()<GeometryTemporalR4DLaplace>("geometry-temporal-laplace");
 }
 
 }  // namespace r4d::models
@@ -145,7 +152,9 @@ bool with_model(std::string_view name, Fn&& f) {
     X(GeometryR4DLaplace, backbone::None, models::GeometryNode, models::GeometryPairs,              \
       models::Attention, models::LaplaceHeads)                                                     \
     X(GeometryTemporalR4D, backbone::None, models::GeometryNode, models::GeometryTemporalPairs,     \
-      models::Attention, models::Heads)
+      models::Attention, models::Heads)                                                            \
+    X(GeometryTemporalR4DLaplace, backbone::None, models::GeometryNode, models::GeometryTemporalPairs, \
+      models::Attention, models::LaplaceHeads)
 #define R4D_IMAGE_MODELS(X)                                                                       \
     X(ImageR4D, models::SmallTrunk, models::ImageNode, models::ImagePairs, models::Attention,       \
       models::Heads)                                                                               \

@@ -224,6 +224,13 @@ TEST_CASE("R4D-Relative (heads<RelativeHead, AbsoluteHead>) predicts sum_p w_p (
     CHECK(nn::parameter_count(est) == nn::parameter_count(same_parts));
 }
 
+TEST_CASE("without a CNN trunk the inference engine is moot: r4d's own code runs whatever is asked") {
+    GeoR4D est;
+    CHECK(est.inference_engine() == nn::Engine::reference);
+    CHECK(est.set_weight_precision(nn::Precision::fp32, nn::Engine::onednn) == nn::Precision::fp32);
+    CHECK(est.inference_engine() == nn::Engine::reference);
+}
+
 TEST_CASE("attention fusion alone passes the gradient check") {
     fusion::Attention<2, 8> att;
     Rng rng(3);

@@ -75,9 +75,12 @@ TEST_CASE("the Zhu & Fang estimator is the target-only composition; a 4-channel 
     CHECK_THROWS_WITH_AS(zhu.predict(f), doctest::Contains("no image"), r4d::Error);
 }
 
-TEST_CASE("image estimator: predict allocates only its results after a warm-up call") {
+TEST_CASE("image estimator: predict allocates only its results after a warm-up call (r4d's own code)") {
     Rng rng(9);
     ImageR4D est({}, tiny_backbone());
+    // oneDNN's primitives allocate a few small blocks inside each call (its argument maps): the
+    // promise is r4d's own code's.
+    est.set_weight_precision(nn::Precision::fp32, nn::Engine::reference);
     const Frame f = with_image(test::toy_frame(rng, 0, 5, 2), rng);
     CHECK(test::predict_allocations(est, f) == test::result_allocations(f, 3));
 }
@@ -94,12 +97,15 @@ TEST_CASE("one estimator serves two cameras on two threads with the single-threa
         est.train_step(batch);
         adam.step(est);
     }
-    // predict evaluates whatever the mode: the same results in training mode and after train(false).
+    // predict evaluates whatever the mode: the same results in training mode and after train(false)
+    // (in training mode on r4d's own code, since the weights change; then on the default engine:
+    // equal to float rounding where that is oneDNN).
     const auto in_training_mode = est.predict(train[0]);
     est.train(false);
     const auto in_eval_mode = est.predict(train[0]);
     REQUIRE(in_training_mode.size() == in_eval_mode.size());
-    for (std::size_t t = 0; t < in_eval_mode.size(); ++t) CHECK(in_training_mode[t].distance == in_eval_mode[t].distance);
+    for (std::size_t t = 0; t < in_eval_mode.size(); ++t)
+        CHECK(in_training_mode[t].distance == doctest::Approx(in_eval_mode[t].distance).epsilon(1e-5));
 
     Frame left = with_image(test::toy_frame(rng, 2, 4), rng), right = with_image(test::toy_frame(rng, 3, 6, 3), rng);
     right.camera = Camera::pinhole(420, 420, 150, 50);  // another camera
@@ -159,6 +165,27 @@ TEST_CASE("a frozen backbone keeps its weights and BatchNorm statistics while th
     CHECK(values(frozen, true) == backbone_before);  // weights and running statistics alike
     CHECK(values(frozen, false) != rest_before);
     CHECK(values(trained, true) != backbone_before);
+}
+
+TEST_CASE("fp32 inference runs on the fastest exact engine by default: oneDNN where built in, r4d's own code on request") {
+    Rng rng(37);
+    ImageR4D est({}, tiny_backbone());
+    CHECK(est.inference_engine() == nn::fastest_exact_engine());  // from construction on
+    const Frame f = with_image(test::toy_frame(rng, 0, 6, 3), rng);
+    const auto fast = est.predict(f);
+    CHECK(est.set_weight_precision(nn::Precision::fp32, nn::Engine::reference) == nn::Precision::fp32);
+    CHECK(est.inference_engine() == nn::Engine::reference);
+    const auto own = est.predict(f);
+    REQUIRE(fast.size() == own.size());
+    for (std::size_t t = 0; t < own.size(); ++t) CHECK(fast[t].distance == doctest::Approx(own[t].distance).epsilon(1e-4));
+    // The choice holds through training (which runs set_training_engine's code) and back.
+    est.train(true);
+    est.train(false);
+    CHECK(est.inference_engine() == nn::Engine::reference);
+    CHECK(est.predict(f)[0].distance == own[0].distance);
+    est.set_weight_precision(nn::Precision::fp32);
+    CHECK(est.inference_engine() == nn::fastest_exact_engine());
+    CHECK(est.predict(f)[0].distance == fast[0].distance);  // deterministic
 }
 
 TEST_CASE("bf16 inference (oneDNN trunk, bf16 ROI FCs): close to fp32, kept through training and loading") {

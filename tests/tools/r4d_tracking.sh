@@ -59,6 +59,32 @@ for n, estimates in ((0, False), (4, True)):
 PY
 [ $? = 0 ] || fail "the predictions"
 
+# geometry-temporal-laplace: its spread calibrated on a drive it did not train on, as it streams
+# it; every prediction on val has its intervals, and its own estimates carry their spread on.
+head -n 2 "$root/ImageSets/train.txt" > "$root/ImageSets/fit.txt"
+tail -n +3 "$root/ImageSets/train.txt" > "$root/ImageSets/cal.txt"
+[ -s "$root/ImageSets/cal.txt" ] || fail "no drive left to calibrate on"
+"$r4d" train --root "$root" --split fit --calibration-split cal --model geometry-temporal-laplace --epochs 3 \
+    --out "$work/tl.safetensors" > /dev/null 2> "$work/train_l.log" || { cat "$work/train_l.log"; fail "train geometry-temporal-laplace"; }
+grep -q "spread calibrated on" "$work/train_l.log" || fail "geometry-temporal-laplace was not calibrated: $(cat "$work/train_l.log")"
+"$r4d" predict --model "$work/tl.safetensors" --root "$root" --split val --out "$work/pred_l" > /dev/null 2> "$work/pred_l.log" ||
+    { cat "$work/pred_l.log"; fail "predict geometry-temporal-laplace"; }
+"$py" - "$work/pred_l" <<'PY'
+import glob, json, sys
+targets = estimates = 0
+for path in glob.glob(sys.argv[1] + "/*/*.json"):
+    for t in json.load(open(path))["targets"]:
+        targets += 1
+        lo, hi = t["interval90"]
+        assert 0 < lo < t["distance"] < hi and t["interval80"][0] >= lo and t["interval80"][1] <= hi, t
+        for r in t["references"]:
+            if r["kind"] == "estimate":
+                estimates += 1
+                assert r["past"]["spread"] > 0, r   # the estimate's own spread, carried on
+assert targets > 0 and estimates > 0, (targets, estimates)
+PY
+[ $? = 0 ] || fail "geometry-temporal-laplace's intervals"
+
 # The wrong kind of root, or a flag of another model: usage errors (status 2) that say so.
 expect2() {
     pattern=$1; shift

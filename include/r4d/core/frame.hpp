@@ -98,7 +98,7 @@ struct PastObservation {
     double ego_advance = 0;   // metres by which the ego's motion since has brought it nearer (a
                               // standing object's depth fell by this much)
     bool measured = true;     // measured (LiDAR) or the model's own earlier estimate
-    double spread = 0;        // the estimate's spread, metres (0 when measured)
+    double spread = 0;        // the estimate's spread before calibration, metres (0 when measured)
 };
 
 struct Reference {

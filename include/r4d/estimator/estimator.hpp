@@ -196,16 +196,20 @@ public:
 
     // Inference precision and engine: with Precision::bf16 the backbone's convolutions (oneDNN,
     // BatchNorm folded, AMX or AVX512_BF16) and the ROI FCs (RoiEmbedding, UnionEmbedding) run in
-    // bf16; with Engine::onednn and fp32 the backbone runs oneDNN's fp32 convolutions. The default
-    // (fp32, Engine::reference) is r4d's own code and the reference of every documented number.
-    // Weights are converted here and again after load() and train(false), so a change through
-    // the estimator is never stale; training itself always runs fp32. Parts the build or the CPU
-    // cannot run in bf16 stay fp32. Returns bf16 if any part took it.
-    nn::Precision set_weight_precision(nn::Precision p, nn::Engine e = nn::Engine::reference) {
+    // bf16; with Engine::onednn and fp32 the backbone runs oneDNN's fp32 convolutions (BatchNorm
+    // folded), equal to r4d's own code (Engine::reference, the fallback) to float rounding. The
+    // default is the fastest exact path: fp32 on nn::fastest_exact_engine(), oneDNN where built in.
+    // Weights are converted here, at construction and again after load() and train(false), so a
+    // change through the estimator is never stale (a change made to the parameters directly shows
+    // after calling this again); training itself runs set_training_engine's code. Parts the build
+    // or the CPU cannot run in bf16 stay fp32. Returns bf16 if any part took it.
+    nn::Precision set_weight_precision(nn::Precision p, nn::Engine e = nn::fastest_exact_engine()) {
         inference_ = {p, e};
         return apply_inference();
     }
     nn::Precision weight_precision() const { return precision_in_effect_; }
+    // The code the backbone infers on now (Engine::reference without a CNN backbone).
+    nn::Engine inference_engine() const { return backbone_engine(); }
 
     // Sets the calibration of every head that predicts a spread (LaplaceHead): the post-hoc
     // calibration (eval::fit_spread_calibration; {} is the identity). Returns false when no head
@@ -385,7 +389,7 @@ private:
 
     struct Inference {
         nn::Precision precision = nn::Precision::fp32;
-        nn::Engine engine = nn::Engine::reference;
+        nn::Engine engine = nn::fastest_exact_engine();
     };
     // Converts the weights for inference setting i (every part that offers set_weight_precision).
     nn::Precision apply_inference(Inference i) {
@@ -401,8 +405,11 @@ private:
         return precision_in_effect_ = any ? nn::Precision::bf16 : nn::Precision::fp32;
     }
     nn::Precision apply_inference() {
-        // nothing to convert while the default holds (the common case: no copy of the weights)
-        if (inference_.precision == nn::Precision::fp32 && inference_.engine == nn::Engine::reference &&
+        // Nothing to convert while r4d's own fp32 code is asked for and runs (no copy of the
+        // weights); without a CNN backbone the engine is moot.
+        constexpr bool engine_matters = requires { backbone_.engine(); };
+        const nn::Engine wanted = engine_matters ? inference_.engine : nn::Engine::reference;
+        if (inference_.precision == nn::Precision::fp32 && wanted == nn::Engine::reference &&
             precision_in_effect_ == nn::Precision::fp32 && backbone_engine() == nn::Engine::reference)
             return precision_in_effect_;
         return apply_inference(inference_);
@@ -647,6 +654,7 @@ Estimator<B, nodes<N...>, edges<E...>, F, heads<H...>>::Estimator(EstimatorOptio
     std::apply([&](auto&... h) { (h.setup(info, rng), ...); }, heads_);
     if (opt_.freeze_backbone)
         backbone_.visit_parameters([](const std::string&, nn::Parameter& p) { p.frozen = true; });
+    apply_inference();
 }
 
 template <class B, class... N, class... E, class F, class... H>

@@ -175,6 +175,7 @@ public:
     void describe(const HeadInput& in, int t, TargetPrediction& p, const Scratch& s) const {
         const double b = scale((*s.spread)(t, 0), (*s.out)(t, 0)) * in.distance_scale;
         p.spread = spread_calibration().apply(p.distance, b);
+        p.raw_spread = b;
     }
     HeadLoss loss(const HeadInput&, const Matrix& labels, const LossWeights& w, HeadGrads& d) {
         nn::SmoothL1Loss smooth(static_cast<float>(w.beta));

@@ -92,6 +92,10 @@ struct TargetPrediction {
     std::vector<double> relative;      // d_target - d_ref per reference (with a relative head)
     Spread spread;                     // the scale of the distance's error on each side (with an
                                        // uncertainty head, calibrated; 0 without one)
+    double raw_spread = 0;             // the head's own scale before calibration, metres: what a
+                                       // Stream carries forward with the estimate, so that the
+                                       // calibration (fitted on streamed drives) does not change
+                                       // the references it was fitted through
 
     // The central interval expected to hold the true distance with probability `coverage`
     // (spread_interval). Needs an uncertainty head.

@@ -31,6 +31,7 @@ enum class SampleCheck { on, off };  // Estimator::load's check of the file's pa
 struct OpenOptions {
     SampleCheck sample_check = SampleCheck::on;
     nn::Precision precision = nn::Precision::fp32;  // bf16 where the build and CPU can (set_precision)
+    nn::Engine engine = nn::fastest_exact_engine();  // fp32: a trunk on oneDNN, or r4d's own code
     std::vector<std::filesystem::path> folders{};   // bundled-model folders after the usual ones
     std::string where{};                            // names the model in a not-found error
 };
@@ -78,8 +79,9 @@ struct PredictorModel {
     virtual ~PredictorModel() = default;
     virtual std::vector<std::vector<TargetPrediction>> predict(std::span<const Frame* const> frames) const = 0;
     virtual std::vector<std::vector<TargetPrediction>> predict(std::span<const Frame> frames) const = 0;
-    virtual nn::Precision set_precision(nn::Precision p) = 0;
+    virtual nn::Precision set_precision(nn::Precision p, nn::Engine e) = 0;
     virtual nn::Precision precision() const = 0;
+    virtual nn::Engine engine() const = 0;
 };
 
 template <class Est>
@@ -91,8 +93,9 @@ struct EstimatorModel final : PredictorModel {
     std::vector<std::vector<TargetPrediction>> predict(std::span<const Frame> frames) const override {
         return est.predict(frames);
     }
-    nn::Precision set_precision(nn::Precision p) override { return est.set_weight_precision(p); }
+    nn::Precision set_precision(nn::Precision p, nn::Engine e) override { return est.set_weight_precision(p, e); }
     nn::Precision precision() const override { return est.weight_precision(); }
+    nn::Engine engine() const override { return est.inference_engine(); }
 };
 }  // namespace detail
 
@@ -128,9 +131,13 @@ public:
     const std::string& load_note() const { return load_note_; }
 
     // Estimator::set_weight_precision: returns the precision in effect (fp32 where no part of
-    // the model can run bf16 here).
-    nn::Precision set_precision(nn::Precision p) { return model_->set_precision(p); }
+    // the model can run bf16 here). fp32 runs a trunk on oneDNN where built in (the default), or
+    // on r4d's own code with Engine::reference.
+    nn::Precision set_precision(nn::Precision p, nn::Engine e = nn::fastest_exact_engine()) {
+        return model_->set_precision(p, e);
+    }
     nn::Precision precision() const { return model_->precision(); }
+    nn::Engine engine() const { return model_->engine(); }  // a trunk's (reference without one)
 
     // The estimator itself when it is an Est; else nullptr.
     template <class Est>
@@ -163,7 +170,8 @@ inline Predictor open(const std::string& model, const OpenOptions& options = {})
         p.info_ = &info;
         p.model_ = std::move(m);
     });
-    if (options.precision != nn::Precision::fp32) p.set_precision(options.precision);
+    if (options.precision != nn::Precision::fp32 || options.engine != nn::fastest_exact_engine())
+        p.set_precision(options.precision, options.engine);
     return p;
 }
 

@@ -122,13 +122,21 @@ nlohmann::ordered_json train_root_as(const ModelInfo& info, const RootTraining& 
     std::fprintf(stderr, "r4d train: %s on %zu frames (%zu targets) of %s, split %s, %d epochs\n", t.label.c_str(),
                  frames.size(), targets, r.root.string().c_str(), r.split.c_str(), t.epochs);
     if constexpr (requires(Est& e) { e.backbone().set_training_engine(t.engine); })
-        std::fprintf(stderr, "r4d train: the trunk's convolutions train on %s\n",
-                     nn::training_description(t.engine, t.precision).c_str());
+        std::fprintf(stderr, "r4d train: the trunk's convolutions train on %s and infer on %s (fp32)\n",
+                     nn::training_description(t.engine, t.precision).c_str(), nn::to_string(t.engine));
 
     Est est = make<Est>({.seed = r.seed});
+    est.set_weight_precision(nn::Precision::fp32, t.engine);  // validation and calibration run on it too
     const train::TrainReport report = trainer.fit(est, frames, val);
     SpreadCalibration spread_calibration;
     if (!calibration.empty()) {
+        // A model that streams its own estimates is calibrated on the drives as it streams them:
+        // its spread then includes what its estimates carry forward.
+        if (info.temporal && d.history->estimates > 0) {
+            const std::vector<data::Sequence> drives = read_tracking_drives(r.root, *r.calibration_split, info);
+            calibration = run_stream(est, std::span<const data::Sequence>(drives), sequence_options(info, d),
+                                     {.history = *d.history, .own_estimates = true});
+        }
         spread_calibration = eval::calibrate_spread(est, std::span<const Frame>(calibration));
         std::fprintf(stderr, "r4d train: spread calibrated on %zu frames: %s\n", calibration.size(),
                      eval::describe(spread_calibration).c_str());

@@ -29,7 +29,8 @@ enum class Precision { fp32, bf16 };
 // or oneDNN (fp32 or bf16; nn/onednn.hpp).
 enum class Engine { reference, onednn };
 // oneDNN where the build has it (its fp32 agrees with the reference to float rounding and is
-// faster), else the reference: the default of training (train::TrainerOptions::engine).
+// faster), else the reference: the default of training (train::TrainerOptions::engine) and of
+// inference (Estimator::set_weight_precision).
 constexpr Engine fastest_exact_engine() { return onednn::available() ? Engine::onednn : Engine::reference; }
 inline const char* to_string(Engine e) { return e == Engine::onednn ? "oneDNN" : "r4d's own code"; }
 // What a trunk's convolutions train on, for the commands' one line: "oneDNN (fp32)".

@@ -20,9 +20,12 @@
 namespace r4d {
 
 struct TrackHistoryOptions {
-    int measured = 2;      // per track: LiDAR measurements kept
-    int estimates = 4;     // per track: the model's own estimates kept (4 beat 1 with noisy boxes,
-                           // r4d-reproduce sim --table temporal on the development drives)
+    int measured = 8;      // per track: LiDAR measurements kept (8 against 2: each past box's
+                           // noise averages out; noisy boxes, batch temporal R4D on measured
+                           // tracks 3.3 against 4.0 % Abs Rel on the development drives)
+    int estimates = 4;     // per track: the model's own estimates kept (4 beat 1 with noisy boxes
+                           // and 8 on the never-measured tracks, r4d-reproduce sim --table
+                           // temporal on the development drives)
     double max_age = 30;   // seconds: older observations are left out
 
     void validate() const {

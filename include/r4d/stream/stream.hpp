@@ -100,7 +100,7 @@ public:
                 const Target& t = in.targets[i];
                 if (t.track < 0) continue;
                 const double d = predictions[i].distance;
-                const double spread = predictions[i].spread.known() ? predictions[i].spread.mean() : 0.0;
+                const double spread = predictions[i].raw_spread;  // uncalibrated: see TargetPrediction
                 // Where the estimate puts the object: on the ray through its box's bottom centre.
                 const Eigen::Vector3d at((t.box.center_x() - in.camera.cx()) * d / in.camera.fx(),
                                          (t.box.y2() - in.camera.cy()) * d / in.camera.fy(), d);
