@@ -42,6 +42,9 @@ using TrustR4D = Estimator<backbone::None, nodes<BoxEmbedding<16>>,
 using TemporalR4D = Estimator<backbone::None, nodes<BoxEmbedding<16>>,
                               edges<SharedReference, GeoRatio<16>, TemporalFeatures<8>>, fusion::Attention<2, 16>,
                               heads<BasicAbsoluteHead<32>, BasicRelativeHead<32>>>;
+using TemporalLaplace = Estimator<backbone::None, nodes<BoxEmbedding<16>>,
+                                  edges<SharedReference, GeoRatio<16>, TemporalFeatures<8>>, fusion::Attention<2, 16>,
+                                  heads<BasicLaplaceHead<32>, BasicRelativeHead<32>>>;
 
 // Toy frames whose targets have tracks and whose references include each target's own past
 // (measured, and an estimate with a spread) beside the present ones.
@@ -586,6 +589,36 @@ TEST_CASE("r4d::Stream fed frame by frame equals the batch path on the same hist
     StreamFrame back = inputs.front();
     back.time = 0;
     CHECK_THROWS_WITH_AS(stream.push(back), doctest::Contains("does not follow the previous frame"), r4d::Error);
+    fs::remove_all(root);
+}
+
+TEST_CASE("a streamed estimate carries the head's raw spread: calibrating the spread leaves the stream's references as they were") {
+    const fs::path root = small_drives("r4d_test_estimator_raw_spread", 6.0, 23, 1);
+    const data::Sequence seq = data::read_sequence(root, "0000");
+    data::SequenceFrameOptions o;
+    o.history = TrackHistoryOptions{.measured = 2, .estimates = 2};
+    const std::vector<StreamFrame> inputs = stream_frames(seq, o);
+    TemporalLaplace est;
+    const StreamOptions own{.history = *o.history, .own_estimates = true};
+    const auto estimate_spreads = [&] {
+        std::vector<double> out;
+        for (const Frame& f : run_stream(est, inputs, own))
+            for (const Reference& r : f.references)
+                if (r.kind == estimate_kind()) out.push_back(r.past->spread);
+        return out;
+    };
+    const std::vector<double> raw = estimate_spreads();
+    REQUIRE(!raw.empty());
+    for (double v : raw) CHECK(v > 0);
+    SpreadCalibration wider;
+    wider.below.factor = wider.above.factor = 3;
+    est.calibrate_spread(wider);
+    CHECK(estimate_spreads() == raw);
+    // while the predictions' own spreads did widen
+    const Frame f = run_stream(est, inputs, own).back();
+    const auto p = est.predict(f);
+    REQUIRE(!p.empty());
+    CHECK(p[0].spread.mean() > 2 * p[0].raw_spread);
     fs::remove_all(root);
 }
 
