@@ -160,14 +160,14 @@ std::string interval_markdown(const std::string& title, const std::vector<Interv
 }
 
 // ---- training runs --------------------------------------------------------------------------
-train::TrainerOptions trainer_options(const Scale& s, const std::string& label, std::optional<double> sigma) {
+train::TrainerOptions trainer_options(const Scale& s, const std::string& label, std::optional<double> sigma, bool trunk) {
     train::TrainerOptions t = models::world_image_recipe(s.epochs, sigma.value_or(0), s.reference_dropout);
     t.warmup_iters = s.warmup;
     t.precision = s.precision;
     t.engine = s.engine;
     t.label = s.table.empty() ? label : s.table + ": " + label;
-    static std::once_flag said;  // what the CNN trunks run on, once per run
-    std::call_once(said, [&] {
+    static std::once_flag said;  // what the CNN trunks run on, once per run (with the first trunk)
+    if (trunk) std::call_once(said, [&] {
         std::fprintf(stderr, "r4d-reproduce: CNN trunks train on %s and infer on %s (fp32)\n",
                      nn::training_description(t.engine, t.precision).c_str(), nn::to_string(t.engine));
     });

@@ -188,7 +188,8 @@ json interval_lines_json(const std::vector<IntervalLine>& lines);
 std::string interval_markdown(const std::string& title, const std::vector<IntervalLine>& lines);
 
 // ---- training runs --------------------------------------------------------------------------
-train::TrainerOptions trainer_options(const Scale& s, const std::string& label, std::optional<double> sigma);
+// `trunk`: the model has a CNN trunk (the first such says once what trunks run on).
+train::TrainerOptions trainer_options(const Scale& s, const std::string& label, std::optional<double> sigma, bool trunk);
 
 struct RunOptions {
     std::optional<double> sigma{};  // distance augmentation
@@ -208,7 +209,7 @@ std::unique_ptr<Est> train_model(const std::string& name, const std::vector<Fram
     eo.freeze_backbone = o.freeze_trunk;
     std::unique_ptr<Est> est = models::make_unique<Est>(eo, o.in_channels);
     est->set_weight_precision(nn::Precision::fp32, s.engine);  // --engine: the trunks infer on it too
-    train::TrainerOptions t = trainer_options(s, name, o.sigma);
+    train::TrainerOptions t = trainer_options(s, name, o.sigma, requires { est->backbone().engine(); });
     t.seed = models::trainer_seed(seed);  // the batch order and augmentation draws follow the seed too
     if (!s.states.empty()) {
         // The state is named by the configuration (composition, options, schedule, training

@@ -219,9 +219,7 @@ int predict_or_evaluate(const Args& a, bool predict) {
             tool::require_output_folder(*dir, flag, a.help);
         }
 
-    const auto precision = a.find("--precision");
-    if (precision && *precision != "fp32" && *precision != "bf16")
-        throw tool::UsageError{"--precision is fp32 or bf16, got '" + *precision + "'"};
+    const auto precision = a.find("--precision");  // fp32 or bf16: the parser checks
 
     const nn::Engine engine = tool::engine_flag(a);
     models::OpenOptions open_options{.engine = engine, .folders = source_model_folders(), .where = "--model " + model};

@@ -214,16 +214,24 @@ TEST_CASE("AdaptiveAvgPool2d: global and 2x3 cells, values and gradients") {
     }
 }
 
-TEST_CASE("ReLU in place and its backward") {
-    Tensor4 t({1, 1, 2, 2});
-    t(0, 0, 0, 0) = -1, t(0, 0, 0, 1) = 2, t(0, 0, 1, 0) = 0, t(0, 0, 1, 1) = 3;
-    cnn::relu_inplace(t);
+TEST_CASE("a residual sum with its ReLU, and the ReLU's backward") {
+    Tensor4 a({1, 1, 2, 2}), b({1, 1, 2, 2}), t, sum;
+    a(0, 0, 0, 0) = -1, a(0, 0, 0, 1) = 2, a(0, 0, 1, 0) = 0, a(0, 0, 1, 1) = 3;
+    b.fill(0.5f);
+    cnn::add_maps(a, b, sum);
+    CHECK(sum(0, 0, 0, 0) == -0.5f);
+    cnn::add_maps(a, b, t, true);
     CHECK(t(0, 0, 0, 0) == 0.0f);
-    CHECK(t(0, 0, 1, 1) == 3.0f);
-    Tensor4 g({1, 1, 2, 2});
+    CHECK(t(0, 0, 1, 0) == 0.5f);
+    CHECK(t(0, 0, 1, 1) == 3.5f);
+    b(0, 0, 1, 0) = 0.0f;  // a sum of exactly 0: the ReLU passes no gradient there
+    cnn::add_maps(a, b, t, true);
+    Tensor4 g({1, 1, 2, 2}), dg;
     g.fill(1.0f);
-    cnn::relu_backward_inplace(g, t);
-    CHECK(g(0, 0, 0, 0) == 0.0f);
-    CHECK(g(0, 0, 1, 0) == 0.0f);
-    CHECK(g(0, 0, 0, 1) == 1.0f);
+    cnn::relu_backward(g, t, dg);
+    CHECK(dg(0, 0, 0, 0) == 0.0f);
+    CHECK(dg(0, 0, 1, 0) == 0.0f);
+    CHECK(dg(0, 0, 0, 1) == 1.0f);
+    CHECK_THROWS_WITH_AS(cnn::add_maps(a, Tensor4({1, 1, 2, 3}), t), doctest::Contains("cannot add"), r4d::Error);
+    CHECK_THROWS_WITH_AS(cnn::relu_backward(g, Tensor4({1, 2, 2, 1}), dg), doctest::Contains("relu_backward"), r4d::Error);
 }

@@ -12,15 +12,19 @@
 // running_var (frozen Parameters, never touched by optimisers). Each is [C], value [1 x C].
 // num_batches_tracked is not kept (momentum is fixed), so loaders should allow it as unexpected.
 // forward(x, relu = true) fuses the ReLU that follows most BatchNorms.
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "r4d/cnn/conv2d.hpp"
 #include "r4d/core/error.hpp"
 #include "r4d/core/tensor.hpp"
 #include "r4d/nn/parameter.hpp"
+#include "r4d/nn/threads.hpp"
 
 namespace r4d::cnn {
 
@@ -79,19 +83,21 @@ public:
     const Tensor4& forward(const Tensor4& x, bool relu = false) {
         require(x.shape(3) == static_cast<std::size_t>(c_), "BatchNorm2d::forward", "input ", shape_string(x),
                 " has ", x.shape(3), " channels, expected ", c_);
-        const Eigen::Index m = static_cast<Eigen::Index>(x.size() / c_);
-        ConstMatrixMap xm(x.data(), m, c_);
+        const long m = static_cast<long>(x.size() / c_);
         relu_ = relu;
         if (training_) {
             require(m > 1, "BatchNorm2d::forward", "training needs more than one value per channel, input ",
                     shape_string(x));
-            // Statistics accumulated in double: M reaches 10^5 and more.
-            Eigen::ArrayXd sum = Eigen::ArrayXd::Zero(c_), sq = Eigen::ArrayXd::Zero(c_);
-            for (Eigen::Index r = 0; r < m; ++r) sum += xm.row(r).transpose().cast<double>().array();
-            const Eigen::ArrayXd mean = sum / double(m);
-            for (Eigen::Index r = 0; r < m; ++r)
-                sq += (xm.row(r).transpose().cast<double>().array() - mean).square();
-            const Eigen::ArrayXd var = sq / double(m);
+            // Two passes (the mean, then the squares about it), accumulated in double: M reaches 10^5.
+            const Eigen::ArrayXd mean = channel_sums<1>(m, [&](long r0, long r1, auto& p) {
+                const ConstMatrixMap xb = rows(x.data(), r0, r1);
+                for (Eigen::Index r = 0; r < xb.rows(); ++r) p[0] += xb.row(r).transpose().cast<double>().array();
+            })[0] / double(m);
+            const Eigen::ArrayXd var = channel_sums<1>(m, [&](long r0, long r1, auto& p) {
+                const ConstMatrixMap xb = rows(x.data(), r0, r1);
+                for (Eigen::Index r = 0; r < xb.rows(); ++r)
+                    p[0] += (xb.row(r).transpose().cast<double>().array() - mean).square();
+            })[0] / double(m);
             assign(mean_, mean.cast<float>().matrix().transpose());
             assign(inv_std_, (var + eps_).rsqrt().cast<float>().matrix().transpose());
             running_mean.value.row(0) =
@@ -104,10 +110,13 @@ public:
         }
         xhat_.resize(x.shape());
         out_.resize(x.shape());
-        MatrixMap xh(xhat_.data(), m, c_), y(out_.data(), m, c_);
-        xh = (xm.rowwise() - mean_).array().rowwise() * inv_std_.array();
-        y = (xh.array().rowwise() * weight.value.row(0).array()).rowwise() + bias.value.row(0).array();
-        if (relu) y = y.cwiseMax(0.0f);
+        // One pass over each block writes x-hat (backward's) and the output, with the ReLU.
+        for_row_blocks(m, [&](long r0, long r1) {
+            MatrixMap xh = writable_rows(xhat_.data(), r0, r1), y = writable_rows(out_.data(), r0, r1);
+            xh = (rows(x.data(), r0, r1).rowwise() - mean_).array().rowwise() * inv_std_.array();
+            y = (xh.array().rowwise() * weight.value.row(0).array()).rowwise() + bias.value.row(0).array();
+            if (relu) y = y.cwiseMax(0.0f);
+        });
         return out_;
     }
 
@@ -115,34 +124,39 @@ public:
     const Tensor4& backward(const Tensor4& grad_out) {
         require(grad_out.shape() == out_.shape() && out_.size() > 0, "BatchNorm2d::backward", "gradient ",
                 shape_string(grad_out), " does not match the last forward's output ", shape_string(out_));
-        const Eigen::Index m = static_cast<Eigen::Index>(grad_out.size() / c_);
+        const long m = static_cast<long>(grad_out.size() / c_);
         const float* g = grad_out.data();
         if (relu_) {  // dL/d(pre-ReLU) = dy where the output is positive
             masked_.resize(grad_out.shape());
-            for (std::size_t i = 0; i < grad_out.size(); ++i) masked_.data()[i] = out_.data()[i] > 0.0f ? g[i] : 0.0f;
+            for_row_blocks(m, [&](long r0, long r1) {
+                writable_rows(masked_.data(), r0, r1) =
+                    (rows(std::as_const(out_).data(), r0, r1).array() > 0.0f).select(rows(g, r0, r1).array(), 0.0f);
+            });
             g = masked_.data();
         }
-        ConstMatrixMap dy(g, m, c_), xh(xhat_.data(), m, c_);
-        Eigen::ArrayXd sum_dy = Eigen::ArrayXd::Zero(c_), sum_dy_xhat = Eigen::ArrayXd::Zero(c_);
-        for (Eigen::Index r = 0; r < m; ++r) {
-            const Eigen::ArrayXd d = dy.row(r).transpose().cast<double>().array();
-            sum_dy += d;
-            sum_dy_xhat += d * xh.row(r).transpose().cast<double>().array();
-        }
+        const auto sums = channel_sums<2>(m, [&](long r0, long r1, auto& p) {
+            const ConstMatrixMap dy = rows(g, r0, r1), xh = rows(std::as_const(xhat_).data(), r0, r1);
+            for (Eigen::Index r = 0; r < dy.rows(); ++r) {
+                p[0] += dy.row(r).transpose().cast<double>().array();
+                p[1] += dy.row(r).transpose().cast<double>().array() * xh.row(r).transpose().cast<double>().array();
+            }
+        });
+        const Eigen::ArrayXd &sum_dy = sums[0], &sum_dy_xhat = sums[1];
         if (!weight.frozen) weight.grad.row(0) += sum_dy_xhat.cast<float>().matrix().transpose();
         if (!bias.frozen) bias.grad.row(0) += sum_dy.cast<float>().matrix().transpose();
 
         dx_.resize(grad_out.shape());
-        MatrixMap dx(dx_.data(), m, c_);
         const RowVector k = weight.value.row(0).cwiseProduct(inv_std_);
-        if (training_) {  // the batch statistics depend on x too
-            const RowVector mean_dy = (sum_dy / double(m)).cast<float>().matrix().transpose();
-            const RowVector mean_dy_xhat = (sum_dy_xhat / double(m)).cast<float>().matrix().transpose();
-            dx = ((dy.rowwise() - mean_dy).array() - xh.array().rowwise() * mean_dy_xhat.array()).rowwise() *
-                 k.array();
-        } else {
-            dx = dy.array().rowwise() * k.array();
-        }
+        // In training the batch statistics depend on x too; frozen statistics do not (means 0).
+        const auto mean_of = [&](const Eigen::ArrayXd& sum) {
+            return training_ ? RowVector((sum / double(m)).cast<float>().matrix().transpose()) : RowVector::Zero(c_);
+        };
+        const RowVector mean_dy = mean_of(sum_dy), mean_dy_xhat = mean_of(sum_dy_xhat);
+        for_row_blocks(m, [&](long r0, long r1) {
+            const ConstMatrixMap dy = rows(g, r0, r1), xh = rows(std::as_const(xhat_).data(), r0, r1);
+            writable_rows(dx_.data(), r0, r1) =
+                ((dy.rowwise() - mean_dy).array() - xh.array().rowwise() * mean_dy_xhat.array()).rowwise() * k.array();
+        });
         return dx_;
     }
 
@@ -150,6 +164,30 @@ public:
 
 private:
     static std::vector<std::int64_t> shape(int channels) { return {channels}; }
+
+    // The passes run over fixed blocks of rows (pixels), split across the calling thread's
+    // threads (nn::parallel_blocks); the block size does not depend on the thread count.
+    static constexpr long block_rows = 256;
+    static long blocks(long m) { return (m + block_rows - 1) / block_rows; }
+    template <class F>
+    static void for_row_blocks(long m, F&& f) {
+        nn::parallel_blocks(blocks(m), [&](long b) { f(b * block_rows, std::min(m, (b + 1) * block_rows)); });
+    }
+    // Rows [r0, r1) of a channels-last map as a matrix of c_ columns.
+    ConstMatrixMap rows(const float* data, long r0, long r1) const { return {data + r0 * c_, r1 - r0, c_}; }
+    MatrixMap writable_rows(float* data, long r0, long r1) const { return {data + r0 * c_, r1 - r0, c_}; }
+    // N sums per channel over the rows, of what add(r0, r1, partial) adds for each block, in
+    // double: one partial per block, added in block order (the same bits on any thread count).
+    template <std::size_t N, class Add>
+    std::array<Eigen::ArrayXd, N> channel_sums(long m, Add&& add) const {
+        std::array<Eigen::ArrayXd, N> zero;
+        zero.fill(Eigen::ArrayXd::Zero(c_));
+        std::vector<std::array<Eigen::ArrayXd, N>> partial(std::size_t(blocks(m)), zero);
+        for_row_blocks(m, [&](long r0, long r1) { add(r0, r1, partial[std::size_t(r0 / block_rows)]); });
+        for (const auto& p : partial)
+            for (std::size_t k = 0; k < N; ++k) zero[k] += p[k];
+        return zero;
+    }
 
     int c_ = 0;
     float eps_ = 1e-5f, momentum_ = 0.1f;

@@ -1,5 +1,6 @@
 #pragma once
-// ReLU, MaxPool2d and adaptive average pooling on channels-last maps, with PyTorch's semantics.
+// ReLU and residual sums, MaxPool2d and adaptive average pooling on channels-last maps, with
+// PyTorch's semantics.
 #include <algorithm>
 #include <cstdint>
 #include <limits>
@@ -8,20 +9,44 @@
 #include "r4d/cnn/conv2d.hpp"
 #include "r4d/core/error.hpp"
 #include "r4d/core/tensor.hpp"
+#include "r4d/nn/threads.hpp"
 
 namespace r4d::cnn {
 
-// In place: t = max(t, 0).
-inline void relu_inplace(Tensor4& t) {
-    for (auto& v : t) v = std::max(v, 0.0f);
+// The element-wise passes of a residual block's training, split over the calling thread's
+// threads in fixed chunks (memory-bound: one pass each, nothing to reduce).
+template <class F>
+inline void for_chunks(std::size_t n, F&& f) {
+    constexpr std::size_t chunk = std::size_t(1) << 14;
+    nn::parallel_blocks(long((n + chunk - 1) / chunk), [&](long c) {
+        f(std::size_t(c) * chunk, std::min(n, std::size_t(c + 1) * chunk));
+    });
 }
 
-// In place: grad = 0 where the ReLU's output is not positive.
-inline void relu_backward_inplace(Tensor4& grad, const Tensor4& relu_output) {
+// out = a + b, or max(a + b, 0) with `relu` (a residual block's sum and its ReLU in one pass).
+inline void add_maps(const Tensor4& a, const Tensor4& b, Tensor4& out, bool relu = false) {
+    require(a.shape() == b.shape(), "ResNet", "cannot add ", shape_string(a), " and ", shape_string(b));
+    out.resize(a.shape());
+    const float *x = a.data(), *y = b.data();
+    float* o = out.data();
+    for_chunks(a.size(), [&](std::size_t i0, std::size_t i1) {
+        if (relu)
+            for (std::size_t i = i0; i < i1; ++i) o[i] = std::max(x[i] + y[i], 0.0f);
+        else
+            for (std::size_t i = i0; i < i1; ++i) o[i] = x[i] + y[i];
+    });
+}
+
+// out = grad where the ReLU's output is positive, else 0.
+inline void relu_backward(const Tensor4& grad, const Tensor4& relu_output, Tensor4& out) {
     require(grad.shape() == relu_output.shape(), "relu_backward", "gradient ", shape_string(grad),
             " vs output ", shape_string(relu_output));
-    for (std::size_t i = 0; i < grad.size(); ++i)
-        if (!(relu_output.data()[i] > 0.0f)) grad.data()[i] = 0.0f;
+    out.resize(grad.shape());
+    const float *g = grad.data(), *y = relu_output.data();
+    float* o = out.data();
+    for_chunks(grad.size(), [&](std::size_t i0, std::size_t i1) {
+        for (std::size_t i = i0; i < i1; ++i) o[i] = y[i] > 0.0f ? g[i] : 0.0f;
+    });
 }
 
 // MaxPool2d(kernel, stride, padding), ceil_mode false, no dilation; padding counts as -inf. Ties

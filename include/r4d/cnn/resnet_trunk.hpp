@@ -63,20 +63,6 @@ struct ResNetConfig {
 inline constexpr std::array<float, 3> imagenet_mean{0.485f, 0.456f, 0.406f};
 inline constexpr std::array<float, 3> imagenet_std{0.229f, 0.224f, 0.225f};
 
-namespace detail {
-
-// out = a + b, element-wise (same shapes).
-template <class = void>  // lazy: compiled only in the units that use it
-inline void add(const Tensor4& a, const Tensor4& b, Tensor4& out) {
-    require(a.shape() == b.shape(), "ResNet", "cannot add ", shape_string(a), " and ", shape_string(b));
-    out.resize(a.shape());
-    const auto n = static_cast<Eigen::Index>(a.size());
-    Eigen::Map<Eigen::ArrayXf>(out.data(), n) =
-        Eigen::Map<const Eigen::ArrayXf>(a.data(), n) + Eigen::Map<const Eigen::ArrayXf>(b.data(), n);
-}
-
-}  // namespace detail
-
 // A convolution and the BatchNorm that follows it.
 template <class = void>  // lazy: compiled only in the units that use it
 struct BasicConvBn {
@@ -163,19 +149,17 @@ public:
         for (std::size_t i = 0; i < path_.size(); ++i)
             t = &path_[i].bn.forward(path_[i].conv.forward(*t), i + 1 < path_.size());
         const Tensor4& shortcut = downsample_ ? downsample_->bn.forward(downsample_->conv.forward(x)) : x;
-        detail::add(*t, shortcut, out_);
-        relu_inplace(out_);
+        add_maps(*t, shortcut, out_, true);
         return out_;
     }
 
     const Tensor4& backward(const Tensor4& grad_out) {
         require(training_, "ResidualBlock::backward", "needs a forward in training mode");
-        grad_sum_ = grad_out;
-        relu_backward_inplace(grad_sum_, out_);
+        relu_backward(grad_out, out_, grad_sum_);
         const Tensor4* g = &grad_sum_;
         for (std::size_t i = path_.size(); i-- > 0;) g = &path_[i].conv.backward(path_[i].bn.backward(*g));
         const Tensor4& shortcut = downsample_ ? downsample_->conv.backward(downsample_->bn.backward(grad_sum_)) : grad_sum_;
-        detail::add(*g, shortcut, dx_);
+        add_maps(*g, shortcut, dx_);
         return dx_;
     }
 

@@ -41,6 +41,23 @@ inline int set_threads(int n) {
     return threads();
 }
 
+// Calls f(b) for every b in [0, count): on the calling thread's threads where OpenMP is on and
+// this is not already inside a parallel region, else in order on this thread. For memory-bound
+// passes over independent blocks; a caller that reduces keeps one partial result per block and
+// adds them in block order, so its bits do not depend on the thread count.
+template <class F>
+inline void parallel_blocks(long count, F&& f) {
+#ifdef _OPENMP
+    const int n = threads();
+    if (n > 1 && count > 1 && omp_get_num_threads() == 1) {
+#pragma omp parallel for num_threads(n) schedule(static)
+        for (long b = 0; b < count; ++b) f(b);
+        return;
+    }
+#endif
+    for (long b = 0; b < count; ++b) f(b);
+}
+
 // The calling thread's count in the OpenMP runtime set for a scope, and restored after. The runtime
 // is r4d's own pool with -fopenmp, and oneDNN's (the same libgomp) in a build with oneDNN but
 // without -fopenmp; with neither there is none and this does nothing.
