@@ -17,10 +17,10 @@
 #include <cmath>
 #include <cstdint>
 #include <string>
-#include <utility>
 #include <vector>
 
 #include "r4d/cnn/conv2d.hpp"
+#include "r4d/cnn/pooling.hpp"
 #include "r4d/core/error.hpp"
 #include "r4d/core/tensor.hpp"
 #include "r4d/nn/parameter.hpp"
@@ -90,11 +90,11 @@ public:
                     shape_string(x));
             // Two passes (the mean, then the squares about it), accumulated in double: M reaches 10^5.
             const Eigen::ArrayXd mean = channel_sums<1>(m, [&](long r0, long r1, auto& p) {
-                const ConstMatrixMap xb = rows(x.data(), r0, r1);
+                const ConstMatrixMap xb = rows(x, r0, r1);
                 for (Eigen::Index r = 0; r < xb.rows(); ++r) p[0] += xb.row(r).transpose().cast<double>().array();
             })[0] / double(m);
             const Eigen::ArrayXd var = channel_sums<1>(m, [&](long r0, long r1, auto& p) {
-                const ConstMatrixMap xb = rows(x.data(), r0, r1);
+                const ConstMatrixMap xb = rows(x, r0, r1);
                 for (Eigen::Index r = 0; r < xb.rows(); ++r)
                     p[0] += (xb.row(r).transpose().cast<double>().array() - mean).square();
             })[0] / double(m);
@@ -112,8 +112,8 @@ public:
         out_.resize(x.shape());
         // One pass over each block writes x-hat (backward's) and the output, with the ReLU.
         for_row_blocks(m, [&](long r0, long r1) {
-            MatrixMap xh = writable_rows(xhat_.data(), r0, r1), y = writable_rows(out_.data(), r0, r1);
-            xh = (rows(x.data(), r0, r1).rowwise() - mean_).array().rowwise() * inv_std_.array();
+            MatrixMap xh = writable_rows(xhat_, r0, r1), y = writable_rows(out_, r0, r1);
+            xh = (rows(x, r0, r1).rowwise() - mean_).array().rowwise() * inv_std_.array();
             y = (xh.array().rowwise() * weight.value.row(0).array()).rowwise() + bias.value.row(0).array();
             if (relu) y = y.cwiseMax(0.0f);
         });
@@ -125,17 +125,10 @@ public:
         require(grad_out.shape() == out_.shape() && out_.size() > 0, "BatchNorm2d::backward", "gradient ",
                 shape_string(grad_out), " does not match the last forward's output ", shape_string(out_));
         const long m = static_cast<long>(grad_out.size() / c_);
-        const float* g = grad_out.data();
-        if (relu_) {  // dL/d(pre-ReLU) = dy where the output is positive
-            masked_.resize(grad_out.shape());
-            for_row_blocks(m, [&](long r0, long r1) {
-                writable_rows(masked_.data(), r0, r1) =
-                    (rows(std::as_const(out_).data(), r0, r1).array() > 0.0f).select(rows(g, r0, r1).array(), 0.0f);
-            });
-            g = masked_.data();
-        }
+        if (relu_) relu_backward(grad_out, out_, masked_);  // dL/d(pre-ReLU): dy where the output is positive
+        const Tensor4& g = relu_ ? masked_ : grad_out;
         const auto sums = channel_sums<2>(m, [&](long r0, long r1, auto& p) {
-            const ConstMatrixMap dy = rows(g, r0, r1), xh = rows(std::as_const(xhat_).data(), r0, r1);
+            const ConstMatrixMap dy = rows(g, r0, r1), xh = rows(xhat_, r0, r1);
             for (Eigen::Index r = 0; r < dy.rows(); ++r) {
                 p[0] += dy.row(r).transpose().cast<double>().array();
                 p[1] += dy.row(r).transpose().cast<double>().array() * xh.row(r).transpose().cast<double>().array();
@@ -153,8 +146,8 @@ public:
         };
         const RowVector mean_dy = mean_of(sum_dy), mean_dy_xhat = mean_of(sum_dy_xhat);
         for_row_blocks(m, [&](long r0, long r1) {
-            const ConstMatrixMap dy = rows(g, r0, r1), xh = rows(std::as_const(xhat_).data(), r0, r1);
-            writable_rows(dx_.data(), r0, r1) =
+            const ConstMatrixMap dy = rows(g, r0, r1), xh = rows(xhat_, r0, r1);
+            writable_rows(dx_, r0, r1) =
                 ((dy.rowwise() - mean_dy).array() - xh.array().rowwise() * mean_dy_xhat.array()).rowwise() * k.array();
         });
         return dx_;
@@ -174,8 +167,8 @@ private:
         nn::parallel_blocks(blocks(m), [&](long b) { f(b * block_rows, std::min(m, (b + 1) * block_rows)); });
     }
     // Rows [r0, r1) of a channels-last map as a matrix of c_ columns.
-    ConstMatrixMap rows(const float* data, long r0, long r1) const { return {data + r0 * c_, r1 - r0, c_}; }
-    MatrixMap writable_rows(float* data, long r0, long r1) const { return {data + r0 * c_, r1 - r0, c_}; }
+    ConstMatrixMap rows(const Tensor4& t, long r0, long r1) const { return {t.data() + r0 * c_, r1 - r0, c_}; }
+    MatrixMap writable_rows(Tensor4& t, long r0, long r1) const { return {t.data() + r0 * c_, r1 - r0, c_}; }
     // N sums per channel over the rows, of what add(r0, r1, partial) adds for each block, in
     // double: one partial per block, added in block order (the same bits on any thread count).
     template <std::size_t N, class Add>

@@ -44,8 +44,10 @@ inline void relu_backward(const Tensor4& grad, const Tensor4& relu_output, Tenso
     out.resize(grad.shape());
     const float *g = grad.data(), *y = relu_output.data();
     float* o = out.data();
-    for_chunks(grad.size(), [&](std::size_t i0, std::size_t i1) {
-        for (std::size_t i = i0; i < i1; ++i) o[i] = y[i] > 0.0f ? g[i] : 0.0f;
+    for_chunks(grad.size(), [&](std::size_t i0, std::size_t i1) {  // Eigen's select: vectorised
+        const auto n = static_cast<Eigen::Index>(i1 - i0);
+        Eigen::Map<Eigen::ArrayXf>(o + i0, n) = (Eigen::Map<const Eigen::ArrayXf>(y + i0, n) > 0.0f)
+                                                    .select(Eigen::Map<const Eigen::ArrayXf>(g + i0, n), 0.0f);
     });
 }
 
