@@ -24,7 +24,7 @@ constexpr const char* usage =
     "            the spread by a factor and a power of the distance so that 90 % intervals cover 90 %\n"
     "            of that split's targets (drives the model did not train on, and not those you report)\n"
     "            --estimates (geometry-temporal): per track, the model's own earlier estimates it takes as\n"
-    "            references besides the track's LiDAR measurements (4; 0: measured only); with N > 0 it trains\n"
+    "            references besides the track's LiDAR measurements (8; 0: measured only); with N > 0 it trains\n"
     "            on the drives as streamed by two models of the other half of the drives (3 trainings)\n"
     "            --engine (image models): the trunk's convolutions train on oneDNN (the default where\n"
     "            built in) or on r4d's own code (reference); both fp32, equal to float rounding;\n"
@@ -74,7 +74,7 @@ inline const tool::args::Spec& arguments() {
            on("--radar", "references from radar/"), on("--map", "references from map/"),
            on("--resume", "continue from FILE.state"),
            text("--calibration-split", "S", "calibrate the uncertainty head's spread on S (*-laplace models)"),
-           integer("--estimates", "N", 0, 100, "geometry-temporal: own earlier estimates per track as references (4)"),
+           integer("--estimates", "N", 0, 100, "geometry-temporal: own earlier estimates per track as references (8)"),
            choice("--engine", {"onednn", "reference"}, "image models: the trunk trains (and validates) on oneDNN (default where built in) or r4d's own code"),
            choice("--precision", {"fp32", "bf16"}, "image models: the trunk's convolutions multiply in bf16 (oneDNN; mixed precision)")},
           {},

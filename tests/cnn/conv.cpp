@@ -2,6 +2,10 @@
 // the generic checker, and the eval-mode fold.
 #include <doctest/doctest.h>
 
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
 #include <r4d/cnn/batchnorm.hpp>
 #include <r4d/cnn/conv2d.hpp>
 #include <r4d/cnn/pooling.hpp>
@@ -186,6 +190,38 @@ TEST_CASE("MaxPool2d 3x3 stride 2 padding 1: values and gradients") {
     const auto report = nn::gradcheck([&] { return pool.forward(z); }, [&](const Tensor4& dy) { dz = pool.backward(dy); },
                                       {nn::grad_input("x", z, dz)}, {.step = 1e-3});
     CHECK_MESSAGE(report.passed, report.summary());
+}
+
+TEST_CASE("MaxPool2d training: ties go to the first maximum, a NaN takes its cell, and it equals infer") {
+    // 1 x 3 x 3 x 19: 19 channels, so the channel loop has a vector part and a tail.
+    Tensor4 x({1, 3, 3, 19});
+    x.fill(1.0f);
+    x(0, 2, 2, 4) = std::numeric_limits<float>::quiet_NaN();
+    cnn::MaxPool2d pool(3, 2, 1);  // one output row and column: windows rows/cols -1..1 and 1..3
+    pool.train(true);
+    const Tensor4& y = pool.forward(x);
+    REQUIRE(y.shape() == Tensor4::shape_type{1, 2, 2, 19});
+    CHECK(std::isnan(y(0, 1, 1, 4)));
+    CHECK(y(0, 1, 1, 5) == 1.0f);
+    Tensor4 ones(y.shape());
+    ones.fill(1.0f);
+    const Tensor4& dx = pool.backward(ones);
+    // Every value ties: each cell's gradient goes to its window's first pixel (in row, then column
+    // order), except the NaN's channel in the last cell, where the NaN took it.
+    CHECK(dx(0, 0, 0, 7) == 1.0f);  // cell (0, 0): window starts at pixel (0, 0)
+    CHECK(dx(0, 0, 1, 7) == 1.0f);  // cell (0, 1): pixel (0, 1)
+    CHECK(dx(0, 1, 1, 7) == 1.0f);  // cell (1, 1): pixel (1, 1)
+    CHECK(dx(0, 1, 1, 4) == 0.0f);
+    CHECK(dx(0, 2, 2, 4) == 1.0f);
+    CHECK(dx(0, 2, 2, 7) == 0.0f);
+
+    Rng rng(6);
+    const Tensor4 z = random_map(2, 9, 8, 19, rng);
+    Tensor4 inferred;
+    pool.infer(z, inferred);
+    const Tensor4& trained = pool.forward(z);
+    REQUIRE(trained.shape() == inferred.shape());
+    CHECK(std::equal(trained.begin(), trained.end(), inferred.begin()));
 }
 
 TEST_CASE("AdaptiveAvgPool2d: global and 2x3 cells, values and gradients") {

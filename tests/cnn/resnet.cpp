@@ -4,6 +4,7 @@
 
 #include <cstdlib>
 #include <filesystem>
+#include <limits>
 #include <set>
 
 #include <r4d/backbone/resnet.hpp>
@@ -164,6 +165,17 @@ TEST_CASE("ResNet builders: torchvision structure and names, widths, strides") {
     CHECK(r34.out_channels() == 32);
     CHECK(r34.stride() == 8);
     CHECK_THROWS_AS(backbone::ResNet<18>({.last_stage = 5}), Error);
+}
+
+TEST_CASE("ResNet input: a non-finite value is refused with its flat index, in training and evaluation") {
+    cnn::ResNetTrunk<cnn::BasicBlock> model({1, 1, 1, 1}, {.in_channels = 4, .width = 0.125, .last_stage = 1});
+    Rng rng(5);
+    Tensor4 x = random_map(1, 9, 11, 4, rng);  // 396 values: the last chunk of 16 pixels is partial
+    x.data()[389] = std::numeric_limits<float>::infinity();
+    for (const bool training : {false, true}) {
+        model.train(training);
+        CHECK_THROWS_WITH_AS(model.forward(x), doctest::Contains("non-finite input value at flat index 389"), Error);
+    }
 }
 
 TEST_CASE("Gradient checks: BasicBlock, Bottleneck with downsample, tiny trunk in training mode") {

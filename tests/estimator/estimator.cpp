@@ -586,6 +586,19 @@ TEST_CASE("r4d::Stream fed frame by frame equals the batch path on the same hist
                 CHECK(std::any_of(f.targets.begin(), f.targets.end(), [&](const Target& t) { return t.track == r.past->track; }));
             }
     CHECK(estimates > 0);
+    // A stream holds a track's latest estimates only (TrackHistory reads no older ones), and every
+    // LiDAR measurement within reach (the drive is shorter than max_age).
+    Stream<TemporalR4D> bounded(est, {.history = TrackHistoryOptions{.measured = 2, .estimates = 3}});
+    std::size_t measurements = 0;
+    std::set<int> tracked;
+    for (const StreamFrame& in : inputs) {
+        bounded.push(in);
+        measurements += in.measurements.size();
+        for (const Target& t : in.targets)
+            if (t.track >= 0) tracked.insert(t.track);
+        CHECK(bounded.observations() <= measurements + 3 * tracked.size());
+    }
+    CHECK(bounded.observations() > measurements);
     StreamFrame back = inputs.front();
     back.time = 0;
     CHECK_THROWS_WITH_AS(stream.push(back), doctest::Contains("does not follow the previous frame"), r4d::Error);

@@ -28,6 +28,7 @@
 //                 forward at KITTI size), so changed or loaded weights can never be stale.
 // A new trunk is in evaluation mode, initialised as torchvision does (kaiming normal fan_out
 // convolutions, BatchNorm weight 1 and bias 0) from Rng(config.seed).
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdint>
@@ -471,14 +472,28 @@ private:
                 offset[i] = i < 3 ? imagenet_mean[i] : 0.0f;
                 scale[i] = 1.0f / (i < 3 ? imagenet_std[i] : cfg_.depth_scale);
             }
-        normalized.resize(x.shape());
-        for (std::size_t i = 0; i < x.size(); ++i) {
-            const float v = x.data()[i];
-            if (!std::isfinite(v))
-                throw Error("ResNet::forward", r4d::detail::concat("non-finite input value at flat index ", i, " of ",
-                                                              shape_string(x)));
-            normalized.data()[i] = (v - offset[i % c]) * scale[i % c];
+        const std::size_t n = x.size();
+        const float* in = x.data();
+        if (!Eigen::Map<const Eigen::ArrayXf>(in, static_cast<Eigen::Index>(n)).allFinite()) {
+            const std::size_t i = std::size_t(std::find_if(in, in + n, [](float v) { return !std::isfinite(v); }) - in);
+            throw Error("ResNet::forward", r4d::detail::concat("non-finite input value at flat index ", i, " of ",
+                                                          shape_string(x)));
         }
+        normalized.resize(x.shape());
+        float* out = normalized.data();
+        // Per-channel constants repeated over 16 pixels (and one more, to start at any channel), so
+        // the pass is flat and vectorised instead of a modulo per value.
+        const std::size_t span = 16 * c;
+        Eigen::ArrayXf off(static_cast<Eigen::Index>(span + c)), mul(static_cast<Eigen::Index>(span + c));
+        for (std::size_t k = 0; k < span + c; ++k) off[Eigen::Index(k)] = offset[k % c], mul[Eigen::Index(k)] = scale[k % c];
+        for_chunks(n, [&](std::size_t i0, std::size_t i1) {
+            for (std::size_t b = i0; b < i1; b += span) {
+                const auto len = static_cast<Eigen::Index>(std::min(span, i1 - b));
+                const auto phase = static_cast<Eigen::Index>(b % c);
+                Eigen::Map<Eigen::ArrayXf>(out + b, len) =
+                    (Eigen::Map<const Eigen::ArrayXf>(in + b, len) - off.segment(phase, len)) * mul.segment(phase, len);
+            }
+        });
     }
 
     ResNetConfig cfg_;

@@ -8,7 +8,7 @@
 //                   (Estimator::save; load makes this process number them alike or refuses)
 //   r4d.model       the catalogue name (models.hpp: "geometry", "image-laplace", ...)
 //   r4d.data        how a root is read for the model, JSON {"cutoff": 40, "radar": false, "map": false}
-//                   and, for a temporal model, "history": {"measured": 8, "estimates": 4, "max_age": 30}
+//                   and, for a temporal model, "history": {"measured": 8, "estimates": 8, "max_age": 30}
 //   r4d.trained_on  provenance, JSON (`r4d train`: root, split, frames, epochs, seed, ...)
 //
 // models::save(est, path, ModelMetadata) writes the last three; a file written by plain

@@ -23,9 +23,10 @@ struct TrackHistoryOptions {
     int measured = 8;      // per track: LiDAR measurements kept (8 against 2: each past box's
                            // noise averages out; noisy boxes, batch temporal R4D on measured
                            // tracks 3.3 against 4.0 % Abs Rel on the development drives)
-    int estimates = 4;     // per track: the model's own estimates kept (4 beat 1 with noisy boxes
-                           // and 8 on the never-measured tracks, r4d-reproduce sim --table
-                           // temporal on the development drives)
+    int estimates = 8;     // per track: the model's own estimates kept, the most recent (on the
+                           // development drives, noisy boxes, streamed temporal R4D: 8 against 4
+                           // took measured tracks 3.4 -> 2.5 % Abs Rel and never-measured ones
+                           // 5.2 -> 5.4; 4 every 2x older, 0.1-0.8 s: 3.3 and 5.4; 4 beat 1)
     double max_age = 30;   // seconds: older observations are left out
 
     void validate() const {
