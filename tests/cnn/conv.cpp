@@ -193,11 +193,11 @@ TEST_CASE("MaxPool2d 3x3 stride 2 padding 1: values and gradients") {
 }
 
 TEST_CASE("MaxPool2d training: ties go to the first maximum, a NaN takes its cell, and it equals infer") {
-    // 1 x 3 x 3 x 19: 19 channels, so the channel loop has a vector part and a tail.
+    // 1 x 3 x 3 x 19: 2 x 2 cells, windows over rows (and columns) -1..1 and 1..3.
     Tensor4 x({1, 3, 3, 19});
     x.fill(1.0f);
     x(0, 2, 2, 4) = std::numeric_limits<float>::quiet_NaN();
-    cnn::MaxPool2d pool(3, 2, 1);  // one output row and column: windows rows/cols -1..1 and 1..3
+    cnn::MaxPool2d pool(3, 2, 1);
     pool.train(true);
     const Tensor4& y = pool.forward(x);
     REQUIRE(y.shape() == Tensor4::shape_type{1, 2, 2, 19});

@@ -422,7 +422,7 @@ public:
             for (std::size_t b = layers_[s].size(); b-- > 0;) g = &layers_[s][b].backward(*g);
         g = &stem_.conv.backward(stem_.bn.backward(maxpool_.backward(*g)), cfg_.input_gradient);
         dinput_.resize(g->shape());
-        for (std::size_t i = 0; i < g->size(); ++i) dinput_.data()[i] = g->data()[i] * scale_[i % scale_.size()];
+        for (std::size_t i = 0; i < g->size(); ++i) dinput_.data()[i] = g->data()[i] * scale_[i % scale_.size()];  // scale_ repeats whole pixels
         return dinput_;
     }
 
@@ -462,7 +462,10 @@ private:
             for (auto& block : layer) block.for_each_unit(f);
     }
 
-    // normalized = (x - offset) * scale per channel; checks that every value is finite.
+    // normalized = (x - offset) * scale per channel; checks that every value is finite. offset and
+    // scale (the caller's buffers, so nothing is allocated after the first call) end up holding the
+    // per-channel constants repeated over 17 pixels: 16 make a flat, vectorised span instead of a
+    // modulo per value, one more lets a span start at any channel.
     void normalize(const Tensor4& x, Tensor4& normalized, std::vector<float>& offset, std::vector<float>& scale) const {
         const std::size_t c = x.shape(3);
         offset.assign(c, 0.0f);
@@ -479,19 +482,19 @@ private:
             throw Error("ResNet::forward", r4d::detail::concat("non-finite input value at flat index ", i, " of ",
                                                           shape_string(x)));
         }
+        const std::size_t span = 16 * c;
+        offset.resize(span + c);
+        scale.resize(span + c);
+        for (std::size_t k = c; k < span + c; ++k) offset[k] = offset[k - c], scale[k] = scale[k - c];
         normalized.resize(x.shape());
         float* out = normalized.data();
-        // Per-channel constants repeated over 16 pixels (and one more, to start at any channel), so
-        // the pass is flat and vectorised instead of a modulo per value.
-        const std::size_t span = 16 * c;
-        Eigen::ArrayXf off(static_cast<Eigen::Index>(span + c)), mul(static_cast<Eigen::Index>(span + c));
-        for (std::size_t k = 0; k < span + c; ++k) off[Eigen::Index(k)] = offset[k % c], mul[Eigen::Index(k)] = scale[k % c];
         for_chunks(n, [&](std::size_t i0, std::size_t i1) {
             for (std::size_t b = i0; b < i1; b += span) {
                 const auto len = static_cast<Eigen::Index>(std::min(span, i1 - b));
-                const auto phase = static_cast<Eigen::Index>(b % c);
-                Eigen::Map<Eigen::ArrayXf>(out + b, len) =
-                    (Eigen::Map<const Eigen::ArrayXf>(in + b, len) - off.segment(phase, len)) * mul.segment(phase, len);
+                const std::size_t phase = b % c;
+                Eigen::Map<Eigen::ArrayXf>(out + b, len) = (Eigen::Map<const Eigen::ArrayXf>(in + b, len) -
+                                                            Eigen::Map<const Eigen::ArrayXf>(offset.data() + phase, len)) *
+                                                           Eigen::Map<const Eigen::ArrayXf>(scale.data() + phase, len);
             }
         });
     }
