@@ -145,6 +145,56 @@ TEST_CASE("BatchNorm2d in training mode: statistics, running averages, gradients
     }
 }
 
+TEST_CASE("BatchNorm2d's statistics over many row blocks equal a two-pass sum in double") {
+    // 2 x 23 x 29 = 1334 pixels: five blocks of 256 and a partial one, merged in block order; a
+    // mean of 1000 against a spread of 1, where one pass of squares would lose the variance.
+    // 5 channels run in spans of 80 values (16 pixels), 16 channels in spans of one pixel.
+    for (const int C : {5, 16}) {
+        CAPTURE(C);
+        Rng rng(12);
+        cnn::BatchNorm2d bn(C);
+        Tensor4 x = random_map(2, 23, 29, std::size_t(C), rng, 1.0);
+        for (std::size_t i = 0; i < x.size(); ++i) x.data()[i] += 1000.0f + float(i % std::size_t(C));
+        bn.train(true);
+        bn.forward(x);
+        const long m = long(x.size()) / C;
+        for (int c = 0; c < C; ++c) {
+            double mean = 0, var = 0;
+            for (long i = 0; i < m; ++i) mean += x.data()[i * C + c];
+            mean /= double(m);
+            for (long i = 0; i < m; ++i) var += (x.data()[i * C + c] - mean) * (x.data()[i * C + c] - mean);
+            var /= double(m - 1);
+            CHECK(bn.running_mean.value(0, c) == doctest::Approx(0.1 * mean).epsilon(1e-6));
+            CHECK(bn.running_var.value(0, c) == doctest::Approx(0.9 + 0.1 * var).epsilon(1e-6));
+        }
+        // Backward with the fused ReLU over the same blocks, against its formula in double:
+        // dx = gamma / sigma (g - mean(g) - x-hat mean(g x-hat)), g = dy where the output is positive.
+        randomise(bn.weight, rng, 1.0);
+        const Tensor4 y = bn.forward(x, true);
+        const Tensor4 dy = random_map(2, 23, 29, std::size_t(C), rng, 1.0);
+        const Tensor4 dx = bn.backward(dy);
+        double worst = 0, largest = 0;
+        for (int c = 0; c < C; ++c) {
+            double mean = 0, var = 0, sg = 0, sgx = 0;
+            for (long i = 0; i < m; ++i) mean += x.data()[i * C + c];
+            mean /= double(m);
+            for (long i = 0; i < m; ++i) var += (x.data()[i * C + c] - mean) * (x.data()[i * C + c] - mean);
+            const double inv_std = 1.0 / std::sqrt(var / double(m) + 1e-5);
+            const auto g = [&](long i) { return y.data()[i * C + c] > 0 ? double(dy.data()[i * C + c]) : 0.0; };
+            const auto xhat = [&](long i) { return (x.data()[i * C + c] - mean) * inv_std; };
+            for (long i = 0; i < m; ++i) sg += g(i), sgx += g(i) * xhat(i);
+            for (long i = 0; i < m; ++i) {
+                const double want =
+                    bn.weight.value(0, c) * inv_std * (g(i) - sg / double(m) - xhat(i) * sgx / double(m));
+                worst = std::max(worst, std::abs(dx.data()[i * C + c] - want));
+                largest = std::max(largest, std::abs(want));
+            }
+        }
+        CHECK_MESSAGE(worst < 1e-3 * largest, "BatchNorm2d backward against its formula: worst error ", worst, " of ",
+                      largest);
+    }
+}
+
 TEST_CASE("BatchNorm2d in eval (frozen) mode: gradients, and folding into the convolution") {
     Rng rng(5);
     cnn::BatchNorm2d bn(4);
