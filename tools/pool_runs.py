@@ -7,7 +7,7 @@ Each OUT is a directory with the results.json the run wrote (docs/data.md, "Metr
 Rows are matched by name. A pooled row's metrics are those of the union of the runs' targets:
 the means (shares, Abs Rel, Sq Rel) weighted by each run's target count, the RMSEs as the root
 of the weighted mean square; so they are exact, not an average of averages. Beside the pooled
-Abs Rel it prints each run's, so the spread from one set of drives to the next is visible.
+Abs Rel (in %, as the shares) it prints each run's, so the spread from one set of drives to the next is visible.
 Standard library only.
 """
 import argparse
@@ -41,14 +41,15 @@ def main():
     for run, t in zip(a.runs, tables):
         if [r["name"] for r in t] != names:
             sys.exit(f"pool_runs: {run}: its '{a.table}' rows differ from {a.runs[0]}'s")
-    runs = " | ".join(r.name for r in a.runs)
-    print(f"| method | targets | pooled Abs Rel % | pooled < 10 % | Abs Rel % per run: {runs} |")
-    print("|---|---|---|---|---|")
+    runs = " / ".join(r.name for r in a.runs)
+    print(f"| method | targets | <5% | <10% | <15% | Abs Rel | Sq Rel | RMSE | RMSE log | Abs Rel per run: {runs} |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for i, name in enumerate(names):
         rows = [t[i] for t in tables]
         m = pool(rows)
         each = " / ".join(f"{100 * r['abs_rel']:.1f}" for r in rows)
-        print(f"| {name} | {m['count']} | {100 * m['abs_rel']:.2f} | {100 * m['lt10']:.1f} | {each} |")
+        print(f"| {name} | {m['count']} | {100 * m['lt5']:.1f} | {100 * m['lt10']:.1f} | {100 * m['lt15']:.1f} "
+              f"| {100 * m['abs_rel']:.2f} | {m['sq_rel']:.2f} | {m['rmse']:.2f} | {m['rmse_log']:.3f} | {each} |")
 
 
 if __name__ == "__main__":

@@ -148,7 +148,7 @@ TEST_CASE("BatchNorm2d in training mode: statistics, running averages, gradients
 TEST_CASE("BatchNorm2d's statistics over many row blocks equal a two-pass sum in double") {
     // 2 x 23 x 29 = 1334 pixels: five blocks of 256 and a partial one, merged in block order; a
     // mean of 1000 against a spread of 1, where one pass of squares would lose the variance.
-    // 5 channels run in spans of 80 values (16 pixels), 16 channels in spans of one pixel.
+    // 5 channels (not a multiple of a SIMD width) and 16 (one).
     for (const int C : {5, 16}) {
         CAPTURE(C);
         Rng rng(12);
@@ -158,14 +158,14 @@ TEST_CASE("BatchNorm2d's statistics over many row blocks equal a two-pass sum in
         bn.train(true);
         bn.forward(x);
         const long m = long(x.size()) / C;
+        std::vector<double> mean(std::size_t(C), 0.0), var(std::size_t(C), 0.0);  // biased variance
         for (int c = 0; c < C; ++c) {
-            double mean = 0, var = 0;
-            for (long i = 0; i < m; ++i) mean += x.data()[i * C + c];
-            mean /= double(m);
-            for (long i = 0; i < m; ++i) var += (x.data()[i * C + c] - mean) * (x.data()[i * C + c] - mean);
-            var /= double(m - 1);
-            CHECK(bn.running_mean.value(0, c) == doctest::Approx(0.1 * mean).epsilon(1e-6));
-            CHECK(bn.running_var.value(0, c) == doctest::Approx(0.9 + 0.1 * var).epsilon(1e-6));
+            for (long i = 0; i < m; ++i) mean[c] += x.data()[i * C + c];
+            mean[c] /= double(m);
+            for (long i = 0; i < m; ++i) var[c] += (x.data()[i * C + c] - mean[c]) * (x.data()[i * C + c] - mean[c]);
+            var[c] /= double(m);
+            CHECK(bn.running_mean.value(0, c) == doctest::Approx(0.1 * mean[c]).epsilon(1e-6));
+            CHECK(bn.running_var.value(0, c) == doctest::Approx(0.9 + 0.1 * var[c] * m / (m - 1)).epsilon(1e-6));
         }
         // Backward with the fused ReLU over the same blocks, against its formula in double:
         // dx = gamma / sigma (g - mean(g) - x-hat mean(g x-hat)), g = dy where the output is positive.
@@ -175,13 +175,10 @@ TEST_CASE("BatchNorm2d's statistics over many row blocks equal a two-pass sum in
         const Tensor4 dx = bn.backward(dy);
         double worst = 0, largest = 0;
         for (int c = 0; c < C; ++c) {
-            double mean = 0, var = 0, sg = 0, sgx = 0;
-            for (long i = 0; i < m; ++i) mean += x.data()[i * C + c];
-            mean /= double(m);
-            for (long i = 0; i < m; ++i) var += (x.data()[i * C + c] - mean) * (x.data()[i * C + c] - mean);
-            const double inv_std = 1.0 / std::sqrt(var / double(m) + 1e-5);
+            double sg = 0, sgx = 0;
+            const double inv_std = 1.0 / std::sqrt(var[c] + 1e-5);
             const auto g = [&](long i) { return y.data()[i * C + c] > 0 ? double(dy.data()[i * C + c]) : 0.0; };
-            const auto xhat = [&](long i) { return (x.data()[i * C + c] - mean) * inv_std; };
+            const auto xhat = [&](long i) { return (x.data()[i * C + c] - mean[c]) * inv_std; };
             for (long i = 0; i < m; ++i) sg += g(i), sgx += g(i) * xhat(i);
             for (long i = 0; i < m; ++i) {
                 const double want =
