@@ -73,9 +73,12 @@ def r4d_run(bench, pattern, threads, min_time):
     return dict(b, wall=b["real_time"] * scale, cpu=b["cpu_time"] * scale)
 
 
-def bench_cnn_args(doc):
-    """The command line shared with compare_train.py; returns (args, bench binary, min_time, blas, load0)."""
+def bench_cnn_args(doc, extra=None):
+    """The command line shared with compare_train.py (extra(parser) adds its own options); returns
+    (args, bench binary, min_time, blas, load0)."""
     ap = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
+    if extra:
+        extra(ap)
     ap.add_argument("--bench", help="path of the bench_cnn binary (default: $R4D_BUILD_DIR/bench/bench_cnn)")
     ap.add_argument("--repeats", type=int, default=None,
                     help="torch repeats per variant and setting (default 3, --quick 1)")

@@ -15,6 +15,8 @@
 //     mode 0: fp32, r4d's own code (the reference); 1: fp32, oneDNN trunk; 2: bf16 (oneDNN trunk,
 //     bf16 ROI FCs); the oneDNN modes skip with a message where the build or the CPU lacks them
 //   TrainStep/targets:T/refs:R            Estimator::train_step of the head (forward + backward)
+//   RecipeStep/part:P/mode:M              the world recipe's training step of image R4D and its
+//                                         parts (see RecipeStep; bench/compare_train.py --recipe)
 // Backbone trunks alone are timed by bench_cnn (Trunk<18>, Trunk<50>); not repeated here.
 // Times are CPU time (the 2-core machine is shared). r4d is single-threaded unless built with
 // -fopenmp (then $R4D_THREADS sets the calling thread's count; see nn/threads.hpp).
@@ -28,6 +30,7 @@
 
 #include <r4d/cnn.hpp>
 #include <r4d/estimator.hpp>
+#include <r4d/nn/optim.hpp>
 
 using namespace r4d;
 
@@ -36,16 +39,18 @@ namespace {
 constexpr int kChannels = 1024, kStride = 16, kMapH = 24, kMapW = 78, kImageW = 1248, kImageH = 384;
 const int kThreads = nn::set_threads(std::getenv("R4D_THREADS") ? std::atoi(std::getenv("R4D_THREADS")) : 1);
 
-// The head as a backbone-less estimator: this "backbone" hands out a fixed layer3-sized map.
+// The head as a backbone-less estimator: this "backbone" hands out a fixed map (layer3-sized by
+// default).
 struct FixedMap {
     static constexpr bool has_features = true;
     Tensor4 map;
+    int channels = kChannels, map_stride = kStride;
     static std::string signature() { return "FixedMap"; }
     void setup(const SetupInfo&, Rng&) {}
     template <class F>
     void visit_parameters(F&&, const std::string& = "") {}
-    int out_channels() const { return kChannels; }
-    int stride() const { return kStride; }
+    int out_channels() const { return channels; }
+    int stride() const { return map_stride; }
     int in_channels() const { return 3; }
     const Tensor4& forward(const Tensor4&) { return map; }
     void backward(const Tensor4&) {}
@@ -312,6 +317,122 @@ void TrainStep(benchmark::State& state) {
     est.train(false);
 }
 
+// ---- the world recipe's training step (bench/compare_train.py --recipe) -----------------------
+// What `r4d-reproduce sim` trains its image models with (models.hpp, recipes.hpp): the small trunk
+// (ResNet-18 at width 0.125 to layer2, stride 8), batches of 8 frames of 320 x 96, AdamW. The
+// composition is the paper's (RoiEmbedding node; shared, union and geo-distance pairs; attention;
+// absolute and relative heads of 128), which tools/torch/r4d_mirror.py mirrors parameter for
+// parameter: models.hpp's image R4D adds a BoxEmbedding node to it (a 9 -> 64 MLP). Boxes of the
+// world's far and near vehicles (4-60 px wide), every target paired with every reference.
+constexpr int kRecipeBatch = 8, kRecipeW = 320, kRecipeH = 96;
+constexpr int kRecipeTargets = 6, kRecipeRefs = 8;  // per frame
+template <class B>
+using RecipeComposition = Estimator<B, nodes<RoiEmbedding<64>>, edges<SharedReference, UnionEmbedding<64>, GeoDistance<64>>,
+                                    fusion::Attention<2, 64>, heads<BasicAbsoluteHead<128>, BasicRelativeHead<128>>>;
+using RecipeR4D = RecipeComposition<backbone::ResNet<18>>;
+
+cnn::ResNetConfig recipe_trunk_config() { return {.width = 0.125, .last_stage = 2, .seed = 1}; }
+
+std::vector<Frame> recipe_batch() {
+    Rng rng(4);
+    const auto box = [&] {
+        const double w = rng.uniform(4, 60), h = w * rng.uniform(0.5, 0.9);
+        const double x = rng.uniform(0, kRecipeW - w), y = rng.uniform(20, kRecipeH - h);
+        return Box2D(x, y, x + w, y + h);
+    };
+    std::vector<Frame> frames(kRecipeBatch);
+    for (int i = 0; i < kRecipeBatch; ++i) {
+        Frame& f = frames[std::size_t(i)];
+        f.id = "recipe-" + std::to_string(i);
+        f.width = kRecipeW;
+        f.height = kRecipeH;
+        Image img = xt::zeros<float>({std::size_t(kRecipeH), std::size_t(kRecipeW), std::size_t(3)});
+        for (auto& v : img) v = static_cast<float>(rng.uniform());
+        f.image = img;
+        for (int t = 0; t < kRecipeTargets; ++t) f.targets.push_back({box(), "Car", rng.uniform(40, 150)});
+        for (int r = 0; r < kRecipeRefs; ++r) f.references.push_back({box(), rng.uniform(5, 40)});
+    }
+    return frames;
+}
+
+// mode 0: fp32 on r4d's own convolutions; 1: fp32 on oneDNN's; 2: bf16 products on oneDNN's.
+template <class T>
+bool set_training_mode(benchmark::State& state, T& model, int mode) {
+    if (mode == 1 && !onednn::available()) return state.SkipWithError("this build has no oneDNN"), false;
+    if (mode == 2 && !onednn::bf16_supported()) return state.SkipWithError("no bf16 products here"), false;
+    model.set_training_engine(mode == 0 ? nn::Engine::reference : nn::Engine::onednn,
+                              mode == 2 ? nn::Precision::bf16 : nn::Precision::fp32);
+    return true;
+}
+
+// part 0: the trainer's whole step (zero_grad, Estimator::train_step, clip_grad_norm, AdamW);
+// 1: the trunk's forward alone (training mode) on the batch's images; 2: the trunk's forward and
+// backward; 3: clip_grad_norm and AdamW alone; 4: the head alone (zero_grad and train_step on a
+// fixed map of the trunk's output shape: the graph, ROIAlign, the FCs, fusion, heads, losses and
+// their backward down to the map's gradient; the same code in every mode).
+void RecipeStep(benchmark::State& state) {
+    const int part = int(state.range(0)), mode = int(state.range(1));
+    const std::vector<Frame> frames = recipe_batch();
+    std::vector<const Frame*> batch;
+    for (const Frame& f : frames) batch.push_back(&f);
+    if (part == 4) {
+        backbone::ResNet<18> trunk(recipe_trunk_config());
+        FixedMap map;
+        const Tensor4 images = xt::zeros<float>({std::size_t(kRecipeBatch), std::size_t(kRecipeH), std::size_t(kRecipeW),
+                                                 std::size_t(3)});
+        map.map = Tensor4::from_shape(trunk.forward(images).shape());
+        Rng rng(5);
+        for (auto& v : map.map) v = static_cast<float>(rng.uniform());
+        map.channels = trunk.out_channels();
+        map.map_stride = trunk.stride();
+        RecipeComposition<FixedMap> est(EstimatorOptions{}, std::move(map));
+        const auto step = [&] {
+            nn::zero_grad(est);
+            benchmark::DoNotOptimize(est.train_step(batch).total);
+        };
+        step();
+        for (auto _ : state) step();
+        est.train(false);
+    } else if (part == 1 || part == 2) {
+        backbone::ResNet<18> trunk(recipe_trunk_config());
+        trunk.train(true);
+        if (!set_training_mode(state, trunk, mode)) return;
+        Tensor4 x({std::size_t(kRecipeBatch), std::size_t(kRecipeH), std::size_t(kRecipeW), 3});
+        for (std::size_t i = 0; i < frames.size(); ++i)
+            std::copy(frames[i].image->begin(), frames[i].image->end(), x.begin() + std::ptrdiff_t(i * frames[i].image->size()));
+        Tensor4 grad;
+        const auto step = [&] {
+            const Tensor4& y = trunk.forward(x);
+            if (part == 1) return benchmark::DoNotOptimize(y.data());
+            grad.resize(y.shape());
+            grad.fill(1e-3f);
+            benchmark::DoNotOptimize(trunk.backward(grad).data());
+        };
+        step();  // first touch, oneDNN's primitives made
+        for (auto _ : state) step();
+        state.counters["forward_GFLOP"] = trunk.last_forward_flops() * 1e-9;  // per step
+    } else {
+        RecipeR4D est(EstimatorOptions{}, backbone::ResNet<18>(recipe_trunk_config()));
+        if (!set_training_mode(state, est, mode)) return;
+        nn::AdamW optimizer({.lr = 2e-3, .weight_decay = 1e-4});
+        const auto step = [&] {
+            if (part == 0) {
+                nn::zero_grad(est);
+                benchmark::DoNotOptimize(est.train_step(batch).total);
+            }
+            nn::clip_grad_norm(est, 10.0);
+            optimizer.step(est);
+        };
+        nn::zero_grad(est);
+        est.train_step(batch);
+        step();
+        for (auto _ : state) step();
+        est.train(false);
+        state.SetLabel(est.signature());  // compare_train.py checks it against the mirror's
+    }
+    state.counters["threads"] = kThreads;
+}
+
 }  // namespace
 
 BENCHMARK(Machine_SgemmPeak)->Unit(benchmark::kMillisecond);
@@ -333,4 +454,5 @@ BENCHMARK(frame_figure<18>)->Name("Frame/depth:18")->ArgNames({"targets", "refs"
 BENCHMARK(frame_figure<50>)->Name("Frame/depth:50")->ArgNames({"targets", "refs", "mode"})
     ->ArgsProduct({{1}, {0, 50}, {0, 1, 2}})->Args({8, 50, 0})->Args({8, 50, 1})->Args({8, 50, 2})->Unit(benchmark::kMillisecond);
 BENCHMARK(TrainStep)->ArgNames({"targets", "refs"})->Args({1, 10})->Unit(benchmark::kMillisecond)->Iterations(2);
+BENCHMARK(RecipeStep)->ArgNames({"part", "mode"})->ArgsProduct({{0, 1, 2, 3}, {0, 1, 2}})->Args({4, 0})->Unit(benchmark::kMillisecond);
 BENCHMARK_MAIN();

@@ -271,6 +271,46 @@ TEST_CASE("MaxPool2d training: ties go to the first maximum, a NaN takes its cel
     CHECK(std::equal(trained.begin(), trained.end(), inferred.begin()));
 }
 
+TEST_CASE("MaxPool2d training equals a plain scan of each window, value and argmax, at any channel count") {
+    // Values on a grid of eight levels (many ties) and a few NaNs; channel counts below, at and
+    // beyond the pool's register blocks of 8, with a remainder.
+    for (const std::size_t C : {3u, 8u, 16u, 19u, 64u}) {
+        CAPTURE(C);
+        Rng rng(C);
+        Tensor4 x({2, 9, 11, C});
+        for (auto& v : x) v = rng.uniform() < 0.02 ? std::numeric_limits<float>::quiet_NaN() : float(rng.below(8));
+        cnn::MaxPool2d pool(3, 2, 1);
+        pool.train(true);
+        const Tensor4& y = pool.forward(x);
+        Tensor4 dy(y.shape());
+        for (auto& v : dy) v = float(rng.uniform(-1, 1));
+        const Tensor4 dx = pool.backward(dy);
+        // The reference: PyTorch's rule written out, first maximum in window order, a NaN wins.
+        Tensor4 want_y(y.shape()), want_dx(x.shape());
+        want_dx.fill(0.0f);
+        const long H = 9, W = 11;
+        for (long b = 0; b < 2; ++b)
+            for (long oy = 0; oy < long(y.shape(1)); ++oy)
+                for (long ox = 0; ox < long(y.shape(2)); ++ox)
+                    for (long c = 0; c < long(C); ++c) {
+                        float best = -std::numeric_limits<float>::infinity();
+                        long at = -1;
+                        for (long iy = std::max(0L, 2 * oy - 1); iy < std::min(H, 2 * oy + 2); ++iy)
+                            for (long ix = std::max(0L, 2 * ox - 1); ix < std::min(W, 2 * ox + 2); ++ix) {
+                                const float v = x(b, iy, ix, c);
+                                if (at < 0 || v > best || (std::isnan(v) && !std::isnan(best)))
+                                    best = v, at = (iy * W + ix);
+                            }
+                        want_y(b, oy, ox, c) = best;
+                        want_dx(b, at / W, at % W, c) += dy(b, oy, ox, c);
+                    }
+        CHECK(std::equal(y.begin(), y.end(), want_y.begin(), [](float a, float b) {
+            return std::isnan(a) ? std::isnan(b) : a == b;
+        }));
+        CHECK(std::equal(dx.begin(), dx.end(), want_dx.begin()));  // the same argmax: the same sums
+    }
+}
+
 TEST_CASE("AdaptiveAvgPool2d: global and 2x3 cells, values and gradients") {
     Rng rng(4);
     Tensor4 x = random_map(2, 5, 7, 3, rng);

@@ -493,10 +493,11 @@ def smooth_l1(x, y, beta):
     return F.smooth_l1_loss(x, y, beta=beta) if x.numel() else x.sum()
 
 
-def loss_of(model, frames, beta=0.05):
+def loss_of(model, frames, beta=0.05, features=None):
     """Estimator::train_step's loss: SmoothL1 (beta in network units) on absolute and relative outputs,
-    and LaplaceHead's likelihood of the residual, |y - mu| / b + ln b, with mu and the head input detached."""
-    out = model(frames)
+    and LaplaceHead's likelihood of the residual, |y - mu| / b + ln b, with mu and the head input detached.
+    features: the backbone's map of these frames, if the caller ran it (bf16 autocast on the trunk alone)."""
+    out = model(frames, features)
     g, scale = out["graph"], getattr(model, "module", model).cfg.distance_scale  # model may be a DDP wrapper
     label = torch.tensor([d for f in frames for _, d in f.targets], dtype=torch.float32) / scale
     loss = 0

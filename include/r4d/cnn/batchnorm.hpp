@@ -20,7 +20,7 @@
 #include <vector>
 
 #include "r4d/cnn/conv2d.hpp"
-#include "r4d/cnn/pooling.hpp"
+#include "r4d/cnn/lanes.hpp"
 #include "r4d/core/error.hpp"
 #include "r4d/core/tensor.hpp"
 #include "r4d/nn/parameter.hpp"
@@ -90,13 +90,22 @@ public:
                     shape_string(x));
             // Two passes (the mean, then the squares about it), accumulated in double: M reaches 10^5.
             const Eigen::ArrayXd mean = channel_sums<1>(m, [&](long r0, long r1, auto& p) {
-                const ConstMatrixMap xb = rows(x, r0, r1);
-                for (Eigen::Index r = 0; r < xb.rows(); ++r) p[0] += xb.row(r).transpose().cast<double>().array();
+                lanes::for_lanes(c_, [&]<class F, class D>(int c0, F, D) {
+                    D sum{};
+                    for (long r = r0; r < r1; ++r) sum += lanes::widen(lanes::load<F>(x.data() + r * c_ + c0));
+                    lanes::store(p[0].data() + c0, sum);
+                });
             })[0] / double(m);
             const Eigen::ArrayXd var = channel_sums<1>(m, [&](long r0, long r1, auto& p) {
-                const ConstMatrixMap xb = rows(x, r0, r1);
-                for (Eigen::Index r = 0; r < xb.rows(); ++r)
-                    p[0] += (xb.row(r).transpose().cast<double>().array() - mean).square();
+                lanes::for_lanes(c_, [&]<class F, class D>(int c0, F, D) {
+                    const D mu = lanes::load<D>(mean.data() + c0);
+                    D sum{};
+                    for (long r = r0; r < r1; ++r) {
+                        const D d = lanes::widen(lanes::load<F>(x.data() + r * c_ + c0)) - mu;
+                        sum += d * d;
+                    }
+                    lanes::store(p[0].data() + c0, sum);
+                });
             })[0] / double(m);
             assign(mean_, mean.cast<float>().matrix().transpose());
             assign(inv_std_, (var + eps_).rsqrt().cast<float>().matrix().transpose());
@@ -112,10 +121,16 @@ public:
         out_.resize(x.shape());
         // One pass over each block writes x-hat (backward's) and the output, with the ReLU.
         for_row_blocks(m, [&](long r0, long r1) {
-            MatrixMap xh = writable_rows(xhat_, r0, r1), y = writable_rows(out_, r0, r1);
-            xh = (rows(x, r0, r1).rowwise() - mean_).array().rowwise() * inv_std_.array();
-            y = (xh.array().rowwise() * weight.value.row(0).array()).rowwise() + bias.value.row(0).array();
-            if (relu) y = y.cwiseMax(0.0f);
+            lanes::for_lanes(c_, [&]<class F, class D>(int c0, F, D) {
+                const F mu = lanes::load<F>(mean_.data() + c0), inv = lanes::load<F>(inv_std_.data() + c0),
+                        gamma = lanes::load<F>(weight.value.data() + c0), beta = lanes::load<F>(bias.value.data() + c0);
+                for (long i = r0 * c_ + c0; i < r1 * c_; i += c_) {
+                    const F xh = (lanes::load<F>(x.data() + i) - mu) * inv;
+                    const F y = xh * gamma + beta;
+                    lanes::store(xhat_.data() + i, xh);
+                    lanes::store(out_.data() + i, relu ? lanes::relu(y) : y);
+                }
+            });
         });
         return out_;
     }
@@ -125,14 +140,22 @@ public:
         require(grad_out.shape() == out_.shape() && out_.size() > 0, "BatchNorm2d::backward", "gradient ",
                 shape_string(grad_out), " does not match the last forward's output ", shape_string(out_));
         const long m = static_cast<long>(grad_out.size() / c_);
-        if (relu_) relu_backward(grad_out, out_, masked_);  // dL/d(pre-ReLU): dy where the output is positive
-        const Tensor4& g = relu_ ? masked_ : grad_out;
+        // dL/d(pre-ReLU): dy where the output is positive (the ReLU's backward, in each pass).
+        const auto g = [&]<class F>(F, long i) {
+            const F dy = lanes::load<F>(grad_out.data() + i);
+            return relu_ ? lanes::where_positive(lanes::load<F>(out_.data() + i), dy) : dy;
+        };
         const auto sums = channel_sums<2>(m, [&](long r0, long r1, auto& p) {
-            const ConstMatrixMap dy = rows(g, r0, r1), xh = rows(xhat_, r0, r1);
-            for (Eigen::Index r = 0; r < dy.rows(); ++r) {
-                p[0] += dy.row(r).transpose().cast<double>().array();
-                p[1] += dy.row(r).transpose().cast<double>().array() * xh.row(r).transpose().cast<double>().array();
-            }
+            lanes::for_lanes(c_, [&]<class F, class D>(int c0, F f, D) {
+                D sum{}, sum_xhat{};
+                for (long i = r0 * c_ + c0; i < r1 * c_; i += c_) {
+                    const D dy = lanes::widen(g(f, i));
+                    sum += dy;
+                    sum_xhat += dy * lanes::widen(lanes::load<F>(xhat_.data() + i));
+                }
+                lanes::store(p[0].data() + c0, sum);
+                lanes::store(p[1].data() + c0, sum_xhat);
+            });
         });
         const Eigen::ArrayXd &sum_dy = sums[0], &sum_dy_xhat = sums[1];
         if (!weight.frozen) weight.grad.row(0) += sum_dy_xhat.cast<float>().matrix().transpose();
@@ -146,9 +169,12 @@ public:
         };
         const RowVector mean_dy = mean_of(sum_dy), mean_dy_xhat = mean_of(sum_dy_xhat);
         for_row_blocks(m, [&](long r0, long r1) {
-            const ConstMatrixMap dy = rows(g, r0, r1), xh = rows(xhat_, r0, r1);
-            writable_rows(dx_, r0, r1) =
-                ((dy.rowwise() - mean_dy).array() - xh.array().rowwise() * mean_dy_xhat.array()).rowwise() * k.array();
+            lanes::for_lanes(c_, [&]<class F, class D>(int c0, F f, D) {
+                const F mdy = lanes::load<F>(mean_dy.data() + c0), mdx = lanes::load<F>(mean_dy_xhat.data() + c0),
+                        kk = lanes::load<F>(k.data() + c0);
+                for (long i = r0 * c_ + c0; i < r1 * c_; i += c_)
+                    lanes::store(dx_.data() + i, ((g(f, i) - mdy) - lanes::load<F>(xhat_.data() + i) * mdx) * kk);
+            });
         });
         return dx_;
     }
@@ -166,9 +192,6 @@ private:
     static void for_row_blocks(long m, F&& f) {
         nn::parallel_blocks(blocks(m), [&](long b) { f(b * block_rows, std::min(m, (b + 1) * block_rows)); });
     }
-    // Rows [r0, r1) of a channels-last map as a matrix of c_ columns.
-    ConstMatrixMap rows(const Tensor4& t, long r0, long r1) const { return {t.data() + r0 * c_, r1 - r0, c_}; }
-    MatrixMap writable_rows(Tensor4& t, long r0, long r1) const { return {t.data() + r0 * c_, r1 - r0, c_}; }
     // N sums per channel over the rows, of what add(r0, r1, partial) adds for each block, in
     // double: one partial per block, added in block order (the same bits on any thread count).
     template <std::size_t N, class Add>
@@ -186,7 +209,7 @@ private:
     float eps_ = 1e-5f, momentum_ = 0.1f;
     bool training_ = false, relu_ = false;
     RowVector mean_, inv_std_;
-    Tensor4 xhat_, out_, masked_, dx_;
+    Tensor4 xhat_, out_, dx_;
 };
 using BatchNorm2d = BasicBatchNorm2d<>;
 

@@ -2,11 +2,13 @@
 // ReLU and residual sums, MaxPool2d and adaptive average pooling on channels-last maps, with
 // PyTorch's semantics.
 #include <algorithm>
+#include <cmath>
 #include <cstdint>
 #include <limits>
 #include <vector>
 
 #include "r4d/cnn/conv2d.hpp"
+#include "r4d/cnn/lanes.hpp"
 #include "r4d/core/error.hpp"
 #include "r4d/core/tensor.hpp"
 #include "r4d/nn/threads.hpp"
@@ -84,21 +86,12 @@ public:
         std::uint32_t* arg = argmax_.data();
         for (std::int64_t b = 0; b < n; ++b)
             for (std::int64_t oy = 0; oy < oh; ++oy)
-                for (std::int64_t ox = 0; ox < ow; ++ox, y += c) {
-                    std::fill(y, y + c, -std::numeric_limits<float>::infinity());
-                    std::fill(arg, arg + c, 0u);
-                    for (std::int64_t iy = std::max<std::int64_t>(0, oy * s_ - p_); iy < std::min(h, oy * s_ - p_ + k_); ++iy)
-                        for (std::int64_t ix = std::max<std::int64_t>(0, ox * s_ - p_); ix < std::min(w, ox * s_ - p_ + k_);
-                             ++ix) {
-                            const std::int64_t offset = ((b * h + iy) * w + ix) * c;
-                            const float* v = x.data() + offset;
-                            for (std::int64_t ci = 0; ci < c; ++ci)
-                                if (v[ci] > y[ci] || (std::isnan(v[ci]) && !std::isnan(y[ci]))) {
-                                    y[ci] = v[ci];
-                                    arg[ci] = std::uint32_t(offset + ci);
-                                }
-                        }
-                    arg += c;
+                for (std::int64_t ox = 0; ox < ow; ++ox, y += c, arg += c) {
+                    const Window win{b, h, w, c, std::max<std::int64_t>(0, oy * s_ - p_), std::min(h, oy * s_ - p_ + k_),
+                                     std::max<std::int64_t>(0, ox * s_ - p_), std::min(w, ox * s_ - p_ + k_)};
+                    std::int64_t ci = 0;
+                    for (; ci + lanes::width <= c; ci += lanes::width) window_max(x.data(), win, ci, y, arg);
+                    for (; ci < c; ++ci) window_max1(x.data(), win, ci, y, arg);
                 }
         return out_;
     }
@@ -135,6 +128,44 @@ public:
     }
 
 private:
+    // One output pixel's window: input rows [y0, y1) and columns [x0, x1) of batch item b.
+    struct Window {
+        std::int64_t b, h, w, c, y0, y1, x0, x1;
+    };
+    // The maximum and its index over the window, for channels [c0, c0 + lanes::width), in window
+    // order: a later value wins only if larger, or a NaN over a number. The running maximum stays
+    // in registers until the window is done (kept in the output, with GCC's scalar code, the
+    // stem's pool took 9 % of an 8-channel trunk's training step).
+    static void window_max(const float* x, const Window& win, std::int64_t c0, float* y, std::uint32_t* arg) {
+        using lanes::Floats, lanes::Indices, lanes::Mask;
+        Floats best = Floats{} - std::numeric_limits<float>::infinity();
+        Indices at{};
+        const Indices lane = lanes::iota();
+        for (std::int64_t iy = win.y0; iy < win.y1; ++iy)
+            for (std::int64_t ix = win.x0; ix < win.x1; ++ix) {
+                const std::int64_t offset = ((win.b * win.h + iy) * win.w + ix) * win.c + c0;
+                const Floats v = lanes::load<Floats>(x + offset);
+                const Mask take = (v > best) | ((v != v) & (best == best));
+                best = take ? v : best;
+                at = take ? lane + std::uint32_t(offset) : at;
+            }
+        lanes::store(y + c0, best);
+        lanes::store(arg + c0, at);
+    }
+    // The same for one channel (those beyond the last full group).
+    static void window_max1(const float* x, const Window& win, std::int64_t c0, float* y, std::uint32_t* arg) {
+        float best = -std::numeric_limits<float>::infinity();
+        std::uint32_t at = 0;
+        for (std::int64_t iy = win.y0; iy < win.y1; ++iy)
+            for (std::int64_t ix = win.x0; ix < win.x1; ++ix) {
+                const std::int64_t offset = ((win.b * win.h + iy) * win.w + ix) * win.c + c0;
+                const float v = x[offset];
+                if (v > best || (std::isnan(v) && !std::isnan(best))) best = v, at = std::uint32_t(offset);
+            }
+        y[c0] = best;
+        arg[c0] = at;
+    }
+
     int k_, s_, p_;
     bool training_ = false;
     Tensor4::shape_type in_shape_{};
