@@ -150,6 +150,7 @@ def recipe_main(args, bench_cnn, min_time, blas, load0):
         clock = clock_of(args, threads)
         r = r4d_figures(bench, threads, "^(Machine(_SgemmPeak|/GemmOnednn)|RecipeStep/)", min_time)
         used = int(r["Machine_SgemmPeak"].get("threads", 1))
+        flops = r["RecipeStep/part:1/mode:0"]["forward_GFLOP"]  # the trunk's forward, in every mode
         rate = lambda b: b["GFLOPs"] * b["cpu"] / b[clock]  # the counters are rates per CPU second
         peak = {"fp32": rate(r["Machine_SgemmPeak"]), "bf16": None}
         for p, key in (("fp32", "Machine/GemmOnednn/bf16:0"), ("bf16", "Machine/GemmOnednn/bf16:1")):
@@ -174,7 +175,6 @@ def recipe_main(args, bench_cnn, min_time, blas, load0):
                      ((0, "step"), (1, "trunk forward"), (2, "trunk fb"), (3, "optimiser"), (4, "head"))}
                 if any("error_message" in b for b in t.values()):
                     continue  # no oneDNN in the build, or no bf16 in the CPU
-                flops = t["trunk forward"]["forward_GFLOP"]
                 sides[name] = ("bf16" if mode == 2 else "fp32", split({k: b[clock] for k, b in t.items()}), "")
         else:
             print(f"R4D {threads} {r4d_threads_note(bench, threads, used)}", flush=True)

@@ -273,7 +273,7 @@ TEST_CASE("MaxPool2d training: ties go to the first maximum, a NaN takes its cel
 
 TEST_CASE("MaxPool2d training equals a plain scan of each window, value and argmax, at any channel count") {
     // Values on a grid of eight levels (many ties) and a few NaNs; channel counts below, at and
-    // beyond the pool's register blocks of 8, with a remainder.
+    // beyond the pool's groups of lanes (8 channels with AVX-512, 4 with AVX), with a remainder.
     for (const std::size_t C : {3u, 8u, 16u, 19u, 64u}) {
         CAPTURE(C);
         Rng rng(C);

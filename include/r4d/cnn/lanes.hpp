@@ -45,8 +45,9 @@ inline void store(T* p, const V& v) {
     std::memcpy(p, &v, sizeof v);
 }
 
-// 0, 1, ..., width - 1.
-inline Indices iota() {
+// Each lane's channel offset within its group: 0, 1, ..., width - 1 (0 for one channel).
+inline std::uint32_t iota(float) { return 0; }
+inline Indices iota(Floats) {
     Indices v;
     for (int k = 0; k < width; ++k) v[k] = std::uint32_t(k);
     return v;
@@ -54,8 +55,6 @@ inline Indices iota() {
 
 inline double widen(float v) { return v; }
 inline Doubles widen(Floats v) { return __builtin_convertvector(v, Doubles); }
-inline float narrow(double v) { return static_cast<float>(v); }
-inline Floats narrow(Doubles v) { return __builtin_convertvector(v, Floats); }
 
 // max(v, 0) as std::max and Eigen's cwiseMax (a NaN or a -0 stays), and g where y > 0, else 0:
 // the ReLU and its backward.

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <type_traits>
 #include <vector>
 
 #include "r4d/cnn/conv2d.hpp"
@@ -89,9 +90,7 @@ public:
                 for (std::int64_t ox = 0; ox < ow; ++ox, y += c, arg += c) {
                     const Window win{b, h, w, c, std::max<std::int64_t>(0, oy * s_ - p_), std::min(h, oy * s_ - p_ + k_),
                                      std::max<std::int64_t>(0, ox * s_ - p_), std::min(w, ox * s_ - p_ + k_)};
-                    std::int64_t ci = 0;
-                    for (; ci + lanes::width <= c; ci += lanes::width) window_max(x.data(), win, ci, y, arg);
-                    for (; ci < c; ++ci) window_max1(x.data(), win, ci, y, arg);
+                    lanes::for_lanes(int(c), [&]<class F, class D>(int c0, F, D) { window_max<F>(x.data(), win, c0, y, arg); });
                 }
         return out_;
     }
@@ -132,38 +131,25 @@ private:
     struct Window {
         std::int64_t b, h, w, c, y0, y1, x0, x1;
     };
-    // The maximum and its index over the window, for channels [c0, c0 + lanes::width), in window
+    // The maximum and its index over the window, for the channels from c0 that F holds, in window
     // order: a later value wins only if larger, or a NaN over a number. The running maximum stays
     // in registers until the window is done (kept in the output, with GCC's scalar code, the
     // stem's pool took 9 % of an 8-channel trunk's training step).
+    template <class F>
     static void window_max(const float* x, const Window& win, std::int64_t c0, float* y, std::uint32_t* arg) {
-        using lanes::Floats, lanes::Indices, lanes::Mask;
-        Floats best = Floats{} - std::numeric_limits<float>::infinity();
-        Indices at{};
-        const Indices lane = lanes::iota();
+        const auto lane = lanes::iota(F{});
+        F best = F{} - std::numeric_limits<float>::infinity();
+        std::remove_const_t<decltype(lane)> at{};
         for (std::int64_t iy = win.y0; iy < win.y1; ++iy)
             for (std::int64_t ix = win.x0; ix < win.x1; ++ix) {
                 const std::int64_t offset = ((win.b * win.h + iy) * win.w + ix) * win.c + c0;
-                const Floats v = lanes::load<Floats>(x + offset);
-                const Mask take = (v > best) | ((v != v) & (best == best));
+                const F v = lanes::load<F>(x + offset);
+                const auto take = (v > best) | ((v != v) & (best == best));  // branch-free: it vectorises
                 best = take ? v : best;
                 at = take ? lane + std::uint32_t(offset) : at;
             }
         lanes::store(y + c0, best);
         lanes::store(arg + c0, at);
-    }
-    // The same for one channel (those beyond the last full group).
-    static void window_max1(const float* x, const Window& win, std::int64_t c0, float* y, std::uint32_t* arg) {
-        float best = -std::numeric_limits<float>::infinity();
-        std::uint32_t at = 0;
-        for (std::int64_t iy = win.y0; iy < win.y1; ++iy)
-            for (std::int64_t ix = win.x0; ix < win.x1; ++ix) {
-                const std::int64_t offset = ((win.b * win.h + iy) * win.w + ix) * win.c + c0;
-                const float v = x[offset];
-                if (v > best || (std::isnan(v) && !std::isnan(best))) best = v, at = std::uint32_t(offset);
-            }
-        y[c0] = best;
-        arg[c0] = at;
     }
 
     int k_, s_, p_;
