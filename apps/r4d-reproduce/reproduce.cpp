@@ -40,15 +40,18 @@ sim::WorldSettings world_settings(const Scale& s, sim::Lighting lighting) {
     return w;
 }
 
-// Writes a world unless one with the same settings and seed is there already.
+// Writes a world unless one with the same settings, seed and split is there already (r4d-sim's
+// default split is 0.2: a world it wrote is not taken for the tables' own).
 void ensure_world(const fs::path& root, const sim::WorldSettings& settings, std::uint64_t seed, int frames) {
+    constexpr double val_fraction = 0.25;
     if (fs::is_regular_file(root / "world.json")) {
         const auto info = sim::read_world_json(root);
-        if (info.seed == seed && info.frames == frames && sim::to_json(info.settings) == sim::to_json(settings))
+        if (info.seed == seed && info.frames == frames && info.val_fraction == val_fraction &&
+            sim::to_json(info.settings) == sim::to_json(settings))
             return;
     }
     std::fprintf(stderr, "writing synthetic world %s (%d frames)\n", root.string().c_str(), frames);
-    sim::write_dataset(root, settings, seed, frames, 0.25);
+    sim::write_dataset(root, settings, seed, frames, val_fraction);
 }
 
 std::vector<Frame> load(const fs::path& root, const std::string& split) {

@@ -127,7 +127,8 @@ TEST_CASE("oneDNN training engine of Conv2d: forward and both gradients equal th
     const Case cases[] = {{3, 4, 3, 1, 1, 1, true, false, false}, {2, 3, 3, 2, 1, 1, false, false, false},
                           {3, 2, 3, 1, 2, 2, true, false, false}, {4, 5, 1, 1, 0, 1, true, false, false},
                           {4, 3, 1, 2, 0, 1, false, false, false}, {2, 3, 7, 2, 3, 1, false, false, false},
-                          {8, 16, 3, 1, 1, 1, true, true, true}};
+                          {8, 16, 3, 1, 1, 1, true, true, true}, {3, 4, 1, 2, 1, 1, true, false, false},
+                          {3, 2, 1, 1, 1, 1, false, false, true}};
     Rng rng(21);
     for (const Case& c : cases) {
         CAPTURE(c.cin);
@@ -169,6 +170,26 @@ TEST_CASE("oneDNN training engine of Conv2d: forward and both gradients equal th
             dnn, [&] { return dnn.forward(x); }, [&](const Tensor4& d) { g = dnn.backward(d); },
             {nn::grad_input("x", x, g)});
         CHECK_MESSAGE(report.passed, report.summary());
+    }
+    // A width-8 ResNet's downsample at the 640 x 192 trunk's layer2 input: oneDNN 2.6's strided 1x1
+    // backward kernels gave a wrong weight gradient here and overran the heap (glibc aborted at the
+    // next free; uxlfoundation/oneDNN#6035). The layer now runs unit-stride primitives on the
+    // pixels it reads.
+    {
+        cnn::Conv2d ref(8, 16, 1, {.stride = 2}), dnn(8, 16, 1, {.stride = 2});
+        ref.init_kaiming(rng);
+        dnn.weight.value = ref.weight.value;
+        dnn.set_engine(nn::Engine::onednn);
+        ref.train(true), dnn.train(true);
+        const Tensor4 x = random_image(48, 160, 8, 6);
+        const Tensor4 y = dnn.forward(x);
+        CHECK(relative_l2(y, ref.forward(x)) < 1e-6);
+        for (bool input_grad : {false, true}) {
+            const Tensor4 dx = dnn.backward(y, input_grad), dx_ref = ref.backward(y, input_grad);
+            CHECK(dx.size() == dx_ref.size());
+            if (input_grad) CHECK(relative_l2(dx, dx_ref) < 1e-6);
+        }
+        CHECK((dnn.weight.grad - ref.weight.grad).norm() < 1e-5 * ref.weight.grad.norm());
     }
     // A frozen weight gets no gradient; without the input gradient backward returns an empty map.
     cnn::Conv2d conv(3, 4, 3, {.padding = 1});

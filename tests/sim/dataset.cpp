@@ -95,6 +95,7 @@ TEST_CASE("the written world reads back unchanged through r4d's KITTI reader and
     const WorldInfo w = read_world_json(root);
     CHECK(w.seed == 9);
     CHECK(w.frames == 5);
+    CHECK(w.val_fraction == 0.4);
     CHECK(w.settings.width == 320);
     CHECK(to_json(w.settings) == to_json(cfg));
     CHECK_THROWS_WITH_AS(parse_radar("1 2 3\n", "radar/x.txt"), doctest::Contains("radar/x.txt:1"), r4d::Error);

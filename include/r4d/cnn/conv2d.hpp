@@ -29,7 +29,12 @@
 // oneDNN the training may also run in bf16 (set_engine's precision): the input and the output
 // gradient are converted to bf16 copies and the weights to bf16 in oneDNN's layout; sums, outputs
 // and every gradient stay fp32 (mixed precision: the parameters, the optimiser and BatchNorm are
-// fp32).
+// fp32). A strided or padded 1x1 layer gathers the pixels its output reads (every stride-th, zeros
+// for the padding) and runs oneDNN's unit-stride primitives on them. oneDNN's own route for it, the
+// "rtus" 1x1 backward kernels, writes past its workspace with NHWC input and fewer than 16 input
+// channels (uxlfoundation/oneDNN#6035, open): in Debian 12's oneDNN 2.6 the ResNet downsample of
+// the width-8 trunks got wrong weight gradients and corrupted the heap (a crash in training at
+// 640 x 192; tests/cnn/onednn.cpp).
 #include <algorithm>
 #include <cstdint>
 #include <cstring>
@@ -229,6 +234,32 @@ private:
     static constexpr Eigen::Index kBlockFloats = Eigen::Index(1) << 20;
 
     bool pointwise() const { return k_ == 1 && opt_.stride == 1 && opt_.padding == 0; }
+    bool gathers() const { return k_ == 1 && !pointwise(); }  // on oneDNN (see the top)
+
+    // gathered_ = the input pixels a 1x1 layer's output reads, {N, OH, OW, Cin}; scatter_add is its adjoint.
+    template <class F>
+    void for_each_gathered_pixel(F&& f) const {
+        for (std::int64_t n = 0; n < run_.n; ++n)
+            for (std::int64_t oy = 0; oy < run_.oh; ++oy)
+                for (std::int64_t ox = 0; ox < run_.ow; ++ox) {
+                    const std::int64_t y = oy * opt_.stride - opt_.padding, x = ox * opt_.stride - opt_.padding;
+                    const bool inside = y >= 0 && y < run_.h && x >= 0 && x < run_.w;
+                    f(((n * run_.oh + oy) * run_.ow + ox) * cin_, inside ? ((n * run_.h + y) * run_.w + x) * cin_ : -1);
+                }
+    }
+    void gather(const Tensor4& x) {
+        gathered_.resize({std::size_t(run_.n), std::size_t(run_.oh), std::size_t(run_.ow), std::size_t(cin_)});
+        for_each_gathered_pixel([&](std::int64_t to, std::int64_t from) {
+            if (from < 0) std::fill_n(gathered_.data() + to, cin_, 0.0f);
+            else std::copy_n(x.data() + from, cin_, gathered_.data() + to);
+        });
+    }
+    void scatter_add(const Tensor4& g, Tensor4& dx) const {
+        for_each_gathered_pixel([&](std::int64_t from, std::int64_t to) {
+            if (to >= 0)
+                for (int c = 0; c < cin_; ++c) dx.data()[to + c] += g.data()[from + c];
+        });
+    }
 
     // Checks x (and the residual) and sets s's geometry and output size for it.
     void size_output(const Tensor4& x, const Epilogue& epilogue, Scratch& s) const {
@@ -373,21 +404,23 @@ private:
         nn::ThreadScope threads;  // oneDNN fixes a primitive's thread count when it is made
         dnnl::engine& eng = onednn::cpu_engine();
         const std::int64_t oh = run_.oh, ow = run_.ow;
+        const std::int64_t sh = gathers() ? oh : h, sw = gathers() ? ow : w;  // what the primitives read
         d = Dnnl{};
         d.n = n, d.h = h, d.w = w, d.threads = nn::threads(), d.residual = bool(epilogue.residual), d.relu = epilogue.relu;
         d.bf16 = bf16;
         const dt act = bf16 ? dt::bf16 : dt::f32;
-        d.src = dnnl::memory::desc({n, cin_, h, w}, dt::f32, tag::nhwc);
+        d.src = dnnl::memory::desc({n, cin_, sh, sw}, dt::f32, tag::nhwc);
         d.dst = dnnl::memory::desc({n, cout_, oh, ow}, dt::f32, tag::nhwc);
-        d.conv_src = dnnl::memory::desc({n, cin_, h, w}, act, tag::nhwc);
+        d.conv_src = dnnl::memory::desc({n, cin_, sh, sw}, act, tag::nhwc);
         d.conv_diff_dst = dnnl::memory::desc({n, cout_, oh, ow}, act, tag::nhwc);
         if (bf16) d.low_src = dnnl::memory(d.conv_src, eng), d.low_diff_dst = dnnl::memory(d.conv_diff_dst, eng);
         d.user_weights = dnnl::memory::desc({cout_, cin_, k_, k_}, dt::f32, tag::oihw);
         d.bias = dnnl::memory::desc({cout_}, dt::f32, tag::a);
         const dnnl::memory::desc any_weights({cout_, cin_, k_, k_}, act, tag::any);
         const dnnl::memory::desc any_diff_weights({cout_, cin_, k_, k_}, dt::f32, tag::any);
-        const dnnl::memory::dims stride{opt_.stride, opt_.stride}, dilation{opt_.dilation - 1, opt_.dilation - 1},
-            pad{opt_.padding, opt_.padding};
+        const int unit_stride = gathers() ? 1 : opt_.stride, padding = gathers() ? 0 : opt_.padding;
+        const dnnl::memory::dims stride{unit_stride, unit_stride}, dilation{opt_.dilation - 1, opt_.dilation - 1},
+            pad{padding, padding};
         const auto direct = dnnl::algorithm::convolution_direct;
         const auto fd = opt_.bias ? dnnl::convolution_forward::desc(dnnl::prop_kind::forward_training, direct, d.conv_src,
                                                                     any_weights, d.bias, d.dst, stride, dilation, pad, pad)
@@ -434,7 +467,9 @@ private:
         dnnl::engine& eng = onednn::cpu_engine();
         dnnl::memory user(d.user_weights, eng, const_cast<float*>(weight.value.data()));
         dnnl::reorder(user, d.forward_weights).execute(d.stream, user, d.forward_weights);
-        dnnl::memory src(d.src, eng, const_cast<float*>(x.data())), dst(d.dst, eng, s.out.data());
+        if (gathers()) gather(x);
+        dnnl::memory src(d.src, eng, const_cast<float*>(gathers() ? gathered_.data() : x.data())),
+            dst(d.dst, eng, s.out.data());
         if (d.bf16) dnnl::reorder(src, d.low_src).execute(d.stream, src, d.low_src);  // kept for backward
         std::unordered_map<int, dnnl::memory> args{{DNNL_ARG_SRC, d.bf16 ? d.low_src : src},
                                                    {DNNL_ARG_WEIGHTS, d.forward_weights}, {DNNL_ARG_DST, dst}};
@@ -459,7 +494,8 @@ private:
             diff_dst = d.low_diff_dst;
         }
         if (weight_grad || (opt_.bias && !bias.frozen)) {
-            const dnnl::memory src = d.bf16 ? d.low_src : dnnl::memory(d.src, eng, input_.data());
+            const dnnl::memory src =
+                d.bf16 ? d.low_src : dnnl::memory(d.src, eng, gathers() ? gathered_.data() : input_.data());
             std::unordered_map<int, dnnl::memory> args{{DNNL_ARG_SRC, src}, {DNNL_ARG_DIFF_DST, diff_dst},
                                                        {DNNL_ARG_DIFF_WEIGHTS, d.diff_weights}};
             if (opt_.bias) args[DNNL_ARG_DIFF_BIAS] = d.diff_bias;
@@ -488,10 +524,15 @@ private:
             dnnl::memory user(d.user_weights, eng, const_cast<float*>(weight.value.data()));
             dnnl::reorder(user, d.data_weights).execute(d.stream, user, d.data_weights);
         }
-        dnnl::memory diff_src(d.src, eng, dx_.data());
+        if (gathers()) gathered_grad_.resize(gathered_.shape());
+        dnnl::memory diff_src(d.src, eng, gathers() ? gathered_grad_.data() : dx_.data());
         d.backward_data.execute(d.stream, {{DNNL_ARG_DIFF_DST, diff_dst}, {DNNL_ARG_WEIGHTS, d.data_weights},
                                            {DNNL_ARG_DIFF_SRC, diff_src}});
         d.stream.wait();
+        if (gathers()) {
+            dx_.fill(0.0f);
+            scatter_add(gathered_grad_, dx_);
+        }
         return dx_;
     }
 
@@ -506,6 +547,7 @@ private:
     Scratch run_;  // forward's, read by backward
     Matrix grad_gemm_;
     Tensor4 input_, dx_;
+    Tensor4 gathered_, gathered_grad_;  // a strided or padded 1x1 layer's on oneDNN (gathers())
 };
 using Conv2d = BasicConv2d<>;
 

@@ -64,6 +64,7 @@ struct WorldInfo {
     WorldSettings settings;
     std::uint64_t seed = 0;
     int frames = 0;
+    double val_fraction = 0;  // the share of frames (or drives) in val
 };
 
 inline WorldInfo read_world_json(const fs::path& root) {
@@ -82,6 +83,9 @@ inline WorldInfo read_world_json(const fs::path& root) {
         w.seed = j.at("seed").get<std::uint64_t>();
         w.frames = j.at("frames").get<int>();
         require(w.frames > 0, path.string(), "frames must be positive, got ", w.frames);
+        w.val_fraction = j.at("val_fraction").get<double>();
+        require(w.val_fraction >= 0 && w.val_fraction <= 1, path.string(), "val_fraction must be in [0, 1], got ",
+                w.val_fraction);
         return w;
     } catch (const nlohmann::json::exception& e) {
         throw Error(path.string(), std::string("bad world description: ") + e.what());
