@@ -12,7 +12,7 @@ constexpr const char* usage =
     "       r4d-reproduce sim [--root DIR] --table main|sources|learning|embeddings|relative|refs|ood|sigma|camera|\n"
     "                         per-range|attention|dropout|uncertainty|all (or a comma-separated list) --out DIR\n"
     "                         [--scale quick|standard|full] [--reference-dropout P] [--box-noise F] [--resume]\n"
-    "                         [--engine onednn|reference] [--precision fp32|bf16]\n"
+    "                         [--engine onednn|reference] [--precision fp32|bf16] [--seed S]\n"
     "         --scale: quick (CI), standard (the world of --root, 14 epochs), full (docs/results.md:\n"
     "                  its own world in DIR/world unless --root, longer schedules)\n"
     "         --table dropout: the reference dropout candidates (choose on a development world)\n"
@@ -25,6 +25,7 @@ constexpr const char* usage =
     "                  where built in) or on r4d's own code (reference: the code of the tables before issue 34)\n"
     "         --precision bf16 (demo and sim; oneDNN, AVX512_BF16 or AMX): bf16 products, fp32 sums\n"
     "                  and weights (mixed precision)\n"
+    "         --seed S (sim): the main table's models train with seed S (default 1; other tables fix theirs)\n"
     "       r4d-reproduce kitti --root DIR [--folds DIR | --train-split A --eval-split B] --out DIR [--quick]\n"
     "                           [--box-noise F] [--baseline-training long-range|all-distances]\n"
     "                           [--svr tuned|libsvm-defaults] [--methods SVR,DisNet,R4D-NA,R4D,R4D-Laplace]\n"
@@ -59,7 +60,8 @@ inline const tool::args::Spec& arguments() {
                          {"main", "sources", "learning", "embeddings", "relative", "refs", "ood", "sigma", "camera",
                           "per-range", "attention", "dropout", "uncertainty", "temporal", "all"})),
            out(true), scale, dropout, box_noise, quick, resume, precision, engine,
-           integer("--drive-seed", "S", 0, 9e15, "the seed of the temporal table's drives (2040)")},
+           integer("--drive-seed", "S", 0, 9e15, "the seed of the temporal table's drives (2040)"),
+           integer("--seed", "S", 1, 1e9, "the main table's training seed (1): initialisation, batch order, augmentation")},
           {},
           "the paper's tables on the synthetic world"},
          {"kitti",

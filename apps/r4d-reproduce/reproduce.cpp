@@ -28,6 +28,7 @@ Scale scale(const Args& a, const fs::path& out, const std::string& fallback) {
     s.reference_dropout = a.number("--reference-dropout", s.reference_dropout);  // in [0, 1) (args.hpp)
     s.engine = tool::engine_flag(a);
     s.precision = tool::training_precision_flag(a, s.engine);
+    s.seed = a.integer<std::uint64_t>("--seed", 1);
     if (!a.on("--resume")) fs::remove_all(s.states);
     return s;
 }

@@ -91,6 +91,7 @@ struct Scale {
     double reference_dropout = 0;  // each training batch's references dropped with this probability
     nn::Precision precision = nn::Precision::fp32;  // the CNN trunks' training (--precision)
     nn::Engine engine = nn::fastest_exact_engine(); // and its code (--engine)
+    std::uint64_t seed = 1;   // the main table's training seed (--seed)
     fs::path states;          // one training state per model (resumable); empty: none
     std::string table;        // the table being run (shown in the progress line)
 
@@ -252,7 +253,7 @@ template <class Est>
 void run_fp32_and_bf16(std::vector<Row>& rows, const std::string& name, const Split& data, const Scale& s,
                        const RunOptions& o) {
     train::TrainReport report;
-    auto est = train_model<Est>(name, data.train, s, o, 1, report);
+    auto est = train_model<Est>(name, data.train, s, o, s.seed, report);
     rows.push_back(evaluate_row(name, *est, data, o, report.seconds));
     if (est->set_weight_precision(nn::Precision::bf16) == nn::Precision::bf16) {
         rows.push_back(evaluate_row(name + ", bf16", *est, data, {}, report.seconds));

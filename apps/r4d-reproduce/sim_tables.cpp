@@ -13,9 +13,9 @@ void table_main(const Split& d, const Scale& all, Report& rep, const fs::path& o
     rows.push_back(run_baseline("DisNet", baselines::DisNet{}, d));
     run_fp32_and_bf16<Zhu>(rows, "Zhu", d, s, {});
     run_fp32_and_bf16<Zhu>(rows, "Zhu + LiDAR", d, s, {.in_channels = 4});
-    rows.push_back(run<R4D_Geometry>("R4D, geometry only (KITTI's ratio pairs)", d, s, {.sigma = s.sigma}));
-    rows.push_back(run<R4D_GeometryGeo>("R4D, geometry only (paper pairs)", d, s, {.sigma = s.sigma}));
-    rows.push_back(run<R4D_NA>("R4D-NA", d, s, {.sigma = s.sigma}));
+    rows.push_back(run<R4D_Geometry>("R4D, geometry only (KITTI's ratio pairs)", d, s, {.sigma = s.sigma}, s.seed));
+    rows.push_back(run<R4D_GeometryGeo>("R4D, geometry only (paper pairs)", d, s, {.sigma = s.sigma}, s.seed));
+    rows.push_back(run<R4D_NA>("R4D-NA", d, s, {.sigma = s.sigma}, s.seed));
     RunOptions o{.sigma = s.sigma};
     if (with_picture)
         o.inspect = [&](const Frame& f, const std::vector<TargetPrediction>& p, int i) {
@@ -654,7 +654,7 @@ int sim_tables(const Args& a) {
                std::find(chosen.begin(), chosen.end(), t) != chosen.end();
     };
     Report rep{out};
-    rep.fields["scale"] = {{"name", s.name}, {"epochs", s.epochs}, {"world", root.string()}};
+    rep.fields["scale"] = {{"name", s.name}, {"epochs", s.epochs}, {"world", root.string()}, {"main_seed", s.seed}};
     // --box-noise: detector-like boxes, every target and reference box of both splits jittered
     // once (core/box_noise.hpp), as in the KITTI run.
     const double box_noise = a.number("--box-noise", 0);

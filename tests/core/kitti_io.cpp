@@ -348,6 +348,7 @@ TEST_CASE("Dataset opens a KITTI root and iterates a split lazily") {
         ++frames;
     }
     CHECK(frames == 20);
+    CHECK(objects == 144);   // every label line of the 20 files
     CHECK(dont_care == 79);  // as SOURCE.md counts them in the originals
     CHECK(by_name.frame(1).labels.size() == 7);
     CHECK(by_name.frame(1).labels[0].type == "Truck");

@@ -107,6 +107,9 @@ TEST_CASE("each command's declarations") {
     CHECK(refusal(reproduce, {"sim", "--table", "main,mian", "--out", "o"}).rfind("--table has an unknown item 'mian'", 0) == 0);
     CHECK(refusal(reproduce, {"sim", "--table", "main", "--out", "o", "--box-noise", "0.6"}) ==
           "--box-noise must lie in [0, 0.5], got 0.6 (r4d-reproduce sim --help)");
+    CHECK(parse(reproduce, {"sim", "--table", "main", "--out", "o", "--seed", "3"}).integer<std::uint64_t>("--seed", 1) == 3);
+    CHECK(refusal(reproduce, {"sim", "--table", "main", "--out", "o", "--seed", "0"}) ==
+          "--seed must lie in [1, 1000000000], got 0 (r4d-reproduce sim --help)");
     CHECK(refusal(reproduce, {"kitti", "--out", "o"}) == "kitti needs --root (r4d-reproduce kitti --help)");
 }
 
