@@ -5,6 +5,9 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <tuple>
+#include <utility>
+#include <vector>
 
 #include <r4d/cnn/batchnorm.hpp>
 #include <r4d/cnn/conv2d.hpp>
@@ -14,6 +17,7 @@
 
 using namespace r4d;
 using cnn::Conv2d;
+using cnn::Keep;
 
 namespace {
 
@@ -189,6 +193,44 @@ TEST_CASE("BatchNorm2d's statistics over many row blocks equal a two-pass sum in
         }
         CHECK_MESSAGE(worst < 1e-3 * largest, "BatchNorm2d backward against its formula: worst error ", worst, " of ",
                       largest);
+    }
+}
+
+TEST_CASE("Keep::reference: Conv2d and BatchNorm2d backward give Keep::copy's bits; a copy survives its input") {
+    // The trunk keeps references to its own maps instead of a copy of each; backward must not
+    // tell the difference. The default copy is what lets a caller reuse x before backward.
+    Rng rng(13);
+    std::vector<nn::Engine> engines{nn::Engine::reference};
+    if (onednn::available()) engines.push_back(nn::Engine::onednn);
+    for (const auto& [C, engine] : {std::pair{5, engines.front()}, std::pair{16, engines.back()}}) {
+        CAPTURE(C);
+        Conv2d conv(C, 8, 3, {.stride = 2, .padding = 1});
+        conv.set_engine(engine);
+        randomise(conv.weight, rng, 0.3);
+        cnn::BatchNorm2d bn(8);
+        randomise(bn.weight, rng, 1.0);
+        randomise(bn.bias, rng, 0.5);
+        conv.train(true);
+        bn.train(true);
+        const Tensor4 x = random_map(2, 21, 34, std::size_t(C), rng);
+        const Tensor4 dy = random_map(2, 11, 17, 8, rng);
+        const auto step = [&](Keep keep, bool overwrite) {
+            Tensor4 input = x;
+            const Tensor4 y = bn.forward(conv.forward(input, {}, keep), true, keep);
+            if (overwrite) input.fill(7.0f);  // allowed with a copy only
+            conv.weight.grad.setZero();
+            const Tensor4 dx = conv.backward(bn.backward(dy));
+            return std::tuple{y, dx, Matrix(conv.weight.grad), Matrix(bn.weight.grad)};
+        };
+        bn.weight.grad.setZero();
+        const auto copied = step(Keep::copy, true);
+        bn.weight.grad.setZero();
+        const auto referenced = step(Keep::reference, false);
+        CHECK(std::get<0>(copied) == std::get<0>(referenced));
+        CHECK(std::get<1>(copied) == std::get<1>(referenced));
+        CHECK(std::get<2>(copied) == std::get<2>(referenced));
+        CHECK(std::get<3>(copied) == std::get<3>(referenced));
+        CHECK(std::get<1>(copied).size() == x.size());
     }
 }
 

@@ -171,10 +171,13 @@ TEST_CASE("ResNet input: a non-finite value is refused with its flat index, in t
     cnn::ResNetTrunk<cnn::BasicBlock> model({1, 1, 1, 1}, {.in_channels = 4, .width = 0.125, .last_stage = 1});
     Rng rng(5);
     Tensor4 x = random_map(1, 9, 11, 4, rng);  // 396 values: the last chunk of 16 pixels is partial
-    x.data()[389] = std::numeric_limits<float>::infinity();
-    for (const bool training : {false, true}) {
-        model.train(training);
-        CHECK_THROWS_WITH_AS(model.forward(x), doctest::Contains("non-finite input value at flat index 389"), Error);
+    for (const float bad : {std::numeric_limits<float>::infinity(), std::numeric_limits<float>::quiet_NaN()}) {
+        x.data()[389] = bad;
+        for (const bool training : {false, true}) {
+            model.train(training);
+            CHECK_THROWS_WITH_AS(model.forward(x), doctest::Contains("non-finite input value at flat index 389"),
+                                 Error);
+        }
     }
 }
 

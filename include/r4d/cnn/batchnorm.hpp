@@ -11,7 +11,9 @@
 // Parameters, named as torchvision's: weight (gamma), bias (beta), and the buffers running_mean,
 // running_var (frozen Parameters, never touched by optimisers). Each is [C], value [1 x C].
 // num_batches_tracked is not kept (momentum is fixed), so loaders should allow it as unexpected.
-// forward(x, relu = true) fuses the ReLU that follows most BatchNorms.
+// forward(x, relu = true) fuses the ReLU that follows most BatchNorms. Backward recomputes x-hat and
+// the ReLU's mask from the kept input (a copy, or x itself with Keep::reference) rather than
+// storing x-hat and reading the output: one map written and two read fewer a step, the same bits.
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -80,7 +82,9 @@ public:
         conv.fold(eval_scale(), eval_shift(), s);
     }
 
-    const Tensor4& forward(const Tensor4& x, bool relu = false) {
+    // keep: what backward reads of x, a copy or (Keep::reference) x itself, which must then stay
+    // alive and unchanged until backward.
+    const Tensor4& forward(const Tensor4& x, bool relu = false, Keep keep = Keep::copy) {
         require(x.shape(3) == static_cast<std::size_t>(c_), "BatchNorm2d::forward", "input ", shape_string(x),
                 " has ", x.shape(3), " channels, expected ", c_);
         const long m = static_cast<long>(x.size() / c_);
@@ -93,7 +97,7 @@ public:
                 lanes::for_lanes(c_, [&]<class F, class D>(int c0, F, D) {
                     D sum{};
                     for (long r = r0; r < r1; ++r) sum += lanes::widen(lanes::load<F>(x.data() + r * c_ + c0));
-                    lanes::store(p[0].data() + c0, sum);
+                    lanes::store(p[0] + c0, sum);
                 });
             })[0] / double(m);
             const Eigen::ArrayXd var = channel_sums<1>(m, [&](long r0, long r1, auto& p) {
@@ -104,7 +108,7 @@ public:
                         const D d = lanes::widen(lanes::load<F>(x.data() + r * c_ + c0)) - mu;
                         sum += d * d;
                     }
-                    lanes::store(p[0].data() + c0, sum);
+                    lanes::store(p[0] + c0, sum);
                 });
             })[0] / double(m);
             assign(mean_, mean.cast<float>().matrix().transpose());
@@ -117,17 +121,15 @@ public:
             assign(mean_, running_mean.value.row(0));
             assign(inv_std_, (running_var.value.row(0).array() + eps_).rsqrt().matrix());
         }
-        xhat_.resize(x.shape());
+        keep_input(x, keep);
         out_.resize(x.shape());
-        // One pass over each block writes x-hat (backward's) and the output, with the ReLU.
+        // One pass over each block writes the output, with the ReLU; backward recomputes x-hat
+        // (the same operations, so the same bits) from the kept input instead of reading a copy.
         for_row_blocks(m, [&](long r0, long r1) {
             lanes::for_lanes(c_, [&]<class F, class D>(int c0, F, D) {
-                const F mu = lanes::load<F>(mean_.data() + c0), inv = lanes::load<F>(inv_std_.data() + c0),
-                        gamma = lanes::load<F>(weight.value.data() + c0), beta = lanes::load<F>(bias.value.data() + c0);
+                const Affine<F> a(*this, c0);
                 for (long i = r0 * c_ + c0; i < r1 * c_; i += c_) {
-                    const F xh = (lanes::load<F>(x.data() + i) - mu) * inv;
-                    const F y = xh * gamma + beta;
-                    lanes::store(xhat_.data() + i, xh);
+                    const F y = a.output(a.normalized(x.data() + i));
                     lanes::store(out_.data() + i, relu ? lanes::relu(y) : y);
                 }
             });
@@ -137,24 +139,28 @@ public:
 
     // Accumulates weight.grad and bias.grad (unless frozen); returns dL/dx.
     const Tensor4& backward(const Tensor4& grad_out) {
-        require(grad_out.shape() == out_.shape() && out_.size() > 0, "BatchNorm2d::backward", "gradient ",
-                shape_string(grad_out), " does not match the last forward's output ", shape_string(out_));
+        require(grad_out.shape() == out_.shape() && out_.size() > 0 && input().shape() == out_.shape(),
+                "BatchNorm2d::backward", "gradient ", shape_string(grad_out),
+                " does not match the last forward's output ", shape_string(out_));
         const long m = static_cast<long>(grad_out.size() / c_);
+        const float* x = input().data();
         // dL/d(pre-ReLU): dy where the output is positive (the ReLU's backward, in each pass).
-        const auto g = [&]<class F>(F, long i) {
+        const auto g = [&]<class F>(const Affine<F>& a, F xh, long i) {
             const F dy = lanes::load<F>(grad_out.data() + i);
-            return relu_ ? lanes::where_positive(lanes::load<F>(out_.data() + i), dy) : dy;
+            return relu_ ? lanes::where_positive(a.output(xh), dy) : dy;
         };
         const auto sums = channel_sums<2>(m, [&](long r0, long r1, auto& p) {
-            lanes::for_lanes(c_, [&]<class F, class D>(int c0, F f, D) {
+            lanes::for_lanes(c_, [&]<class F, class D>(int c0, F, D) {
+                const Affine<F> a(*this, c0);
                 D sum{}, sum_xhat{};
                 for (long i = r0 * c_ + c0; i < r1 * c_; i += c_) {
-                    const D dy = lanes::widen(g(f, i));
+                    const F xh = a.normalized(x + i);
+                    const D dy = lanes::widen(g(a, xh, i));
                     sum += dy;
-                    sum_xhat += dy * lanes::widen(lanes::load<F>(xhat_.data() + i));
+                    sum_xhat += dy * lanes::widen(xh);
                 }
-                lanes::store(p[0].data() + c0, sum);
-                lanes::store(p[1].data() + c0, sum_xhat);
+                lanes::store(p[0] + c0, sum);
+                lanes::store(p[1] + c0, sum_xhat);
             });
         });
         const Eigen::ArrayXd &sum_dy = sums[0], &sum_dy_xhat = sums[1];
@@ -169,11 +175,14 @@ public:
         };
         const RowVector mean_dy = mean_of(sum_dy), mean_dy_xhat = mean_of(sum_dy_xhat);
         for_row_blocks(m, [&](long r0, long r1) {
-            lanes::for_lanes(c_, [&]<class F, class D>(int c0, F f, D) {
+            lanes::for_lanes(c_, [&]<class F, class D>(int c0, F, D) {
+                const Affine<F> a(*this, c0);
                 const F mdy = lanes::load<F>(mean_dy.data() + c0), mdx = lanes::load<F>(mean_dy_xhat.data() + c0),
                         kk = lanes::load<F>(k.data() + c0);
-                for (long i = r0 * c_ + c0; i < r1 * c_; i += c_)
-                    lanes::store(dx_.data() + i, ((g(f, i) - mdy) - lanes::load<F>(xhat_.data() + i) * mdx) * kk);
+                for (long i = r0 * c_ + c0; i < r1 * c_; i += c_) {
+                    const F xh = a.normalized(x + i);
+                    lanes::store(dx_.data() + i, ((g(a, xh, i) - mdy) - xh * mdx) * kk);
+                }
             });
         });
         return dx_;
@@ -184,6 +193,28 @@ public:
 private:
     static std::vector<std::int64_t> shape(int channels) { return {channels}; }
 
+    // The normalisation and affine of the channels from c0 that F holds: one definition for the
+    // forward and for backward's recomputation, so both give the same bits.
+    template <class F>
+    struct Affine {
+        F mu, inv, gamma, beta;
+        Affine(const BasicBatchNorm2d& bn, int c0)
+            : mu(lanes::load<F>(bn.mean_.data() + c0)), inv(lanes::load<F>(bn.inv_std_.data() + c0)),
+              gamma(lanes::load<F>(bn.weight.value.data() + c0)), beta(lanes::load<F>(bn.bias.value.data() + c0)) {}
+        F normalized(const float* x) const { return (lanes::load<F>(x) - mu) * inv; }
+        F output(F xh) const { return xh * gamma + beta; }
+    };
+
+    void keep_input(const Tensor4& x, Keep keep) {
+        if (keep == Keep::reference) {
+            borrowed_ = &x;
+        } else {
+            borrowed_ = nullptr;
+            kept_ = x;
+        }
+    }
+    const Tensor4& input() const { return borrowed_ ? *borrowed_ : kept_; }
+
     // The passes run over fixed blocks of rows (pixels), split across the calling thread's
     // threads (nn::parallel_blocks); the block size does not depend on the thread count.
     static constexpr long block_rows = 256;
@@ -192,24 +223,35 @@ private:
     static void for_row_blocks(long m, F&& f) {
         nn::parallel_blocks(blocks(m), [&](long b) { f(b * block_rows, std::min(m, (b + 1) * block_rows)); });
     }
-    // N sums per channel over the rows, of what add(r0, r1, partial) adds for each block, in
-    // double: one partial per block, added in block order (the same bits on any thread count).
+    // N sums per channel over the rows, of what add(r0, r1, partial) stores for each block
+    // (partial[k] + c: its sum k of channel c), in double: one partial per block, added in block
+    // order (the same bits on any thread count). The partials live in one buffer kept between
+    // calls: a stem's map has hundreds of blocks, each of which was N allocations.
     template <std::size_t N, class Add>
-    std::array<Eigen::ArrayXd, N> channel_sums(long m, Add&& add) const {
-        std::array<Eigen::ArrayXd, N> zero;
-        zero.fill(Eigen::ArrayXd::Zero(c_));
-        std::vector<std::array<Eigen::ArrayXd, N>> partial(std::size_t(blocks(m)), zero);
-        for_row_blocks(m, [&](long r0, long r1) { add(r0, r1, partial[std::size_t(r0 / block_rows)]); });
-        for (const auto& p : partial)
-            for (std::size_t k = 0; k < N; ++k) zero[k] += p[k];
-        return zero;
+    std::array<Eigen::ArrayXd, N> channel_sums(long m, Add&& add) {
+        const std::size_t per_block = N * std::size_t(c_);
+        partials_.assign(std::size_t(blocks(m)) * per_block, 0.0);
+        for_row_blocks(m, [&](long r0, long r1) {
+            double* block = partials_.data() + std::size_t(r0 / block_rows) * per_block;
+            std::array<double*, N> p;
+            for (std::size_t k = 0; k < N; ++k) p[k] = block + k * std::size_t(c_);
+            add(r0, r1, p);
+        });
+        std::array<Eigen::ArrayXd, N> sum;
+        sum.fill(Eigen::ArrayXd::Zero(c_));
+        for (std::size_t b = 0; b < partials_.size(); b += per_block)
+            for (std::size_t k = 0; k < N; ++k)
+                sum[k] += Eigen::Map<const Eigen::ArrayXd>(partials_.data() + b + k * std::size_t(c_), c_);
+        return sum;
     }
 
     int c_ = 0;
     float eps_ = 1e-5f, momentum_ = 0.1f;
     bool training_ = false, relu_ = false;
     RowVector mean_, inv_std_;
-    Tensor4 xhat_, out_, dx_;
+    Tensor4 kept_, out_, dx_;              // kept_: the input's copy (Keep::copy)
+    const Tensor4* borrowed_ = nullptr;  // the input itself (Keep::reference)
+    std::vector<double> partials_;       // channel_sums' per-block sums
 };
 using BatchNorm2d = BasicBatchNorm2d<>;
 

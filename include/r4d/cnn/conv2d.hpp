@@ -56,6 +56,11 @@ struct Epilogue {
     bool relu = false;
 };
 
+// What a training forward keeps of its input for backward: a copy (the default), or a reference
+// to the caller's tensor, which must then stay alive and unchanged until backward (a trunk's own
+// maps: a copy of each would be one more pass over every map of a step).
+enum class Keep { copy, reference };
+
 // PyTorch's output size of a convolution or pooling window along one axis.
 inline std::int64_t window_output_size(std::int64_t in, int kernel, int stride, int padding, int dilation) {
     return (in + 2 * padding - dilation * (kernel - 1) - 1) / stride + 1;
@@ -118,7 +123,7 @@ public:
         if (opt_.bias) f(nn::join(prefix, "bias"), bias);
     }
 
-    // Training caches the input for backward; evaluation does not.
+    // Training keeps the input for backward (forward's Keep); evaluation does not.
     void train(bool on) { training_ = on; }
     bool training() const { return training_; }
 
@@ -157,8 +162,11 @@ public:
     }
     void unfold() { run_.folded = false; }
 
-    const Tensor4& forward(const Tensor4& x, const Epilogue& epilogue = {}) {
-        if (training_) input_ = x;
+    const Tensor4& forward(const Tensor4& x, const Epilogue& epilogue = {}, Keep keep = Keep::copy) {
+        if (training_) {
+            borrowed_ = keep == Keep::reference ? &x : nullptr;
+            if (!borrowed_) kept_ = x;
+        }
 #ifdef R4D_HAVE_ONEDNN
         if (engine_ == nn::Engine::onednn && training_ && !run_.folded) return dnnl_forward(x, epilogue);
 #endif
@@ -187,7 +195,7 @@ public:
     // Accumulates weight.grad (unless frozen) and bias.grad; returns dL/dx when input_grad is set
     // (the stem of a network skips it), else an empty tensor.
     const Tensor4& backward(const Tensor4& grad_out, bool input_grad = true) {
-        require(training_ && input_.size() > 0 && !run_.folded, "Conv2d::backward",
+        require(training_ && input().size() > 0 && !run_.folded, "Conv2d::backward",
                 "needs a forward in training mode (unfolded) first");
         require(grad_out.shape() == run_.out.shape(), "Conv2d::backward", "gradient ", shape_string(grad_out),
                 " differs from the output ", shape_string(run_.out));
@@ -197,7 +205,7 @@ public:
 #endif
         if (weight_grad) set_zero(grad_gemm_, run_.gemm_weight.rows(), cout_);
         if (input_grad) {
-            dx_.resize(input_.shape());
+            dx_.resize(input().shape());
             if (!pointwise()) dx_.fill(0.0f);
         } else {
             dx_.resize({0, 0, 0, 0});
@@ -205,7 +213,7 @@ public:
         for_each_block(run_, [&](Eigen::Index r0, Eigen::Index rows) {
             ConstMatrixMap dy(grad_out.data() + r0 * cout_, rows, cout_);
             if (weight_grad)
-                with_block_input(input_, r0, rows, run_,
+                with_block_input(input(), r0, rows, run_,
                                  [&](const auto& a) { grad_gemm_.noalias() += a.transpose() * dy; });
             if (!input_grad) return;
             if (pointwise()) {
@@ -494,8 +502,8 @@ private:
             diff_dst = d.low_diff_dst;
         }
         if (weight_grad || (opt_.bias && !bias.frozen)) {
-            const dnnl::memory src =
-                d.bf16 ? d.low_src : dnnl::memory(d.src, eng, gathers() ? gathered_.data() : input_.data());
+            float* const input_data = gathers() ? gathered_.data() : const_cast<float*>(input().data());
+            const dnnl::memory src = d.bf16 ? d.low_src : dnnl::memory(d.src, eng, input_data);
             std::unordered_map<int, dnnl::memory> args{{DNNL_ARG_SRC, src}, {DNNL_ARG_DIFF_DST, diff_dst},
                                                        {DNNL_ARG_DIFF_WEIGHTS, d.diff_weights}};
             if (opt_.bias) args[DNNL_ARG_DIFF_BIAS] = d.diff_bias;
@@ -519,7 +527,7 @@ private:
             dx_.resize({0, 0, 0, 0});
             return dx_;
         }
-        dx_.resize(input_.shape());
+        dx_.resize(input().shape());
         if (d.data_reorder) {
             dnnl::memory user(d.user_weights, eng, const_cast<float*>(weight.value.data()));
             dnnl::reorder(user, d.data_weights).execute(d.stream, user, d.data_weights);
@@ -539,6 +547,8 @@ private:
     Dnnl dnnl_;
 #endif
 
+    const Tensor4& input() const { return borrowed_ ? *borrowed_ : kept_; }
+
     int cin_ = 0, cout_ = 0, k_ = 1;
     Options opt_;
     nn::Engine engine_ = nn::Engine::reference;
@@ -546,7 +556,8 @@ private:
     bool training_ = false;
     Scratch run_;  // forward's, read by backward
     Matrix grad_gemm_;
-    Tensor4 input_, dx_;
+    Tensor4 kept_, dx_;                  // kept_: the training input's copy (Keep::copy)
+    const Tensor4* borrowed_ = nullptr;  // the training input itself (Keep::reference)
     Tensor4 gathered_, gathered_grad_;  // a strided or padded 1x1 layer's on oneDNN (gathers())
 };
 using Conv2d = BasicConv2d<>;

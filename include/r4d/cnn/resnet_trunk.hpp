@@ -21,7 +21,8 @@
 // Modes:
 //   train(true)   BatchNorm uses batch statistics and updates running averages (or, with
 //                 frozen_batchnorm, running statistics with its weight and bias frozen, as
-//                 torchvision's FrozenBatchNorm2d); every layer caches what backward needs.
+//                 torchvision's FrozenBatchNorm2d); every layer keeps what backward needs, as
+//                 references to the trunk's own maps (Keep::reference), not copies.
 //   train(false)  evaluation fast path: each BatchNorm is folded into its convolution (bias,
 //                 ReLU and the residual add fused into the GEMM's output pass); nothing is cached.
 //                 The fold is redone on every forward (it reads the weights once, ~1-2 % of a
@@ -30,6 +31,7 @@
 // convolutions, BatchNorm weight 1 and bias 0) from Rng(config.seed).
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <cmath>
 #include <cstdint>
 #include <memory>
@@ -144,12 +146,17 @@ public:
         for_each_unit([&](ConvBn& u) { u.train(on, frozen_bn); });
     }
 
-    const Tensor4& forward(const Tensor4& x) {
+    // Training keeps what backward needs: references to the block's own maps, and to x or a copy
+    // of it (keep: Keep::reference where x stays alive and unchanged until backward).
+    const Tensor4& forward(const Tensor4& x, Keep keep = Keep::copy) {
         if (!training_) return forward_folded(x);
+        const auto unit = [](ConvBn& u, const Tensor4& in, Keep k, bool relu) -> const Tensor4& {
+            return u.bn.forward(u.conv.forward(in, {}, k), relu, Keep::reference);
+        };
         const Tensor4* t = &x;
         for (std::size_t i = 0; i < path_.size(); ++i)
-            t = &path_[i].bn.forward(path_[i].conv.forward(*t), i + 1 < path_.size());
-        const Tensor4& shortcut = downsample_ ? downsample_->bn.forward(downsample_->conv.forward(x)) : x;
+            t = &unit(path_[i], *t, i == 0 ? keep : Keep::reference, i + 1 < path_.size());
+        const Tensor4& shortcut = downsample_ ? unit(*downsample_, x, keep, false) : x;
         add_maps(*t, shortcut, out_, true);
         return out_;
     }
@@ -310,14 +317,19 @@ public:
         if (s == 0) {
             normalize(x, normalized_, offset_, scale_);
             if (training_) {
-                t = &stem_.bn.forward(stem_.conv.forward(normalized_), true);
+                t = &stem_.bn.forward(stem_.conv.forward(normalized_, {}, Keep::reference), true, Keep::reference);
             } else {
                 stem_.bn.fold_into(stem_.conv);
                 t = &stem_.conv.forward(normalized_, {.relu = true});
             }
             t = &maxpool_.forward(*t);
         } else {
-            for (auto& block : layers_[std::size_t(s) - 1]) t = &block.forward(*t);
+            // The trunk's own maps stay until backward; another caller's input is copied.
+            Keep keep = &x == stages_[std::size_t(s) - 1] ? Keep::reference : Keep::copy;
+            for (auto& block : layers_[std::size_t(s) - 1]) {
+                t = &block.forward(*t, keep);
+                keep = Keep::reference;
+            }
         }
         return *(stages_[std::size_t(s)] = t);
     }
@@ -477,26 +489,32 @@ private:
             }
         const std::size_t n = x.size();
         const float* in = x.data();
-        if (!Eigen::Map<const Eigen::ArrayXf>(in, static_cast<Eigen::Index>(n)).allFinite()) {
-            const std::size_t i = std::size_t(std::find_if(in, in + n, [](float v) { return !std::isfinite(v); }) - in);
-            throw Error("ResNet::forward", r4d::detail::concat("non-finite input value at flat index ", i, " of ",
-                                                          shape_string(x)));
-        }
         const std::size_t span = 16 * c;
         offset.resize(span + c);
         scale.resize(span + c);
         for (std::size_t k = c; k < span + c; ++k) offset[k] = offset[k - c], scale[k] = scale[k - c];
         normalized.resize(x.shape());
         float* out = normalized.data();
+        // Each span is checked while it is in cache (a separate pass read the image once more);
+        // the error is raised after the loop, outside the threads.
+        std::atomic<bool> finite = true;
         for_chunks(n, [&](std::size_t i0, std::size_t i1) {
+            bool ok = true;
             for (std::size_t b = i0; b < i1; b += span) {
                 const auto len = static_cast<Eigen::Index>(std::min(span, i1 - b));
                 const std::size_t phase = b % c;
-                Eigen::Map<Eigen::ArrayXf>(out + b, len) = (Eigen::Map<const Eigen::ArrayXf>(in + b, len) -
-                                                            Eigen::Map<const Eigen::ArrayXf>(offset.data() + phase, len)) *
-                                                           Eigen::Map<const Eigen::ArrayXf>(scale.data() + phase, len);
+                const Eigen::Map<const Eigen::ArrayXf> v(in + b, len);
+                ok &= (v - v).sum() == 0.0f;  // NaN where a value is not finite; a vectorised sum (all() is not)
+                const Eigen::Map<const Eigen::ArrayXf> off(offset.data() + phase, len), mul(scale.data() + phase, len);
+                Eigen::Map<Eigen::ArrayXf>(out + b, len) = (v - off) * mul;
             }
+            if (!ok) finite = false;
         });
+        if (!finite) {
+            const std::size_t i = std::size_t(std::find_if(in, in + n, [](float v) { return !std::isfinite(v); }) - in);
+            throw Error("ResNet::forward", r4d::detail::concat("non-finite input value at flat index ", i, " of ",
+                                                          shape_string(x)));
+        }
     }
 
     ResNetConfig cfg_;
