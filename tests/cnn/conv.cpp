@@ -202,7 +202,9 @@ TEST_CASE("Keep::reference: Conv2d and BatchNorm2d backward give Keep::copy's bi
     Rng rng(13);
     std::vector<nn::Engine> engines{nn::Engine::reference};
     if (onednn::available()) engines.push_back(nn::Engine::onednn);
-    for (const auto& [C, engine] : {std::pair{5, engines.front()}, std::pair{16, engines.back()}}) {
+    for (const auto& setting : {std::pair{5, engines.front()}, std::pair{16, engines.back()}}) {
+        const int C = setting.first;  // not a structured binding: Clang's lambdas (CAPTURE) cannot capture one
+        const nn::Engine engine = setting.second;
         CAPTURE(C);
         Conv2d conv(C, 8, 3, {.stride = 2, .padding = 1});
         conv.set_engine(engine);
