@@ -146,8 +146,8 @@ nn::Linear roi_fc() {
 
 void time_fc(benchmark::State& state, nn::Linear& fc) {
     const Matrix x = Matrix::Random(state.range(0), fc.in_features());
-    fc.forward(x, false);  // warm-up
-    for (auto _ : state) benchmark::DoNotOptimize(fc.forward(x, false).data());
+    fc.forward(x, nn::Keep::none);  // warm-up
+    for (auto _ : state) benchmark::DoNotOptimize(fc.forward(x, nn::Keep::none).data());
     const double flops = 2.0 * double(x.rows()) * double(fc.in_features()) * 1024;
     state.counters["GFLOPs"] = benchmark::Counter(flops * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
     state.counters["weight_GBps"] =

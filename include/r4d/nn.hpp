@@ -5,6 +5,7 @@
 #include "r4d/nn/check.hpp"
 #include "r4d/nn/gradcheck.hpp"
 #include "r4d/nn/init.hpp"
+#include "r4d/nn/keep.hpp"
 #include "r4d/nn/layer_norm.hpp"
 #include "r4d/nn/linear.hpp"
 #include "r4d/nn/loss.hpp"

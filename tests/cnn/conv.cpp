@@ -233,6 +233,10 @@ TEST_CASE("Keep::reference: Conv2d and BatchNorm2d backward give Keep::copy's bi
         CHECK(std::get<2>(copied) == std::get<2>(referenced));
         CHECK(std::get<3>(copied) == std::get<3>(referenced));
         CHECK(std::get<1>(copied).size() == x.size());
+        // Keep::none keeps nothing: backward refuses rather than read a stale input.
+        bn.forward(conv.forward(x, {}, Keep::none), true, Keep::none);
+        CHECK_THROWS_WITH_AS(bn.backward(dy), doctest::Contains("kept its input"), r4d::Error);
+        CHECK_THROWS_WITH_AS(conv.backward(std::get<0>(copied)), doctest::Contains("keeping its input"), r4d::Error);
     }
 }
 

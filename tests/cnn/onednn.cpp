@@ -309,7 +309,7 @@ TEST_CASE("bf16 ROI FC rows beyond the streaming kernel go to oneDNN's matmul, a
     Rng rng(3);
     nn::Linear lin(3000, 70, rng);
     Matrix x = Matrix::Random(40, 3000);
-    const Matrix fp32 = lin.forward(x, false);
+    const Matrix fp32 = lin.forward(x, nn::Keep::none);
     if (lin.set_weight_precision(nn::Precision::bf16) != nn::Precision::bf16) {
         MESSAGE("skipped: no bf16 product in this build or on this CPU");
         return;

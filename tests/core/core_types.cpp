@@ -66,6 +66,24 @@ TEST_CASE("Rng is reproducible and has the right moments") {
     }
 }
 
+TEST_CASE("a frame's copies share its image; replacing one copy's image leaves the others") {
+    Frame f;
+    CHECK_FALSE(f.image);
+    f.image = xt::ones<float>({4, 6, 3});  // from an expression
+    REQUIRE(f.image.has_value());
+    CHECK(f.image->shape()[1] == 6);
+    const Frame copy = f;
+    CHECK(copy.image->data() == f.image->data());  // no pixel copied
+    f.image = Image(Image::shape_type{2, 2, 3});
+    CHECK(copy.image->shape()[1] == 6);
+    CHECK((*copy.image)(3, 5, 2) == 1.0f);
+    f.image.reset();
+    CHECK_FALSE(f.image.has_value());
+    CHECK(copy.image);
+    f.depth = std::nullopt;
+    CHECK_FALSE(f.depth);
+}
+
 TEST_CASE("require_finite names the shape") {
     Matrix m = Matrix::Zero(2, 3);
     CHECK_NOTHROW(require_finite(m, "here"));

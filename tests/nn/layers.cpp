@@ -45,6 +45,29 @@ TEST_CASE("Linear accumulates parameter gradients over backward calls") {
     CHECK(lin.weight.grad.isZero());
 }
 
+TEST_CASE("Linear's kept input: a reference gives a copy's bits, a copy survives its input, none refuses backward") {
+    r4d::Rng rng(3);
+    const Matrix x0 = sample(6, 5, 7), dy = sample(6, 4, 8);
+    const auto step = [&](nn::Keep keep, bool overwrite) {
+        r4d::Rng init(4);
+        nn::Linear lin(5, 4, init);
+        Matrix x = x0;
+        lin.forward(x, keep);
+        if (overwrite) x.setConstant(9.0f);  // a copy must not see it
+        const Matrix dx = lin.backward(dy);
+        return std::pair{dx, Matrix(lin.weight.grad)};
+    };
+    const auto copied = step(nn::Keep::copy, true), referenced = step(nn::Keep::reference, false);
+    CHECK(copied.first == referenced.first);
+    CHECK(copied.second == referenced.second);
+    CHECK(copied.second != step(nn::Keep::reference, true).second);  // a reference reads the caller's rows
+
+    nn::Linear lin(5, 4, rng);
+    lin.forward(x0);
+    lin.forward(x0, nn::Keep::none);  // inference after a training forward: nothing stale is used
+    CHECK_THROWS_WITH_AS(lin.backward(dy), doctest::Contains("kept its input"), r4d::Error);
+}
+
 TEST_CASE("LayerNorm, with and without affine") {
     nn::LayerNorm ln(6);
     ln.weight.value = sample(1, 6, 7, 0.5, 1.5);

@@ -79,7 +79,7 @@ TEST_CASE("Linear::forward matches x W^T + b on both sides of stream_rows") {
     for (Eigen::Index n = 1; n <= 70; ++n) {
         const Matrix x = sample(n, 613, std::uint64_t(200 + n));
         const double e1 = worst_error(x, with_bias.weight.value, &with_bias.bias.value, with_bias.forward(x));
-        const double e2 = worst_error(x, no_bias.weight.value, nullptr, no_bias.forward(x, false));
+        const double e2 = worst_error(x, no_bias.weight.value, nullptr, no_bias.forward(x, nn::Keep::none));
         CHECK_MESSAGE(e1 <= kTolerance, "n=", n, " with bias: relative error ", e1);
         CHECK_MESSAGE(e2 <= kTolerance, "n=", n, " without bias: relative error ", e2);
     }
@@ -102,7 +102,7 @@ TEST_CASE("Linear with bf16 weights: close to fp32, refreshed only on request") 
     r4d::Rng rng(9);
     nn::Linear lin(1000, 29, rng);
     const Matrix x = sample(70, 1000, 10);
-    const Matrix fp32 = lin.forward(x, false);
+    const Matrix fp32 = lin.forward(x, nn::Keep::none);
     const nn::Precision p = lin.set_weight_precision(nn::Precision::bf16);
     CHECK(p == (nn::detail::bf16_available() ? nn::Precision::bf16 : nn::Precision::fp32));
     CHECK(lin.weight_precision() == p);
@@ -111,20 +111,20 @@ TEST_CASE("Linear with bf16 weights: close to fp32, refreshed only on request") 
     const double bf16_tolerance = p == nn::Precision::bf16 ? 1.0 / 256 : kTolerance;
     for (Eigen::Index n : {1, 3, 4, 9, 70}) {
         const Matrix xn = x.topRows(n);
-        const double err = worst_error(xn, lin.weight.value, &lin.bias.value, lin.forward(xn, false));
+        const double err = worst_error(xn, lin.weight.value, &lin.bias.value, lin.forward(xn, nn::Keep::none));
         CHECK_MESSAGE(err <= bf16_tolerance, "n=", n, " relative error ", err);
     }
-    if (p == nn::Precision::bf16) CHECK(lin.forward(x, false) != fp32);  // really another product
+    if (p == nn::Precision::bf16) CHECK(lin.forward(x, nn::Keep::none) != fp32);  // really another product
 
     // The copy is made by set_weight_precision: a weight change shows after calling it again.
     lin.weight.value *= 2.0f;
-    const Matrix stale = lin.forward(x, false);
+    const Matrix stale = lin.forward(x, nn::Keep::none);
     lin.set_weight_precision(nn::Precision::bf16);
-    CHECK(worst_error(x, lin.weight.value, &lin.bias.value, lin.forward(x, false)) <= bf16_tolerance);
+    CHECK(worst_error(x, lin.weight.value, &lin.bias.value, lin.forward(x, nn::Keep::none)) <= bf16_tolerance);
     if (p == nn::Precision::bf16) CHECK(worst_error(x, lin.weight.value, &lin.bias.value, stale) > 4 * bf16_tolerance);
 
     if (p == nn::Precision::bf16)  // a training forward would pair bf16 outputs with fp32 gradients
         CHECK_THROWS_WITH_AS(lin.forward(x), doctest::Contains("bf16 weights are for inference"), r4d::Error);
     CHECK(lin.set_weight_precision(nn::Precision::fp32) == nn::Precision::fp32);
-    CHECK(worst_error(x, lin.weight.value, &lin.bias.value, lin.forward(x, false)) <= kTolerance);
+    CHECK(worst_error(x, lin.weight.value, &lin.bias.value, lin.forward(x, nn::Keep::none)) <= kTolerance);
 }

@@ -82,8 +82,8 @@ public:
         conv.fold(eval_scale(), eval_shift(), s);
     }
 
-    // keep: what backward reads of x, a copy or (Keep::reference) x itself, which must then stay
-    // alive and unchanged until backward.
+    // keep: what backward reads of x (nn/keep.hpp): a copy, or x itself (Keep::reference), which
+    // must then stay alive and unchanged until backward.
     const Tensor4& forward(const Tensor4& x, bool relu = false, Keep keep = Keep::copy) {
         require(x.shape(3) == static_cast<std::size_t>(c_), "BatchNorm2d::forward", "input ", shape_string(x),
                 " has ", x.shape(3), " channels, expected ", c_);
@@ -121,7 +121,7 @@ public:
             assign(mean_, running_mean.value.row(0));
             assign(inv_std_, (running_var.value.row(0).array() + eps_).rsqrt().matrix());
         }
-        keep_input(x, keep);
+        input_.keep(x, keep);
         out_.resize(x.shape());
         // One pass over each block writes the output, with the ReLU; backward recomputes x-hat
         // (the same operations, so the same bits) from the kept input instead of reading a copy.
@@ -139,6 +139,7 @@ public:
 
     // Accumulates weight.grad and bias.grad (unless frozen); returns dL/dx.
     const Tensor4& backward(const Tensor4& grad_out) {
+        require(input_.held(), "BatchNorm2d::backward", "needs a forward that kept its input (not Keep::none) first");
         require(grad_out.shape() == out_.shape() && out_.size() > 0 && input().shape() == out_.shape(),
                 "BatchNorm2d::backward", "gradient ", shape_string(grad_out),
                 " does not match the last forward's output ", shape_string(out_));
@@ -205,15 +206,7 @@ private:
         F output(F xh) const { return xh * gamma + beta; }
     };
 
-    void keep_input(const Tensor4& x, Keep keep) {
-        if (keep == Keep::reference) {
-            borrowed_ = &x;
-        } else {
-            borrowed_ = nullptr;
-            kept_ = x;
-        }
-    }
-    const Tensor4& input() const { return borrowed_ ? *borrowed_ : kept_; }
+    const Tensor4& input() const { return input_.get(); }
 
     // The passes run over fixed blocks of rows (pixels), split across the calling thread's
     // threads (nn::parallel_blocks); the block size does not depend on the thread count.
@@ -226,11 +219,12 @@ private:
     // N sums per channel over the rows, of what add(r0, r1, partial) stores for each block
     // (partial[k] + c: its sum k of channel c), in double: one partial per block, added in block
     // order (the same bits on any thread count). The partials live in one buffer kept between
-    // calls: a stem's map has hundreds of blocks, each of which was N allocations.
+    // calls: a stem's map has hundreds of blocks, each of which was N allocations. add stores
+    // every sum of every channel, so the buffer needs no clearing.
     template <std::size_t N, class Add>
     std::array<Eigen::ArrayXd, N> channel_sums(long m, Add&& add) {
         const std::size_t per_block = N * std::size_t(c_);
-        partials_.assign(std::size_t(blocks(m)) * per_block, 0.0);
+        partials_.resize(std::size_t(blocks(m)) * per_block);
         for_row_blocks(m, [&](long r0, long r1) {
             double* block = partials_.data() + std::size_t(r0 / block_rows) * per_block;
             std::array<double*, N> p;
@@ -249,8 +243,8 @@ private:
     float eps_ = 1e-5f, momentum_ = 0.1f;
     bool training_ = false, relu_ = false;
     RowVector mean_, inv_std_;
-    Tensor4 kept_, out_, dx_;              // kept_: the input's copy (Keep::copy)
-    const Tensor4* borrowed_ = nullptr;  // the input itself (Keep::reference)
+    nn::KeptInput<Tensor4> input_;  // for backward
+    Tensor4 out_, dx_;
     std::vector<double> partials_;       // channel_sums' per-block sums
 };
 using BatchNorm2d = BasicBatchNorm2d<>;

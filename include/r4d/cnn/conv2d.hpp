@@ -44,6 +44,7 @@
 #include "r4d/core/error.hpp"
 #include "r4d/core/random.hpp"
 #include "r4d/core/tensor.hpp"
+#include "r4d/nn/keep.hpp"
 #include "r4d/nn/linear.hpp"
 #include "r4d/nn/onednn.hpp"
 #include "r4d/nn/parameter.hpp"
@@ -56,10 +57,8 @@ struct Epilogue {
     bool relu = false;
 };
 
-// What a training forward keeps of its input for backward: a copy (the default), or a reference
-// to the caller's tensor, which must then stay alive and unchanged until backward (a trunk's own
-// maps: a copy of each would be one more pass over every map of a step).
-enum class Keep { copy, reference };
+// What a training forward keeps of its input for backward (nn/keep.hpp).
+using nn::Keep;
 
 // PyTorch's output size of a convolution or pooling window along one axis.
 inline std::int64_t window_output_size(std::int64_t in, int kernel, int stride, int padding, int dilation) {
@@ -163,10 +162,7 @@ public:
     void unfold() { run_.folded = false; }
 
     const Tensor4& forward(const Tensor4& x, const Epilogue& epilogue = {}, Keep keep = Keep::copy) {
-        if (training_) {
-            borrowed_ = keep == Keep::reference ? &x : nullptr;
-            if (!borrowed_) kept_ = x;
-        }
+        if (training_) input_.keep(x, keep);
 #ifdef R4D_HAVE_ONEDNN
         if (engine_ == nn::Engine::onednn && training_ && !run_.folded) return dnnl_forward(x, epilogue);
 #endif
@@ -195,8 +191,8 @@ public:
     // Accumulates weight.grad (unless frozen) and bias.grad; returns dL/dx when input_grad is set
     // (the stem of a network skips it), else an empty tensor.
     const Tensor4& backward(const Tensor4& grad_out, bool input_grad = true) {
-        require(training_ && input().size() > 0 && !run_.folded, "Conv2d::backward",
-                "needs a forward in training mode (unfolded) first");
+        require(training_ && input_.held() && input().size() > 0 && !run_.folded, "Conv2d::backward",
+                "needs a forward in training mode (unfolded, keeping its input) first");
         require(grad_out.shape() == run_.out.shape(), "Conv2d::backward", "gradient ", shape_string(grad_out),
                 " differs from the output ", shape_string(run_.out));
         const bool weight_grad = !weight.frozen;
@@ -397,6 +393,9 @@ private:
         dnnl::convolution_backward_weights backward_weights;
         dnnl::memory forward_weights, data_weights, diff_weights, diff_bias, bias_memory;
         bool data_reorder = false, diff_reorder = false;
+        // The layout conversions of every step, made once: the weights into the forward's and the
+        // backward data's layouts, the weight gradient back to oihw, the bf16 copies.
+        dnnl::reorder to_forward_weights, to_data_weights, to_plain_diff, to_low_src, to_low_diff_dst;
         dnnl::stream stream;
     };
 
@@ -460,6 +459,13 @@ private:
         d.diff_reorder = wpd.diff_weights_desc() != d.user_weights;
         d.diff_weights = dnnl::memory(wpd.diff_weights_desc(), eng);
         if (opt_.bias) d.diff_bias = dnnl::memory(d.bias, eng);
+        const auto reorder = [&](const dnnl::memory::desc& from, const dnnl::memory::desc& to) {
+            return dnnl::reorder(dnnl::reorder::primitive_desc(eng, from, eng, to));
+        };
+        d.to_forward_weights = reorder(d.user_weights, fpd.weights_desc());
+        if (d.data_reorder) d.to_data_weights = reorder(d.user_weights, bpd.weights_desc());
+        if (d.diff_reorder) d.to_plain_diff = reorder(wpd.diff_weights_desc(), d.user_weights);
+        if (bf16) d.to_low_src = reorder(d.src, d.conv_src), d.to_low_diff_dst = reorder(d.dst, d.conv_diff_dst);
         d.stream = dnnl::stream(eng);
     }
 
@@ -474,11 +480,11 @@ private:
         Dnnl& d = dnnl_;
         dnnl::engine& eng = onednn::cpu_engine();
         dnnl::memory user(d.user_weights, eng, const_cast<float*>(weight.value.data()));
-        dnnl::reorder(user, d.forward_weights).execute(d.stream, user, d.forward_weights);
+        d.to_forward_weights.execute(d.stream, user, d.forward_weights);
         if (gathers()) gather(x);
         dnnl::memory src(d.src, eng, const_cast<float*>(gathers() ? gathered_.data() : x.data())),
             dst(d.dst, eng, s.out.data());
-        if (d.bf16) dnnl::reorder(src, d.low_src).execute(d.stream, src, d.low_src);  // kept for backward
+        if (d.bf16) d.to_low_src.execute(d.stream, src, d.low_src);  // kept for backward
         std::unordered_map<int, dnnl::memory> args{{DNNL_ARG_SRC, d.bf16 ? d.low_src : src},
                                                    {DNNL_ARG_WEIGHTS, d.forward_weights}, {DNNL_ARG_DST, dst}};
         if (opt_.bias) {
@@ -498,7 +504,7 @@ private:
         dnnl::engine& eng = onednn::cpu_engine();
         dnnl::memory diff_dst(d.dst, eng, const_cast<float*>(grad_out.data()));
         if (d.bf16) {
-            dnnl::reorder(diff_dst, d.low_diff_dst).execute(d.stream, diff_dst, d.low_diff_dst);
+            d.to_low_diff_dst.execute(d.stream, diff_dst, d.low_diff_dst);
             diff_dst = d.low_diff_dst;
         }
         if (weight_grad || (opt_.bias && !bias.frozen)) {
@@ -511,7 +517,7 @@ private:
             if (weight_grad && d.diff_reorder) {
                 resize(grad_gemm_, cout_, depth());  // [Cout x Cin*k*k]: the Parameter's layout
                 dnnl::memory plain(d.user_weights, eng, grad_gemm_.data());
-                dnnl::reorder(d.diff_weights, plain).execute(d.stream, d.diff_weights, plain);
+                d.to_plain_diff.execute(d.stream, d.diff_weights, plain);
             }
             d.stream.wait();
             if (weight_grad) {
@@ -530,7 +536,7 @@ private:
         dx_.resize(input().shape());
         if (d.data_reorder) {
             dnnl::memory user(d.user_weights, eng, const_cast<float*>(weight.value.data()));
-            dnnl::reorder(user, d.data_weights).execute(d.stream, user, d.data_weights);
+            d.to_data_weights.execute(d.stream, user, d.data_weights);
         }
         if (gathers()) gathered_grad_.resize(gathered_.shape());
         dnnl::memory diff_src(d.src, eng, gathers() ? gathered_grad_.data() : dx_.data());
@@ -547,7 +553,7 @@ private:
     Dnnl dnnl_;
 #endif
 
-    const Tensor4& input() const { return borrowed_ ? *borrowed_ : kept_; }
+    const Tensor4& input() const { return input_.get(); }
 
     int cin_ = 0, cout_ = 0, k_ = 1;
     Options opt_;
@@ -556,8 +562,8 @@ private:
     bool training_ = false;
     Scratch run_;  // forward's, read by backward
     Matrix grad_gemm_;
-    Tensor4 kept_, dx_;                  // kept_: the training input's copy (Keep::copy)
-    const Tensor4* borrowed_ = nullptr;  // the training input itself (Keep::reference)
+    nn::KeptInput<Tensor4> input_;  // the training input, for backward
+    Tensor4 dx_;
     Tensor4 gathered_, gathered_grad_;  // a strided or padded 1x1 layer's on oneDNN (gathers())
 };
 using Conv2d = BasicConv2d<>;

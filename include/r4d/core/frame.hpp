@@ -1,10 +1,14 @@
 #pragma once
 // Target, Reference and Frame: what an estimator consumes. A target is a box whose distance is
 // wanted; a reference is a box whose distance is known (LiDAR, radar, map, ...).
+#include <concepts>
+#include <memory>
 #include <mutex>
 #include <optional>
 #include <string>
 #include <string_view>
+#include <type_traits>
+#include <utility>
 #include <vector>
 
 #include "r4d/core/box.hpp"
@@ -116,12 +120,34 @@ struct Reference {
 // graph::GraphOptions::max_refs = 50, a batch of 50 000 target-reference pairs.
 inline constexpr std::size_t max_targets_per_frame = 1000, max_references_per_frame = 10000;
 
+// A frame's image or depth map, shared by the frame's copies: copying a Frame (a training batch's
+// copy with jittered boxes, a stream's) copies no pixels. Read-only: replace it whole, and the
+// other copies keep theirs. Reads as std::optional<Image> does (bool, has_value, *, ->, reset).
+class SharedImage {
+public:
+    SharedImage() = default;
+    SharedImage(std::nullopt_t) {}
+    // From an Image or anything an Image is made of (an xtensor expression).
+    template <class E>
+        requires(!std::same_as<std::remove_cvref_t<E>, SharedImage> && std::constructible_from<Image, E>)
+    SharedImage(E&& image) : image_(std::make_shared<const Image>(std::forward<E>(image))) {}
+
+    bool has_value() const { return image_ != nullptr; }
+    explicit operator bool() const { return has_value(); }
+    const Image& operator*() const { return *image_; }
+    const Image* operator->() const { return image_.get(); }
+    void reset() { image_.reset(); }
+
+private:
+    std::shared_ptr<const Image> image_;
+};
+
 struct Frame {
     std::string id;                   // e.g. the KITTI frame id "000123"
     Camera camera;
     int width = 0, height = 0;        // image size in pixels
-    std::optional<Image> image;       // {H, W, C} in [0, 1]; absent for geometry-only use
-    std::optional<Image> depth;       // {H, W, 1} sparse projected LiDAR depth, metres, 0 = none
+    SharedImage image;                // {H, W, C} in [0, 1]; absent for geometry-only use
+    SharedImage depth;                // {H, W, 1} sparse projected LiDAR depth, metres, 0 = none
     std::vector<Target> targets;
     std::vector<Reference> references;
 };

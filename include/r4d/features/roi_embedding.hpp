@@ -59,9 +59,10 @@ protected:
         rois_.clear();
         for (std::size_t i = 0; i < boxes.size(); ++i) rois_.emplace_back(frames[i], boxes[i]);
         // Into the kept buffer (a frame's crops are ~100 MB at the paper's size: no fresh
-        // allocation per call); the FC keeps its input only when backward will need it.
+        // allocation per call); in training the FC keeps a reference to it (nothing rewrites it
+        // before backward), in inference nothing.
         roi_.forward(ctx.require_features(who_), rois_, crops_);
-        return relu_.forward(fc_.forward(crops_, ctx.training));
+        return relu_.forward(fc_.forward(crops_, ctx.training ? nn::Keep::reference : nn::Keep::none));
     }
     const Matrix& embed(const Context& ctx, std::span<const Box2D> boxes, std::span<const int> frames,
                         Scratch& s) const {

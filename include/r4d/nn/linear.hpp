@@ -16,6 +16,7 @@
 #include "r4d/core/tensor.hpp"
 #include "r4d/nn/check.hpp"
 #include "r4d/nn/init.hpp"
+#include "r4d/nn/keep.hpp"
 #include "r4d/nn/linear_kernels.hpp"
 #include "r4d/nn/onednn.hpp"
 #include "r4d/nn/parameter.hpp"
@@ -87,15 +88,16 @@ public:
         if (bias_) f(join(prefix, "bias"), bias);
     }
 
-    // Caches x for backward (unless cache_input is false: inference, where copying a frame's ROI
-    // crops would cost a pass over them). Returns a reference to the layer's output buffer
-    // (valid until the next forward).
-    const Matrix& forward(const Matrix& x, bool cache_input = true) {
+    // Keeps x for backward (keep, nn/keep.hpp: a copy; x itself, which must then stay unchanged
+    // until backward; or nothing for inference, where copying a frame's ROI crops would cost a
+    // pass over them). Returns a reference to the layer's output buffer (valid until the next
+    // forward).
+    const Matrix& forward(const Matrix& x, Keep keep = Keep::copy) {
         detail::check_input(x, in_features(), "nn::Linear::forward");
-        if (cache_input) assign(x_, x);
-        require(!(cache_input && weight_bf16_.size()), "nn::Linear::forward",
-                "bf16 weights are for inference; a training forward (cache_input) needs fp32: call "
+        require(keep == Keep::none || !weight_bf16_.size(), "nn::Linear::forward",
+                "bf16 weights are for inference; a training forward (one that keeps its input) needs fp32: call "
                 "set_weight_precision(Precision::fp32) first");
+        x_.keep(x, keep);
         product(x, y_, own_);
         return y_;
     }
@@ -118,12 +120,14 @@ public:
 
     // Accumulates dL/dW += dy^T x and dL/db += sum_rows(dy); returns dL/dx = dy W.
     const Matrix& backward(const Matrix& dy) {
-        require(dy.rows() == x_.rows() && dy.cols() == out_features(), "nn::Linear::backward", "upstream gradient ",
-                shape_of(dy), " vs expected ", shape_string(x_.rows(), out_features()));
+        require(x_.held(), "nn::Linear::backward", "needs a forward that kept its input (not Keep::none) first");
+        const Matrix& x = x_.get();
+        require(dy.rows() == x.rows() && dy.cols() == out_features(), "nn::Linear::backward", "upstream gradient ",
+                shape_of(dy), " vs expected ", shape_string(x.rows(), out_features()));
         if (bias_) bias.grad.row(0) += dy.colwise().sum();
         resize(dx_, dy.rows(), in_features());
         detail::eigen_product(2 * macs(dy.rows()), [&] {
-            weight.grad.noalias() += dy.transpose() * x_;
+            weight.grad.noalias() += dy.transpose() * x;
             dx_.noalias() = dy * weight.value;
         });
         return dx_;
@@ -158,7 +162,8 @@ private:
     }
 
     bool bias_ = true;
-    Matrix x_, y_, dx_;
+    KeptInput<Matrix> x_;
+    Matrix y_, dx_;
     detail::Bf16Matrix weight_bf16_;  // empty unless set_weight_precision(Precision::bf16) took effect
     Scratch own_;                     // forward's bf16 buffers
 #ifdef R4D_HAVE_ONEDNN

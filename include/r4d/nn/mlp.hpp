@@ -125,7 +125,7 @@ private:
         const Matrix* h = &first;
         for (std::size_t i = 0; i < blocks_.size(); ++i) {
             auto& b = blocks_[i];
-            if (i > 0) h = &b.linear.forward(*h);
+            if (i > 0) h = &b.linear.forward(*h, Keep::reference);  // the last block's rows: ours, until backward
             if (b.norm) h = &b.norm->forward(*h);
             if (b.activation) h = &b.activation->forward(*h);
         }

@@ -45,7 +45,7 @@ struct StreamFrame {
     Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
     Camera camera;
     int width = 0, height = 0;
-    std::optional<Image> image;
+    SharedImage image;                          // shared with the Frame it becomes (no pixel copied)
     std::vector<Target> targets;                // with their track ids
     std::vector<Reference> references;          // this frame's own (LiDAR, radar, map)
     std::vector<TrackMeasurement> measurements; // this frame's measurements of tracks

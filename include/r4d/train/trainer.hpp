@@ -395,7 +395,8 @@ private:
     static void shuffle(std::vector<const Frame*>& v, Rng& rng) {
         for (std::size_t i = v.size(); i > 1; --i) std::swap(v[i - 1], v[rng.below(i)]);
     }
-    // Points the batch at copies of its frames with jittered boxes and dropped references.
+    // Points the batch at copies of its frames with jittered boxes and dropped references (the
+    // copies share the frames' images: no pixel is copied).
     void perturb(std::vector<const Frame*>& batch, Rng& rng) {
         perturbed_.resize(batch.size());
         for (std::size_t i = 0; i < batch.size(); ++i) {
